@@ -1,0 +1,46 @@
+# zstar: acquisition daemon for the Freescale ZSTAR3 wireless accelerometer kit.
+cmake_minimum_required(VERSION 3.25)
+project(zstar VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(ZSTAR_BUILD_TESTS "Build the test suites" ${PROJECT_IS_TOP_LEVEL})
+option(ZSTAR_WERROR "Treat warnings as errors" OFF)
+option(ZSTAR_WITH_LIBUSB "Discover the receiver with libusb (OFF: explicit paths only)" ON)
+option(ZSTAR_CLANG_TIDY "Run clang-tidy while compiling" OFF)
+option(ZSTAR_FUZZ "Build libFuzzer targets (needs clang)" OFF)
+set(ZSTAR_SANITIZE "" CACHE STRING "Sanitizers for the whole build: '', 'address,undefined' or 'thread'")
+
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(GNUInstallDirs)
+include(ZstarWarnings)
+include(ZstarSanitizers)
+include(ZstarClangTidy)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Boost 1.74 REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+if(ZSTAR_WITH_LIBUSB)
+  pkg_check_modules(libusb REQUIRED IMPORTED_TARGET libusb-1.0)
+endif()
+
+# Libraries in dependency order (see README "Architecture").
+add_subdirectory(driver)
+add_subdirectory(sim)
+add_subdirectory(fake)
+add_subdirectory(tools)
+
+if(ZSTAR_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,10 @@
+# Applies ZSTAR_SANITIZE to the whole build so libraries and tests are instrumented alike.
+if(ZSTAR_SANITIZE)
+  if(ZSTAR_SANITIZE STREQUAL "thread")
+    set(_zstar_san -fsanitize=thread)
+  else()
+    set(_zstar_san -fsanitize=${ZSTAR_SANITIZE} -fno-sanitize-recover=all)
+  endif()
+  add_compile_options(${_zstar_san} -fno-omit-frame-pointer)
+  add_link_options(${_zstar_san})
+endif()

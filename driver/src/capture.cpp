@@ -1,0 +1,425 @@
+// Capture file reader and writer (format: driver/CAPTURE.md).
+#include "zstar/driver/capture.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <iterator>
+#include <limits>
+#include <stdexcept>
+#include <string_view>
+#include <utility>
+
+#include "zstar/driver/error.hpp"
+
+namespace zstar::driver {
+namespace {
+
+constexpr std::array<char, 8> kMagic{'Z', 'S', 'T', 'A', 'R', 'C', 'A', 'P'};
+constexpr std::uint16_t kVersion = 1;
+constexpr std::size_t kHeaderSize = 8 + 2 + 2 + 4;
+constexpr std::size_t kRecordHeaderSize = 1 + 8 + 4;
+/// Metadata is a handful of short lines; anything larger is a corrupt or hostile length field.
+constexpr std::uint32_t kMaxMetadataBytes = 64 * 1024;
+/// Captures are seconds long (kilobytes); refuse to slurp anything absurd.
+constexpr std::size_t kMaxFileBytes = std::size_t{256} << 20U;
+
+[[noreturn]] void fail(const std::string& name, std::size_t offset, const std::string& what) {
+    throw std::system_error(make_error_code(Errc::BadCapture),
+                            name + ": byte offset " + std::to_string(offset) + ": " + what);
+}
+
+/// Bounds-checked little-endian cursor over the file contents. Every read names what it was
+/// reading, so a truncated file reports the field and the offset where it ran out.
+class Cursor {
+public:
+    Cursor(std::span<const std::byte> bytes, const std::string& name)
+        : bytes_(bytes)
+        , name_(name) {}
+
+    [[nodiscard]] std::size_t offset() const noexcept { return pos_; }
+    [[nodiscard]] std::size_t remaining() const noexcept { return bytes_.size() - pos_; }
+    [[nodiscard]] bool at_end() const noexcept { return pos_ == bytes_.size(); }
+
+    std::span<const std::byte> take(std::size_t n, const char* what) {
+        if (n > remaining()) {
+            fail(name_,
+                 pos_,
+                 std::string("truncated ") + what + ": need " + std::to_string(n) +
+                     " bytes, file has " + std::to_string(remaining()) + " left");
+        }
+        std::span<const std::byte> out = bytes_.subspan(pos_, n);
+        pos_ += n;
+        return out;
+    }
+
+    template <typename T>
+    T le(const char* what) {
+        static_assert(std::numeric_limits<T>::is_integer && !std::numeric_limits<T>::is_signed);
+        std::span<const std::byte> raw = take(sizeof(T), what);
+        T value = 0;
+        for (std::size_t i = sizeof(T); i-- > 0;) {
+            value = static_cast<T>((value << 8U) |
+                                   static_cast<T>(std::to_integer<std::uint8_t>(raw[i])));
+        }
+        return value;
+    }
+
+private:
+    std::span<const std::byte> bytes_;
+    const std::string& name_;
+    std::size_t pos_ = 0;
+};
+
+template <typename T>
+void put_le(std::string& out, T value) {
+    for (std::size_t i = 0; i < sizeof(T); ++i) {
+        out.push_back(static_cast<char>(static_cast<std::uint8_t>(value >> (8U * i))));
+    }
+}
+
+bool is_space(char c) noexcept {
+    return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f';
+}
+
+std::string_view trim(std::string_view s) noexcept {
+    while (!s.empty() && is_space(s.front())) {
+        s.remove_prefix(1);
+    }
+    while (!s.empty() && is_space(s.back())) {
+        s.remove_suffix(1);
+    }
+    return s;
+}
+
+/// Strict UTF-8 check (no overlongs, no surrogates, nothing above U+10FFFF). Returns the offset
+/// of the first bad byte, or npos.
+std::size_t invalid_utf8_at(std::string_view s) noexcept {
+    std::size_t i = 0;
+    while (i < s.size()) {
+        const auto c = static_cast<std::uint8_t>(s[i]);
+        std::size_t len = 0;
+        std::uint32_t cp = 0;
+        std::uint32_t min = 0;
+        if (c < 0x80U) {
+            ++i;
+            continue;
+        }
+        if ((c & 0xE0U) == 0xC0U) {
+            len = 2;
+            cp = c & 0x1FU;
+            min = 0x80;
+        } else if ((c & 0xF0U) == 0xE0U) {
+            len = 3;
+            cp = c & 0x0FU;
+            min = 0x800;
+        } else if ((c & 0xF8U) == 0xF0U) {
+            len = 4;
+            cp = c & 0x07U;
+            min = 0x10000;
+        } else {
+            return i;
+        }
+        if (len > s.size() - i) {
+            return i;
+        }
+        for (std::size_t k = 1; k < len; ++k) {
+            const auto cc = static_cast<std::uint8_t>(s[i + k]);
+            if ((cc & 0xC0U) != 0x80U) {
+                return i;
+            }
+            cp = (cp << 6U) | (cc & 0x3FU);
+        }
+        if (cp < min || cp > 0x10FFFFU || (cp >= 0xD800U && cp <= 0xDFFFU)) {
+            return i;
+        }
+        i += len;
+    }
+    return std::string_view::npos;
+}
+
+/// Parses "key: value" lines. `base` is the file offset of the block, for error messages.
+CaptureMetadata parse_metadata(std::string_view text, std::size_t base, const std::string& name) {
+    if (const std::size_t bad = invalid_utf8_at(text); bad != std::string_view::npos) {
+        fail(name, base + bad, "metadata is not valid UTF-8");
+    }
+    CaptureMetadata metadata;
+    std::size_t pos = 0;
+    while (pos < text.size()) {
+        std::size_t end = text.find('\n', pos);
+        if (end == std::string_view::npos) {
+            end = text.size();  // the last line may lack its newline
+        }
+        const std::string_view line = text.substr(pos, end - pos);
+        const std::size_t line_offset = base + pos;
+        pos = end + 1;
+
+        const std::string_view stripped = trim(line);
+        if (stripped.empty() || stripped.front() == '#') {
+            continue;  // blank lines and comments, as in gpsd's .chk headers
+        }
+        if (line.find('\0') != std::string_view::npos) {
+            fail(name, line_offset, "NUL byte in metadata");
+        }
+        // Split at the first colon only: values such as ISO 8601 times contain colons.
+        const std::size_t colon = line.find(':');
+        if (colon == std::string_view::npos) {
+            fail(name, line_offset, "metadata line without ':'");
+        }
+        const std::string key(trim(line.substr(0, colon)));
+        if (key.empty()) {
+            fail(name, line_offset, "metadata line with an empty key");
+        }
+        if (!metadata.emplace(key, std::string(trim(line.substr(colon + 1)))).second) {
+            fail(name, line_offset, "duplicate metadata key '" + key + "'");
+        }
+    }
+    return metadata;
+}
+
+/// Throws std::invalid_argument naming the key when a pair cannot be stored so that it reads
+/// back unchanged (setup error: the caller built bad metadata).
+std::string serialize_metadata(const CaptureMetadata& metadata) {
+    std::string text;
+    for (const auto& [key, value] : metadata) {
+        const std::string_view k = trim(key);
+        const std::string_view v = trim(value);
+        if (k.empty() || k.front() == '#' ||
+            k.find_first_of(std::string_view(":\n\0", 3)) != std::string_view::npos) {
+            throw std::invalid_argument("capture metadata key '" + key +
+                                        "' is empty, starts with '#' or contains ':', NUL or a "
+                                        "newline");
+        }
+        if (k.size() != key.size() || v.size() != value.size()) {
+            throw std::invalid_argument("capture metadata '" + key +
+                                        "': leading or trailing whitespace would not round-trip");
+        }
+        if (v.find_first_of(std::string_view("\n\0", 2)) != std::string_view::npos) {
+            throw std::invalid_argument("capture metadata '" + key +
+                                        "': value contains a newline or NUL");
+        }
+        if (invalid_utf8_at(k) != std::string_view::npos ||
+            invalid_utf8_at(v) != std::string_view::npos) {
+            throw std::invalid_argument("capture metadata '" + key + "' is not valid UTF-8");
+        }
+        text.append(k);
+        text.append(": ");
+        text.append(v);
+        text.push_back('\n');
+    }
+    if (text.size() > kMaxMetadataBytes) {
+        throw std::invalid_argument("capture metadata exceeds " +
+                                    std::to_string(kMaxMetadataBytes) + " bytes");
+    }
+    return text;
+}
+
+}  // namespace
+
+// --- CaptureWriter --------------------------------------------------------------------------
+
+void CaptureWriter::open(const std::string& path, const CaptureMetadata& metadata) {
+    const std::string text = serialize_metadata(metadata);  // validate before touching the file
+    if (out_.is_open()) {
+        out_.close();
+    }
+    out_.clear();
+    errno = 0;
+    out_.open(path, std::ios::binary | std::ios::out | std::ios::trunc);
+    if (!out_.is_open()) {
+        const int err = errno != 0 ? errno : EIO;
+        throw std::system_error(err, std::generic_category(), "cannot create capture " + path);
+    }
+    std::string header(kMagic.begin(), kMagic.end());
+    put_le<std::uint16_t>(header, kVersion);
+    put_le<std::uint16_t>(header, 0);
+    put_le<std::uint32_t>(header, static_cast<std::uint32_t>(text.size()));
+    header += text;
+    out_.write(header.data(), static_cast<std::streamsize>(header.size()));
+    out_.flush();
+    if (!out_) {
+        const int err = errno != 0 ? errno : EIO;
+        out_.close();
+        throw std::system_error(err, std::generic_category(), "cannot write capture " + path);
+    }
+}
+
+void CaptureWriter::append(Direction direction,
+                           std::chrono::nanoseconds time,
+                           std::span<const std::byte> bytes,
+                           std::error_code& ec) noexcept {
+    ec.clear();
+    if (!out_.is_open()) {
+        ec = std::make_error_code(std::errc::bad_file_descriptor);
+        return;
+    }
+    if (direction != Direction::FromDevice && direction != Direction::ToDevice) {
+        ec = std::make_error_code(std::errc::invalid_argument);
+        return;
+    }
+    if (time.count() < 0) {
+        ec = std::make_error_code(std::errc::invalid_argument);
+        return;
+    }
+    if (bytes.size() > std::numeric_limits<std::uint32_t>::max()) {
+        ec = std::make_error_code(std::errc::value_too_large);
+        return;
+    }
+    try {
+        std::string header;
+        header.reserve(kRecordHeaderSize);
+        put_le<std::uint8_t>(header, static_cast<std::uint8_t>(direction));
+        put_le<std::uint64_t>(header, static_cast<std::uint64_t>(time.count()));
+        put_le<std::uint32_t>(header, static_cast<std::uint32_t>(bytes.size()));
+        std::string record = std::move(header);
+        record.reserve(kRecordHeaderSize + bytes.size());
+        std::transform(bytes.begin(), bytes.end(), std::back_inserter(record), [](std::byte b) {
+            return static_cast<char>(std::to_integer<std::uint8_t>(b));
+        });
+        // One write per record keeps a crash from leaving a header without its bytes more often
+        // than the OS itself would.
+        errno = 0;
+        out_.write(record.data(), static_cast<std::streamsize>(record.size()));
+        if (!out_) {
+            ec = std::error_code(errno != 0 ? errno : EIO, std::generic_category());
+            out_.clear();
+        }
+    } catch (const std::bad_alloc&) {
+        ec = std::make_error_code(std::errc::not_enough_memory);
+    } catch (...) {
+        ec = std::make_error_code(std::errc::io_error);
+    }
+}
+
+void CaptureWriter::flush() noexcept {
+    try {
+        out_.flush();
+        out_.clear();
+    } catch (...) {  // NOLINT(bugprone-empty-catch): flush reports nothing by contract
+    }
+}
+
+// --- Capture ----------------------------------------------------------------------------------
+
+Capture Capture::load(const std::string& path) {
+    // ifstream "opens" a directory and then reads nothing, which would look like an empty raw
+    // capture.
+    if (std::error_code dir_ec; std::filesystem::is_directory(path, dir_ec)) {
+        throw std::system_error(EISDIR, std::generic_category(), "cannot read capture " + path);
+    }
+    errno = 0;
+    std::ifstream in(path, std::ios::binary);
+    if (!in.is_open()) {
+        const int err = errno != 0 ? errno : ENOENT;
+        throw std::system_error(err, std::generic_category(), "cannot open capture " + path);
+    }
+    // Read in chunks with a cap, so that pointing the tool at a device node or a huge file
+    // fails cleanly instead of exhausting memory.
+    std::vector<std::byte> bytes;
+    std::array<char, 64 * 1024> chunk{};
+    while (in) {
+        in.read(chunk.data(), static_cast<std::streamsize>(chunk.size()));
+        const auto got = static_cast<std::size_t>(in.gcount());
+        if (bytes.size() + got > kMaxFileBytes) {
+            fail(path,
+                 kMaxFileBytes,
+                 "file is larger than the " + std::to_string(kMaxFileBytes >> 20U) + " MiB limit");
+        }
+        std::transform(
+            chunk.begin(),
+            chunk.begin() + static_cast<std::ptrdiff_t>(got),
+            std::back_inserter(bytes),
+            [](char c) { return static_cast<std::byte>(static_cast<unsigned char>(c)); });
+    }
+    if (in.bad()) {
+        const int err = errno != 0 ? errno : EIO;
+        throw std::system_error(err, std::generic_category(), "cannot read capture " + path);
+    }
+    return parse(bytes, path);
+}
+
+Capture Capture::parse(std::span<const std::byte> bytes, const std::string& name) {
+    Capture capture;
+    const std::size_t magic_len = std::min(bytes.size(), kMagic.size());
+    const bool magic_prefix =
+        std::equal(bytes.begin(),
+                   bytes.begin() + static_cast<std::ptrdiff_t>(magic_len),
+                   kMagic.begin(),
+                   [](std::byte b, char c) { return std::to_integer<char>(b) == c; });
+
+    if (bytes.empty() || !magic_prefix) {
+        // A raw dump (cat /dev/ttyACM0 > x.bin): receiver output with no timing. An empty file
+        // is an empty raw capture.
+        capture.raw = true;
+        if (!bytes.empty()) {
+            capture.records.push_back(
+                {Direction::FromDevice, std::chrono::nanoseconds{0}, {bytes.begin(), bytes.end()}});
+        }
+        return capture;
+    }
+    // A file that starts like the magic but is too short is a truncated capture, not a raw dump:
+    // receiver output never starts with "ZSTA...".
+    Cursor cur(bytes, name);
+    cur.take(kMagic.size(), "magic");
+    capture.version = cur.le<std::uint16_t>("header version");
+    if (capture.version != kVersion) {
+        fail(name, cur.offset() - 2, "unknown capture version " + std::to_string(capture.version));
+    }
+    if (const auto reserved = cur.le<std::uint16_t>("header reserved field"); reserved != 0) {
+        fail(name, cur.offset() - 2, "reserved header field is " + std::to_string(reserved));
+    }
+    const auto meta_len = cur.le<std::uint32_t>("metadata length");
+    if (meta_len > kMaxMetadataBytes) {
+        fail(name,
+             cur.offset() - 4,
+             "metadata length " + std::to_string(meta_len) + " exceeds the limit of " +
+                 std::to_string(kMaxMetadataBytes));
+    }
+    const std::size_t meta_offset = cur.offset();
+    const std::span<const std::byte> meta = cur.take(meta_len, "metadata");
+    std::string text(meta.size(), '\0');
+    std::transform(meta.begin(), meta.end(), text.begin(), [](std::byte b) {
+        return static_cast<char>(std::to_integer<std::uint8_t>(b));
+    });
+    capture.metadata = parse_metadata(text, meta_offset, name);
+    static_assert(kHeaderSize == 16);
+
+    while (!cur.at_end()) {
+        const std::size_t record_offset = cur.offset();
+        const auto dir = cur.le<std::uint8_t>("record direction");
+        if (dir > static_cast<std::uint8_t>(Direction::ToDevice)) {
+            fail(name, record_offset, "invalid record direction " + std::to_string(dir));
+        }
+        const auto time_ns = cur.le<std::uint64_t>("record time");
+        if (time_ns > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max())) {
+            fail(name, record_offset + 1, "record time out of range");
+        }
+        const auto len = cur.le<std::uint32_t>("record length");
+        if (len > cur.remaining()) {
+            fail(name,
+                 record_offset + 9,
+                 "truncated record: length " + std::to_string(len) +
+                     " runs past the end of the file (" + std::to_string(cur.remaining()) +
+                     " bytes left)");
+        }
+        const std::span<const std::byte> payload = cur.take(len, "record bytes");
+        capture.records.push_back({static_cast<Direction>(dir),
+                                   std::chrono::nanoseconds{static_cast<std::int64_t>(time_ns)},
+                                   {payload.begin(), payload.end()}});
+    }
+    return capture;
+}
+
+std::vector<std::byte> Capture::device_bytes() const {
+    std::vector<std::byte> out;
+    for (const CaptureRecord& r : records) {
+        if (r.direction == Direction::FromDevice) {
+            out.insert(out.end(), r.bytes.begin(), r.bytes.end());
+        }
+    }
+    return out;
+}
+
+}  // namespace zstar::driver

@@ -1,0 +1,301 @@
+// Receiver: the port's lifecycle around ReceiverProtocol (open, read loop, timers, back-off).
+#include "zstar/driver/receiver.hpp"
+
+#include <algorithm>
+
+#include <spdlog/sinks/null_sink.h>
+
+#include "zstar/driver/error.hpp"
+
+namespace zstar::driver {
+namespace {
+
+std::shared_ptr<spdlog::logger> null_logger() {
+    return std::make_shared<spdlog::logger>("driver", std::make_shared<spdlog::sinks::null_sink_mt>());
+}
+
+constexpr std::size_t kReadChunk = 4096;
+
+}  // namespace
+
+Receiver::Receiver(boost::asio::any_io_executor executor, std::unique_ptr<DeviceLocator> locator,
+                   ReceiverOptions options, ReceiverListener& listener,
+                   std::shared_ptr<spdlog::logger> logger)
+    : executor_(executor)
+    , locator_(std::move(locator))
+    , options_(std::move(options))
+    , listener_(listener)
+    , log_(logger ? std::move(logger) : null_logger())
+    , protocol_(options_.protocol, *this)
+    , watcher_(executor, [this] { wake(); })
+    , read_buffer_(kReadChunk)
+    , protocol_timer_(executor)
+    , retry_timer_(executor)
+    , backoff_(options_.backoff_initial) {
+    opener_ = [this](const std::string& path, std::error_code& ec) -> std::unique_ptr<ByteStream> {
+        return SerialByteStream::open(executor_, path, options_.serial, ec);
+    };
+}
+
+Receiver::~Receiver() { stop(); }
+
+void Receiver::start() {
+    if (running_) {
+        return;
+    }
+    if (!options_.record_path.empty() && !capture_.is_open()) {
+        CaptureMetadata meta = options_.record_metadata;
+        meta.emplace("device", locator_->describe());
+        meta.emplace("mode", options_.protocol.mode16 ? "16-bit" : "8-bit");
+        capture_.open(options_.record_path, meta);
+        capture_start_ = Clock::now();
+    }
+    running_ = true;
+    if (options_.watch_path) {
+        if (auto* path_locator = dynamic_cast<PathLocator*>(locator_.get())) {
+            std::error_code ec;
+            watcher_.watch(path_locator->path(), ec);
+            if (ec) {
+                log_->warn("cannot watch {} for the device to appear ({}); relying on retries",
+                           path_locator->path(), ec.message());
+            }
+        }
+    }
+    attempt_open();
+}
+
+void Receiver::stop() noexcept {
+    if (!running_) {
+        return;
+    }
+    running_ = false;
+    ++generation_;
+    retry_pending_ = false;
+    retry_timer_.cancel();
+    protocol_timer_.cancel();
+    watcher_.stop();
+    if (stream_) {
+        stream_->close();
+        stream_.reset();
+    }
+    capture_.flush();
+    set_link_state(LinkState::Stopped, "stopped");
+}
+
+void Receiver::wake() {
+    if (!running_ || stream_) {
+        return;  // connected already: nothing to rescan
+    }
+    const auto now = Clock::now();
+    const auto earliest = last_attempt_ + options_.min_wake_interval;
+    const auto delay = std::chrono::duration_cast<std::chrono::milliseconds>(
+        std::max(earliest - now, Clock::duration::zero()));
+    backoff_ = options_.backoff_initial;
+    schedule_retry(delay);
+}
+
+void Receiver::schedule_retry(std::chrono::milliseconds delay) {
+    retry_pending_ = true;
+    retry_timer_.expires_after(delay);
+    const auto gen = generation_;
+    retry_timer_.async_wait([this, gen](const boost::system::error_code& ec) {
+        if (ec || gen != generation_ || !running_) {
+            return;
+        }
+        retry_pending_ = false;
+        attempt_open();
+    });
+}
+
+void Receiver::attempt_open() {
+    ++stats_.wakeups;
+    ++stats_.open_attempts;
+    last_attempt_ = Clock::now();
+    std::error_code ec;
+    std::string path = locator_->find_port(ec);
+    std::unique_ptr<ByteStream> stream;
+    if (!ec) {
+        set_link_state(LinkState::Opening, path);
+        stream = opener_(path, ec);
+    }
+    if (ec || !stream) {
+        if (!ec) {
+            ec = make_error_code(Errc::DeviceNotFound);
+        }
+        // Log each distinct reason once; a device that stays absent must not fill the journal.
+        if (ec != last_open_error_) {
+            log_->warn("receiver {}: {}; retrying", locator_->describe(), ec.message());
+            last_open_error_ = ec;
+        }
+        set_link_state(LinkState::Absent, ec.message());
+        const auto delay = backoff_;
+        backoff_ = std::min(backoff_ * 2, options_.backoff_max);
+        schedule_retry(delay);
+        return;
+    }
+    last_open_error_.clear();
+    ++stats_.opens;
+    port_ = path;
+    stream_ = std::move(stream);
+    ++generation_;
+    write_queue_.clear();
+    write_in_flight_.reset();
+    log_->info("receiver opened on {}", path);
+    listener_.on_connected(path);
+    if (options_.watch_path) {
+        // Follow the node we actually opened (USB discovery resolves to /dev/ttyACMn).
+        std::error_code watch_ec;
+        watcher_.watch(path, watch_ec);
+    }
+    protocol_.start(Clock::now());
+    read();
+    pump();
+}
+
+void Receiver::read() {
+    const auto gen = generation_;
+    auto stream = stream_;
+    stream->async_read_some(read_buffer_, [this, gen, stream](const std::error_code& ec, std::size_t n) {
+        if (gen != generation_) {
+            return;  // the port was closed meanwhile
+        }
+        ++stats_.wakeups;
+        if (ec) {
+            disconnect(ec, "read failed");
+            return;
+        }
+        stats_.bytes_read += n;
+        const std::span<const std::byte> bytes(read_buffer_.data(), n);
+        record(Direction::FromDevice, bytes);
+        protocol_.on_bytes(
+            std::span<const std::uint8_t>(reinterpret_cast<const std::uint8_t*>(bytes.data()), n),
+            Clock::now());
+        pump();
+        if (gen == generation_) {
+            read();
+        }
+    });
+}
+
+void Receiver::pump() {
+    if (!stream_) {
+        return;
+    }
+    if (protocol_.take_input_flush()) {
+        stream_->discard_input();
+    }
+    const auto out = protocol_.take_output();
+    if (!out.empty()) {
+        const auto* first = reinterpret_cast<const std::byte*>(out.data());
+        write_queue_.insert(write_queue_.end(), first, first + out.size());
+        flush_writes();
+    }
+    if (protocol_.failed()) {
+        ++stats_.protocol_failures;
+        disconnect(protocol_.failure(), protocol_.failure_reason());
+        return;
+    }
+    arm_timer();
+}
+
+void Receiver::flush_writes() {
+    if (write_in_flight_ || write_queue_.empty() || !stream_) {
+        return;
+    }
+    write_in_flight_ = std::make_shared<std::vector<std::byte>>();
+    write_in_flight_->swap(write_queue_);
+    record(Direction::ToDevice, *write_in_flight_);
+    const auto gen = generation_;
+    auto buffer = write_in_flight_;
+    stream_->async_write(*buffer, [this, gen, buffer](const std::error_code& ec, std::size_t n) {
+        if (gen != generation_) {
+            return;
+        }
+        ++stats_.wakeups;
+        write_in_flight_.reset();
+        if (ec) {
+            disconnect(ec, "write failed");
+            return;
+        }
+        stats_.bytes_written += n;
+        flush_writes();
+    });
+}
+
+void Receiver::arm_timer() {
+    const auto deadline = protocol_.deadline();
+    if (!deadline) {
+        protocol_timer_.cancel();
+        return;
+    }
+    protocol_timer_.expires_at(*deadline);
+    const auto gen = generation_;
+    protocol_timer_.async_wait([this, gen](const boost::system::error_code& ec) {
+        if (ec || gen != generation_ || !stream_) {
+            return;
+        }
+        ++stats_.wakeups;
+        protocol_.on_timer(Clock::now());
+        pump();
+    });
+}
+
+void Receiver::disconnect(const std::error_code& ec, std::string_view reason) {
+    ++generation_;
+    protocol_timer_.cancel();
+    if (stream_) {
+        stream_->close();
+        stream_.reset();
+    }
+    write_queue_.clear();
+    write_in_flight_.reset();
+    ++stats_.disconnects;
+    log_->warn("receiver on {} lost: {} ({})", port_, reason, ec.message());
+    listener_.on_disconnected(ec, reason);
+    set_link_state(LinkState::Absent, reason);
+    if (!running_) {
+        return;
+    }
+    // Close at once, then back off: a hung-up tty reports readiness forever and would spin.
+    const auto delay = backoff_;
+    backoff_ = std::min(backoff_ * 2, options_.backoff_max);
+    schedule_retry(delay);
+}
+
+void Receiver::set_link_state(LinkState state, std::string_view reason) {
+    if (state == state_) {
+        return;
+    }
+    state_ = state;
+    listener_.on_state(state, reason);
+}
+
+void Receiver::record(Direction direction, std::span<const std::byte> bytes) noexcept {
+    if (!capture_.is_open() || bytes.empty()) {
+        return;
+    }
+    std::error_code ec;
+    capture_.append(direction, Clock::now() - capture_start_, bytes, ec);
+    if (ec) {
+        log_->error("capture write failed ({}); recording stopped", ec.message());
+        capture_ = CaptureWriter{};
+    }
+}
+
+void Receiver::on_state(LinkState state, std::string_view reason) {
+    if (state == LinkState::Streaming || state == LinkState::Polling ||
+        state == LinkState::NoSensors) {
+        backoff_ = options_.backoff_initial;  // the device works: next loss retries quickly
+    }
+    if (state != state_) {
+        log_->info("receiver {}: {} ({})", port_, to_string(state), reason);
+    }
+    set_link_state(state, reason);
+}
+
+void Receiver::on_sensor(const SensorInfo& info) { listener_.on_sensor(info); }
+void Receiver::on_sample(const Sample& sample) { listener_.on_sample(sample); }
+void Receiver::on_gap(const Gap& gap) { listener_.on_gap(gap); }
+void Receiver::on_async(const AsyncAnswer& answer) { listener_.on_async(answer); }
+
+}  // namespace zstar::driver

@@ -1,0 +1,33 @@
+// Where the fake stick's data comes from: the stroke simulator, a constant pose, a fixed script,
+// or a capture file replayed verbatim.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "zstar/fake/stick_emulator.hpp"
+#include "zstar/sim/stroke_simulator.hpp"
+
+namespace zstar::fake {
+
+/// One zstar::sim::StrokeSimulator per sensor, created on first use with seed `config.seed +
+/// sensor`. With `sample_limit`, each sensor's stream ends after that many samples. Copies of the
+/// returned function share the simulators (the stream continues, it does not restart).
+SampleSource simulated_source(const sim::SimConfig& config,
+                              std::optional<std::uint64_t> sample_limit = std::nullopt);
+
+/// The same sample for every sensor, forever or `sample_limit` samples per sensor. The default
+/// is a board lying level at rest: (0, 0, +1 g = 63), no button.
+SampleSource constant_source(SensorSample sample = SensorSample{{0, 0, 63}, 0},
+                             std::optional<std::uint64_t> sample_limit = std::nullopt);
+
+/// Plays `samples` once for each sensor independently (sensor i gets samples[0], [1], ...).
+SampleSource sequence_source(std::vector<SensorSample> samples);
+
+/// The FromDevice bytes of a capture (or the whole of a raw dump), in order, for
+/// StickEmulator::set_burst_bytes. Throws std::system_error (from driver::Capture::load).
+std::vector<std::uint8_t> load_replay_bytes(const std::string& path);
+
+}  // namespace zstar::fake

@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# One entry point for humans and CI: installs the Debian packages the project needs (as root,
+# only those missing), configures, builds, then runs what was asked.
+#
+#   ./run.sh demo    the fake receiver streams simulated strokes into the driver (10 s)
+#   ./run.sh test    the whole test suite (unit, integration, replay, USB discovery, fuzz smoke)
+#   ./run.sh asan    the suite again under AddressSanitizer + UndefinedBehaviorSanitizer
+#   ./run.sh build   dependencies and build only
+set -euo pipefail
+cd "$(dirname "$0")"
+
+BUILD_DIR=${BUILD_DIR:-build}
+JOBS=${JOBS:-$(nproc)}
+
+PACKAGES=(
+    cmake ninja-build g++ pkg-config git
+    libboost-dev libeigen3-dev libusb-1.0-0-dev libspdlog-dev libfmt-dev
+    libgtest-dev libgmock-dev nlohmann-json3-dev libcli11-dev
+    umockdev libumockdev-dev            # USB discovery tests (emulated sysfs/usbfs)
+    clang libclang-rt-14-dev            # libFuzzer target
+    python3 python3-numpy python3-scipy # cross-check against ../shared/sim (skipped if absent)
+)
+
+deps() {
+    local missing=()
+    for p in "${PACKAGES[@]}"; do
+        dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+    done
+    if [ ${#missing[@]} -gt 0 ]; then
+        echo "run.sh: installing ${missing[*]}"
+        if [ "$(id -u)" -ne 0 ]; then
+            echo "run.sh: need root to install packages (or install them yourself)" >&2
+            exit 1
+        fi
+        export DEBIAN_FRONTEND=noninteractive
+        apt-get update -qq
+        apt-get install -y -qq --no-install-recommends "${missing[@]}"
+    fi
+}
+
+configure_build() {
+    local dir=$1
+    shift
+    cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DZSTAR_WERROR=ON "$@" >/dev/null
+    cmake --build "$dir" -j "$JOBS"
+}
+
+fuzz_smoke() {
+    # The frame parser under libFuzzer (clang), replaying the seed corpus then fuzzing briefly.
+    CXX=clang++ configure_build "$BUILD_DIR-fuzz" -DZSTAR_FUZZ=ON -DZSTAR_BUILD_TESTS=ON
+    ctest --test-dir "$BUILD_DIR-fuzz" -L fuzz --output-on-failure
+}
+
+case "${1:-}" in
+    demo)
+        deps
+        configure_build "$BUILD_DIR"
+        "$BUILD_DIR/tools/zstar-dump" --simulate --duration "${DURATION:-10}" --every 12
+        ;;
+    test)
+        deps
+        configure_build "$BUILD_DIR"
+        ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" -LE fuzz
+        fuzz_smoke
+        ;;
+    asan)
+        deps
+        configure_build "$BUILD_DIR-asan" -DZSTAR_SANITIZE=address,undefined
+        ASAN_OPTIONS=halt_on_error=1:detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+            ctest --test-dir "$BUILD_DIR-asan" --output-on-failure -j "$JOBS" -LE fuzz
+        ;;
+    build)
+        deps
+        configure_build "$BUILD_DIR"
+        ;;
+    *)
+        sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'
+        exit 2
+        ;;
+esac

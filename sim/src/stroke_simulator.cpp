@@ -1,0 +1,718 @@
+// The pointer's motion model (minimum-jerk strokes, rotation, tremor) and the MMA7456L-like
+// sensor model (errors, low-pass, 125 Hz hold, 120 Hz host poll, 8-bit counts), ALGORITHM.md 6.
+#include "zstar/sim/stroke_simulator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+namespace zstar::sim {
+
+namespace {
+
+using Vec3 = std::array<double, 3>;
+
+constexpr double kPi = std::numbers::pi;
+constexpr double kDegToRad = kPi / 180.0;
+constexpr double kG = detail::kGravityMps2;
+constexpr double kMgToMps2 = 1e-3 * kG;
+constexpr double kUgToMps2 = 1e-6 * kG;
+/// Cycle 0 starts this long before sample 0, so that the sensor's filter has settled history.
+constexpr double kPreRollS = 0.1;
+/// A shifted rotation profile keeps at least this much true rest after it (or before it).
+constexpr double kRotationSettleS = 0.1;
+/// The button stays released this many samples inside each end of the rest around a stroke, so
+/// that strokes are separated by released samples even with the worst bounce (2 x 3 samples).
+constexpr double kButtonMarginSamples = 8.0;
+/// A press comes at most this share of T after onset, a release at most this share before end:
+/// the button is always held at mid-stroke.
+constexpr double kButtonMaxInsideShare = 0.4;
+/// Per-stroke pull of roll and pitch back towards their initial values, so that an endless
+/// stream of random rotations and drift stays near the drawn tilt (a bounded random walk).
+constexpr double kTiltReversion = 0.25;
+/// Peak |s''| of the minimum-jerk profile: 10 / sqrt(3), at tau = 0.5 -+ sqrt(3) / 6.
+constexpr double kMinJerkPeakAccel = 5.773502691896258;
+
+// --- Deterministic random numbers: xoshiro256** seeded by splitmix64, own transforms. ---------
+
+std::uint64_t splitmix64(std::uint64_t& state) noexcept {
+    state += 0x9E3779B97F4A7C15ULL;
+    std::uint64_t z = state;
+    z = (z ^ (z >> 30U)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27U)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31U);
+}
+
+/// xoshiro256** (Blackman & Vigna), with uniform and normal (Marsaglia polar) transforms written
+/// here so that the stream does not depend on the standard library's distributions.
+class Rng {
+public:
+    Rng() = default;
+    Rng(std::uint64_t seed, std::uint64_t stream) noexcept {
+        std::uint64_t sm = seed ^ (0xD1B54A32D192ED03ULL * (stream + 1));
+        for (auto& word : s_) {
+            word = splitmix64(sm);
+        }
+    }
+
+    std::uint64_t next_u64() noexcept {
+        const std::uint64_t result = rotl(s_[1] * 5, 7) * 9;
+        const std::uint64_t t = s_[1] << 17U;
+        s_[2] ^= s_[0];
+        s_[3] ^= s_[1];
+        s_[1] ^= s_[2];
+        s_[0] ^= s_[3];
+        s_[2] ^= t;
+        s_[3] = rotl(s_[3], 45);
+        return result;
+    }
+
+    /// Uniform in [0, 1), 53 random bits.
+    double uniform() noexcept { return static_cast<double>(next_u64() >> 11U) * 0x1.0p-53; }
+    double uniform(double lo, double hi) noexcept { return lo + (hi - lo) * uniform(); }
+    double uniform(const Range& range) noexcept { return uniform(range.min, range.max); }
+
+    /// Standard normal by the Marsaglia polar method (uses only log and sqrt).
+    double normal() noexcept {
+        if (has_spare_) {
+            has_spare_ = false;
+            return spare_;
+        }
+        double u = 0;
+        double v = 0;
+        double r2 = 0;
+        do {
+            u = 2.0 * uniform() - 1.0;
+            v = 2.0 * uniform() - 1.0;
+            r2 = u * u + v * v;
+        } while (r2 >= 1.0 || r2 == 0.0);
+        const double factor = std::sqrt(-2.0 * std::log(r2) / r2);
+        spare_ = v * factor;
+        has_spare_ = true;
+        return u * factor;
+    }
+    double normal(double mean, double sigma) noexcept { return mean + sigma * normal(); }
+
+private:
+    static std::uint64_t rotl(std::uint64_t x, int k) noexcept {
+        return (x << static_cast<unsigned>(k)) | (x >> static_cast<unsigned>(64 - k));
+    }
+
+    std::array<std::uint64_t, 4> s_{};
+    double spare_ = 0;
+    bool has_spare_ = false;
+};
+
+// Stream numbers: each concern has its own generator so that switching one feature off does
+// not reshuffle the others.
+constexpr std::uint64_t kStreamSubject = 0;
+constexpr std::uint64_t kStreamMotion = 1;
+constexpr std::uint64_t kStreamButton = 2;
+constexpr std::uint64_t kStreamSensor = 3;
+constexpr std::uint64_t kStreamNoise = 4;
+
+// --- Motion. -----------------------------------------------------------------------------------
+
+double min_jerk_accel(double tau) noexcept {
+    if (tau <= 0.0 || tau >= 1.0) {
+        return 0.0;
+    }
+    return tau * (60.0 + tau * (-180.0 + tau * 120.0));
+}
+
+/// One stroke with the rest before and after it: [start_s, end_s) tiles the time line.
+struct Cycle {
+    double start_s = 0;
+    double end_s = 0;
+    bool has_stroke = false;
+    bool published = false;
+    double onset_s = 0;
+    double duration_s = 1;
+    double press_s = 0;
+    double release_s = 0;
+    int bounce_press_samples = 0;  ///< samples after the press edge that chatter (0: none)
+    int bounce_release_samples = 0;
+    Vec3 start_nav_m{};
+    Vec3 step_nav_m{};  ///< D u_hat
+    double lift_m = 0;
+    Vec3 base_rad{};            ///< roll, pitch, yaw at start_s
+    Vec3 drift_rad_s{};         ///< postural drift over the cycle
+    Vec3 rotation_rad{};        ///< Delta, applied along the profile r
+    double profile_offset = 0;  ///< r = s((tau - offset) / span)
+    double profile_span = 1;
+    TruthStroke truth;
+};
+
+double progress(const Cycle& cycle, double t) noexcept {
+    return (t - cycle.onset_s) / cycle.duration_s;
+}
+
+Vec3 attitude_at(const Cycle& cycle, double t) noexcept {
+    const double r =
+        detail::min_jerk((progress(cycle, t) - cycle.profile_offset) / cycle.profile_span);
+    const double since_start = t - cycle.start_s;
+    Vec3 angles{};
+    for (std::size_t i = 0; i < 3; ++i) {
+        angles[i] =
+            cycle.base_rad[i] + cycle.drift_rad_s[i] * since_start + cycle.rotation_rad[i] * r;
+    }
+    return angles;
+}
+
+Vec3 position_at(const Cycle& cycle, double t) noexcept {
+    if (!cycle.has_stroke) {
+        return cycle.start_nav_m;
+    }
+    const double tau = std::clamp(progress(cycle, t), 0.0, 1.0);
+    const double s = detail::min_jerk(tau);
+    const double bump = std::sin(kPi * tau);
+    Vec3 p{};
+    for (std::size_t i = 0; i < 3; ++i) {
+        p[i] = cycle.start_nav_m[i] + cycle.step_nav_m[i] * s;
+    }
+    p[2] += cycle.lift_m * bump * bump;
+    return p;
+}
+
+/// Translational acceleration of the sensor origin, without tremor.
+Vec3 motion_accel_at(const Cycle& cycle, double t) noexcept {
+    Vec3 a{};
+    if (!cycle.has_stroke) {
+        return a;
+    }
+    const double tau = progress(cycle, t);
+    if (tau <= 0.0 || tau >= 1.0) {
+        return a;
+    }
+    const double inv_t2 = 1.0 / (cycle.duration_s * cycle.duration_s);
+    const double sdd = min_jerk_accel(tau) * inv_t2;
+    for (std::size_t i = 0; i < 3; ++i) {
+        a[i] = cycle.step_nav_m[i] * sdd;
+    }
+    // z = h sin^2(pi tau) = h (1 - cos(2 pi tau)) / 2  =>  z'' = 2 pi^2 h cos(2 pi tau) / T^2.
+    a[2] += 2.0 * kPi * kPi * cycle.lift_m * std::cos(2.0 * kPi * tau) * inv_t2;
+    return a;
+}
+
+double peak_accel_mps2(const Cycle& cycle) noexcept {
+    const double horizontal = std::hypot(cycle.step_nav_m[0], cycle.step_nav_m[1]) /
+                              (cycle.duration_s * cycle.duration_s);
+    if (cycle.lift_m == 0.0) {
+        return kMinJerkPeakAccel * horizontal;
+    }
+    // With a lift bump the peak is off the analytic points: search finely (once per stroke).
+    constexpr int kSteps = 400;
+    double peak = 0;
+    for (int i = 0; i <= kSteps; ++i) {
+        const double t = cycle.onset_s + cycle.duration_s * static_cast<double>(i) / kSteps;
+        const Vec3 a = motion_accel_at(cycle, t);
+        peak = std::max(peak, std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]));
+    }
+    return peak;
+}
+
+struct Subject {
+    double press_mean_s = 0;
+    double release_mean_s = 0;
+    double tremor_mps2 = 0;
+    double tremor_rad_s = 0;
+    Vec3 tremor_cos{};  ///< cos and sin of the per-axis tremor phases
+    Vec3 tremor_sin{};
+};
+
+/// The uncalibrated sensor's errors: f_2 = (I + S + M) f_B + b + b_rw.
+struct SensorErrors {
+    std::array<Vec3, 3> gain{{{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}};  ///< I + S + M, row-major
+    Vec3 bias_mps2{};
+    double walk_step_mps2 = 0;  ///< random-walk sigma per conversion
+};
+
+/// The sensor's conversion chain between host samples.
+struct Converter {
+    double period_s = 0;     ///< conversion spacing in host time (sensor clock error included)
+    double next_time_s = 0;  ///< time of the next conversion
+    int substeps = 1;
+    double lp_decay = 0;   ///< exp(-h_sub / tau) of the first-order low-pass
+    double lp_ramp = 0;    ///< tau (1 - decay) / h_sub, the first-order-hold correction
+    double noise_rho = 0;  ///< AR(1) coefficient of the low-passed noise between conversions
+    double noise_innovation_mps2 = 0;
+    Vec3 input_prev{};  ///< (I + S + M) f_B at the last evaluation
+    Vec3 filtered{};    ///< low-pass state of the input
+    Vec3 noise{};       ///< low-passed noise at the last conversion
+    Vec3 walk{};        ///< bias random walk
+    Vec3 output{};      ///< held value of the last conversion
+};
+
+/// Everything the simulator carries between samples (StrokeSimulator::State is this).
+struct Engine {
+    MotionParams motion;
+    Rng motion_rng;
+    Rng button_rng;
+    Rng sensor_rng;
+    Rng noise_rng;
+    Subject subject;
+    SensorErrors errors;
+    Converter conv;
+    Cycle cycle;
+    Vec3 reference_rad{};  ///< the drawn initial attitude, which roll and pitch revert to
+    std::uint64_t strokes_begun = 0;
+    double last_time_s = 0;
+    bool has_sample = false;
+};
+
+}  // namespace
+
+MotionParams preset_motion(Preset preset) noexcept {
+    MotionParams m;  // the defaults are the Replica preset
+    if (preset == Preset::Full) {
+        m.distance_m = {0.01, 0.10};
+        m.duration_mean_s = 0;
+        m.duration_sigma_s = 0;
+        m.duration_s = {0.3, 1.5};
+        m.along_body_y = false;
+        m.tilt_max_deg = 30.0;
+        m.rotation_sigma_deg = 2.0;
+        m.shifted_profile_fraction = 0.5;
+        m.drift_sigma_deg_s = 0.2;
+        m.lift_sigma_m = 0.0;
+    }
+    return m;
+}
+
+namespace detail {
+
+std::array<double, 3> specific_force_body(double roll_rad,
+                                          double pitch_rad,
+                                          double yaw_rad,
+                                          const std::array<double, 3>& accel_nav_mps2) noexcept {
+    // f_B = Rx(roll)^T Ry(pitch)^T Rz(yaw)^T (a_N + g e_z), one axis at a time.
+    const double vx = accel_nav_mps2[0];
+    const double vy = accel_nav_mps2[1];
+    const double vz = accel_nav_mps2[2] + kGravityMps2;
+    const double cy = std::cos(yaw_rad);
+    const double sy = std::sin(yaw_rad);
+    const double cp = std::cos(pitch_rad);
+    const double sp = std::sin(pitch_rad);
+    const double cr = std::cos(roll_rad);
+    const double sr = std::sin(roll_rad);
+    const double wx = cy * vx + sy * vy;
+    const double wy = -sy * vx + cy * vy;
+    const double ux = cp * wx - sp * vz;
+    const double uz = sp * wx + cp * vz;
+    return {ux, cr * wy + sr * uz, -sr * wy + cr * uz};
+}
+
+double min_jerk(double tau) noexcept {
+    const double x = std::clamp(tau, 0.0, 1.0);
+    return x * x * x * (10.0 + x * (-15.0 + x * 6.0));
+}
+
+}  // namespace detail
+
+struct StrokeSimulator::State : Engine {};
+
+namespace {
+
+void require(bool condition, const char* what) {
+    if (!condition) {
+        throw std::invalid_argument(std::string("zstar::sim::SimConfig: ") + what);
+    }
+}
+
+bool valid_range(const Range& r, double lowest) {
+    return std::isfinite(r.min) && std::isfinite(r.max) && r.min >= lowest && r.min <= r.max;
+}
+
+void validate(const SimConfig& c, const MotionParams& m) {
+    require(std::isfinite(c.sample_rate_hz) && c.sample_rate_hz > 0, "sample_rate_hz must be > 0");
+    require(std::isfinite(c.counts_per_g) && c.counts_per_g > 0, "counts_per_g must be > 0");
+    require(c.noise_density_ug >= 0 && std::isfinite(c.noise_density_ug),
+            "noise_density_ug must be >= 0");
+    require(c.tremor_max_mg >= 0 && std::isfinite(c.tremor_max_mg), "tremor_max_mg must be >= 0");
+    require(c.button_lag_sigma_s >= 0 && std::isfinite(c.button_lag_sigma_s),
+            "button_lag_sigma_s must be >= 0");
+    require(c.button_lag_mean_max_s >= 0 && std::isfinite(c.button_lag_mean_max_s),
+            "button_lag_mean_max_s must be >= 0");
+    require(std::isfinite(c.conversion_rate_hz) && c.conversion_rate_hz > 0,
+            "conversion_rate_hz must be > 0");
+    require(std::isfinite(c.lowpass_hz) && c.lowpass_hz > 0, "lowpass_hz must be > 0");
+    require(c.clock_error_max >= 0 && c.clock_error_max < 0.5,
+            "clock_error_max must be in [0, 0.5)");
+    require(c.substeps >= 1 && c.substeps <= 1000, "substeps must be in [1, 1000]");
+    require(c.bias_max_mg >= 0 && c.scale_error_max >= 0 && c.misalignment_max >= 0 &&
+                c.bias_walk_mg_sqrt_min >= 0,
+            "sensor error magnitudes must be >= 0");
+    if (c.fixed_attitude_deg) {
+        for (const double angle : *c.fixed_attitude_deg) {
+            require(std::isfinite(angle), "fixed_attitude_deg must be finite");
+        }
+    }
+    require(valid_range(m.distance_m, 0.0), "motion.distance_m must be 0 <= min <= max");
+    require(valid_range(m.duration_s, 1e-3) && m.duration_s.max <= 3600,
+            "motion.duration_s must be 1 ms <= min <= max <= 1 h");
+    require(m.duration_sigma_s >= 0 && std::isfinite(m.duration_mean_s),
+            "motion.duration_sigma_s must be >= 0");
+    require(valid_range(m.rest_before_s, 1e-3) && valid_range(m.rest_after_s, 1e-3) &&
+                m.rest_before_s.max <= 3600 && m.rest_after_s.max <= 3600,
+            "motion rest ranges must be 1 ms <= min <= max <= 1 h");
+    require(m.tilt_max_deg >= 0 && m.tilt_max_deg <= 80, "motion.tilt_max_deg must be in [0, 80]");
+    require(m.rotation_sigma_deg >= 0 && m.rotation_sigma_deg <= 45,
+            "motion.rotation_sigma_deg must be in [0, 45]");
+    require(m.shifted_profile_fraction >= 0 && m.shifted_profile_fraction <= 1,
+            "motion.shifted_profile_fraction must be in [0, 1]");
+    require(m.drift_sigma_deg_s >= 0 && m.drift_sigma_deg_s <= 10,
+            "motion.drift_sigma_deg_s must be in [0, 10]");
+    require(m.lift_sigma_m >= 0 && m.lift_sigma_m <= 0.1,
+            "motion.lift_sigma_m must be in [0, 0.1]");
+}
+
+/// Draws the cycle that follows `prev` (or the first one when prev is null).
+Cycle make_cycle(Engine& st, const SimConfig& config, const Cycle* prev) {
+    const MotionParams& m = st.motion;
+    Cycle c;
+    c.start_s = prev != nullptr ? prev->end_s : -kPreRollS;
+    c.base_rad = prev != nullptr ? attitude_at(*prev, prev->end_s) : st.reference_rad;
+    c.start_nav_m = prev != nullptr ? position_at(*prev, prev->end_s) : Vec3{};
+    c.has_stroke = !config.max_strokes || st.strokes_begun < *config.max_strokes;
+    if (!c.has_stroke) {
+        c.end_s = std::numeric_limits<double>::infinity();
+        return c;  // rest forever, with no drift so that the attitude stays bounded
+    }
+    ++st.strokes_begun;
+
+    // Every draw happens in a fixed order whatever the options, so that streams stay aligned.
+    Rng& rng = st.motion_rng;
+    const double duration = m.duration_sigma_s > 0
+                                ? std::clamp(rng.normal(m.duration_mean_s, m.duration_sigma_s),
+                                             m.duration_s.min,
+                                             m.duration_s.max)
+                                : rng.uniform(m.duration_s);
+    const double distance = rng.uniform(m.distance_m);
+    const double heading_nav = rng.uniform(0.0, 2.0 * kPi);
+    double rest_before = rng.uniform(m.rest_before_s);
+    double rest_after = rng.uniform(m.rest_after_s);
+    const bool shifted = rng.uniform() < m.shifted_profile_fraction;
+    const double offset = rng.uniform(-0.2, 0.2);
+    const double span = rng.uniform(0.6, 1.4);
+    Vec3 drift{};
+    Vec3 rotation{};
+    for (auto& w : drift) {
+        w = rng.normal() * m.drift_sigma_deg_s * kDegToRad;
+    }
+    for (auto& r : rotation) {
+        r = rng.normal() * m.rotation_sigma_deg * kDegToRad;
+    }
+    const double lift = rng.normal() * m.lift_sigma_m;
+
+    c.duration_s = duration;
+    c.lift_m = lift;
+    c.profile_offset = shifted ? offset : 0.0;
+    c.profile_span = shifted ? span : 1.0;
+    // A shifted rotation may begin before the onset or end after the motion: make the rests
+    // long enough that it completes inside this cycle, followed by some true rest.
+    rest_before =
+        std::max(rest_before, std::max(0.0, -c.profile_offset) * duration + kRotationSettleS);
+    rest_after = std::max(
+        rest_after,
+        std::max(0.0, c.profile_offset + c.profile_span - 1.0) * duration + kRotationSettleS);
+    const double rest_start = std::max(c.start_s, 0.0);
+    c.onset_s = rest_start + rest_before;
+    const double motion_end = c.onset_s + duration;
+    c.end_s = motion_end + rest_after;
+
+    if (!config.fixed_attitude_deg) {
+        c.drift_rad_s = drift;
+        c.rotation_rad = rotation;
+        for (std::size_t i = 0; i < 2; ++i) {  // roll and pitch revert; yaw wanders freely
+            const double end_error =
+                c.base_rad[i] + drift[i] * (c.end_s - c.start_s) - st.reference_rad[i];
+            c.rotation_rad[i] -= kTiltReversion * end_error;
+        }
+    }
+
+    // The Replica strokes run along the sensor's y axis: heading = yaw at onset + 90 deg.
+    const double yaw_on = attitude_at(c, c.onset_s)[2];
+    const double heading = m.along_body_y ? yaw_on + 0.5 * kPi : heading_nav;
+    c.step_nav_m = {distance * std::cos(heading), distance * std::sin(heading), 0.0};
+
+    // Button: per-subject mean lag plus scatter, clipped so that the press and release stay in
+    // the rest around this stroke and the button is held at mid-stroke.
+    Rng& brng = st.button_rng;
+    const double lag_press = brng.normal(st.subject.press_mean_s, config.button_lag_sigma_s);
+    const double lag_release = brng.normal(st.subject.release_mean_s, config.button_lag_sigma_s);
+    c.bounce_press_samples = 1 + static_cast<int>(brng.next_u64() % 3U);
+    c.bounce_release_samples = 1 + static_cast<int>(brng.next_u64() % 3U);
+    if (!config.button_bounce) {
+        c.bounce_press_samples = 0;
+        c.bounce_release_samples = 0;
+    }
+    const double margin = std::min(kButtonMarginSamples / config.sample_rate_hz,
+                                   0.25 * std::min(rest_before, rest_after));
+    c.press_s = c.onset_s +
+                std::clamp(lag_press, -(rest_before - margin), kButtonMaxInsideShare * duration);
+    c.release_s = motion_end +
+                  std::clamp(lag_release, -kButtonMaxInsideShare * duration, rest_after - margin);
+
+    TruthStroke& truth = c.truth;
+    truth.motion_start_s = c.onset_s;
+    truth.motion_end_s = motion_end;
+    truth.press_s = c.press_s;
+    truth.release_s = c.release_s;
+    // Reporting frame S: the navigation frame turned by -yaw at onset (the lift returns to 0).
+    const double cy = std::cos(yaw_on);
+    const double sy = std::sin(yaw_on);
+    truth.displacement_m = {cy * c.step_nav_m[0] + sy * c.step_nav_m[1],
+                            -sy * c.step_nav_m[0] + cy * c.step_nav_m[1],
+                            0.0};
+    truth.distance_m = std::hypot(truth.displacement_m[0], truth.displacement_m[1]);
+    truth.peak_lsb = peak_accel_mps2(c) / kG * config.counts_per_g;
+    return c;
+}
+
+void publish(Cycle& cycle, std::vector<TruthStroke>& strokes) {
+    if (cycle.has_stroke && !cycle.published) {
+        cycle.published = true;
+        strokes.push_back(cycle.truth);
+    }
+}
+
+/// Moves the current cycle forward until it contains t (t never goes back).
+void advance_to(Engine& st, const SimConfig& config, std::vector<TruthStroke>& strokes, double t) {
+    while (t >= st.cycle.end_s) {
+        publish(st.cycle, strokes);
+        Cycle next = make_cycle(st, config, &st.cycle);
+        st.cycle = std::move(next);
+    }
+}
+
+/// (I + S + M) f_B at time t, tremor included.
+Vec3 sensor_input(Engine& st,
+                  const SimConfig& config,
+                  std::vector<TruthStroke>& strokes,
+                  double t) {
+    advance_to(st, config, strokes, t);
+    const Cycle& cycle = st.cycle;
+    Vec3 accel = motion_accel_at(cycle, t);
+    const Subject& subject = st.subject;
+    if (subject.tremor_mps2 != 0.0) {
+        // A sin(w t + phase_i) = A (sin(w t) cos(phase_i) + cos(w t) sin(phase_i)).
+        const double arg = subject.tremor_rad_s * t;
+        const double s = std::sin(arg);
+        const double c = std::cos(arg);
+        for (std::size_t i = 0; i < 3; ++i) {
+            accel[i] +=
+                subject.tremor_mps2 * (s * subject.tremor_cos[i] + c * subject.tremor_sin[i]);
+        }
+    }
+    const Vec3 angles = attitude_at(cycle, t);
+    const Vec3 f = detail::specific_force_body(angles[0], angles[1], angles[2], accel);
+    const auto& gain = st.errors.gain;
+    return {gain[0][0] * f[0] + gain[0][1] * f[1] + gain[0][2] * f[2],
+            gain[1][0] * f[0] + gain[1][1] * f[1] + gain[1][2] * f[2],
+            gain[2][0] * f[0] + gain[2][1] * f[1] + gain[2][2] * f[2]};
+}
+
+/// Runs the sensor's conversion at conv.next_time_s: the low-pass across the interval (input
+/// evaluated at substeps points, first-order hold, exact discretisation), then noise and bias.
+void convert(Engine& st, const SimConfig& config, std::vector<TruthStroke>& strokes) {
+    Converter& conv = st.conv;
+    const double end = conv.next_time_s;
+    const double begin = end - conv.period_s;
+    for (int k = 1; k <= conv.substeps; ++k) {
+        const double t = k == conv.substeps
+                             ? end
+                             : begin + conv.period_s * static_cast<double>(k) / conv.substeps;
+        const Vec3 u = sensor_input(st, config, strokes, t);
+        for (std::size_t i = 0; i < 3; ++i) {
+            // y(h) = a y0 + u1 - a u0 - (u1 - u0) tau (1 - a) / h for a linear input ramp.
+            conv.filtered[i] = conv.lp_decay * conv.filtered[i] + u[i] -
+                               conv.lp_decay * conv.input_prev[i] -
+                               (u[i] - conv.input_prev[i]) * conv.lp_ramp;
+        }
+        conv.input_prev = u;
+    }
+    if (conv.noise_innovation_mps2 > 0.0) {
+        for (auto& n : conv.noise) {
+            n = conv.noise_rho * n + conv.noise_innovation_mps2 * st.noise_rng.normal();
+        }
+    }
+    if (config.sensor_errors && st.errors.walk_step_mps2 > 0.0) {
+        for (auto& w : conv.walk) {
+            w += st.errors.walk_step_mps2 * st.sensor_rng.normal();
+        }
+    }
+    for (std::size_t i = 0; i < 3; ++i) {
+        conv.output[i] = conv.filtered[i] + conv.noise[i] + conv.walk[i] + st.errors.bias_mps2[i];
+    }
+    conv.next_time_s += conv.period_s;
+}
+
+std::uint8_t button_at(const Cycle& cycle, double t, double rate_hz) noexcept {
+    if (!cycle.has_stroke || t < cycle.press_s) {
+        return 0;
+    }
+    // Bounce: for 2n samples after an edge, every other sample reads the previous state.
+    const auto chatters = [&](double edge, int samples) {
+        if (samples <= 0) {
+            return false;
+        }
+        const double since = std::floor((t - edge) * rate_hz);
+        return since < 2.0 * samples && std::fmod(since, 2.0) == 1.0;
+    };
+    if (t < cycle.release_s) {
+        return chatters(cycle.press_s, cycle.bounce_press_samples) ? 0 : 1;
+    }
+    return chatters(cycle.release_s, cycle.bounce_release_samples) ? 1 : 0;
+}
+
+}  // namespace
+
+StrokeSimulator::StrokeSimulator(const SimConfig& config)
+    : config_(config)
+    , state_(std::make_unique<State>()) {
+    State& st = *state_;
+    st.motion = config.motion ? *config.motion : preset_motion(config.preset);
+    validate(config_, st.motion);
+    const std::uint64_t seed = config.seed;
+    Rng subject_rng(seed, kStreamSubject);
+    st.motion_rng = Rng(seed, kStreamMotion);
+    st.button_rng = Rng(seed, kStreamButton);
+    st.sensor_rng = Rng(seed, kStreamSensor);
+    st.noise_rng = Rng(seed, kStreamNoise);
+
+    // The subject: initial attitude, tremor, button habits.
+    const double tilt = st.motion.tilt_max_deg * kDegToRad;
+    st.reference_rad = {subject_rng.uniform(-tilt, tilt),
+                        subject_rng.uniform(-tilt, tilt),
+                        subject_rng.uniform(-kPi, kPi)};
+    if (config.fixed_attitude_deg) {
+        for (std::size_t i = 0; i < 3; ++i) {
+            st.reference_rad[i] = (*config.fixed_attitude_deg)[i] * kDegToRad;
+        }
+    }
+    const double tremor_min_mg = std::min(1.5, config.tremor_max_mg);
+    st.subject.tremor_mps2 = subject_rng.uniform(tremor_min_mg, config.tremor_max_mg) * kMgToMps2;
+    st.subject.tremor_rad_s = 2.0 * kPi * subject_rng.uniform(6.0, 12.0);
+    for (std::size_t i = 0; i < 3; ++i) {
+        const double phase = subject_rng.uniform(0.0, 2.0 * kPi);
+        st.subject.tremor_cos[i] = std::cos(phase);
+        st.subject.tremor_sin[i] = std::sin(phase);
+    }
+    const double lag_max = config.button_lag_mean_max_s;
+    st.subject.press_mean_s = subject_rng.uniform(-lag_max, lag_max);
+    st.subject.release_mean_s = subject_rng.uniform(-lag_max, lag_max);
+
+    // The sensor: clock, then its errors (drawn even when unused, to keep the stream aligned).
+    Rng& srng = st.sensor_rng;
+    const double clock_error = srng.uniform(-config.clock_error_max, config.clock_error_max);
+    const double phase = srng.uniform();
+    std::array<Vec3, 3> gain{};
+    for (std::size_t i = 0; i < 3; ++i) {
+        for (std::size_t j = 0; j < 3; ++j) {
+            gain[i][j] = i == j
+                             ? 1.0 + srng.uniform(-config.scale_error_max, config.scale_error_max)
+                             : srng.uniform(-config.misalignment_max, config.misalignment_max);
+        }
+    }
+    Vec3 bias{};
+    for (auto& b : bias) {
+        b = srng.uniform(-config.bias_max_mg, config.bias_max_mg) * kMgToMps2;
+    }
+    if (config.sensor_errors) {
+        st.errors.gain = gain;
+        st.errors.bias_mps2 = bias;
+    }
+
+    Converter& conv = st.conv;
+    conv.period_s = 1.0 / (config.conversion_rate_hz * (1.0 + clock_error));
+    conv.substeps = config.substeps;
+    const double tau_s = 1.0 / (2.0 * kPi * config.lowpass_hz);
+    const double sub_s = conv.period_s / config.substeps;
+    conv.lp_decay = std::exp(-sub_s / tau_s);
+    conv.lp_ramp = tau_s * (1.0 - conv.lp_decay) / sub_s;
+    // White noise of one-sided density n_d through the first-order low-pass has variance
+    // n_d^2 (pi / 2) f_c; sampled every period it is an AR(1) process.
+    const double noise_sigma =
+        config.noise_density_ug * kUgToMps2 * std::sqrt(0.5 * kPi * config.lowpass_hz);
+    conv.noise_rho = std::exp(-conv.period_s / tau_s);
+    conv.noise_innovation_mps2 = noise_sigma * std::sqrt(1.0 - conv.noise_rho * conv.noise_rho);
+    st.errors.walk_step_mps2 =
+        config.bias_walk_mg_sqrt_min * kMgToMps2 * std::sqrt(conv.period_s / 60.0);
+
+    st.cycle = make_cycle(st, config_, nullptr);
+    // The first conversion falls in (-period, 0]; the filter starts settled one period earlier.
+    conv.next_time_s = -phase * conv.period_s;
+    conv.input_prev = sensor_input(st, config_, strokes_, conv.next_time_s - conv.period_s);
+    conv.filtered = conv.input_prev;
+    if (noise_sigma > 0.0) {
+        for (auto& n : conv.noise) {
+            n = noise_sigma * st.noise_rng.normal();
+        }
+    }
+}
+
+StrokeSimulator::StrokeSimulator(const StrokeSimulator& other)
+    : config_(other.config_)
+    , index_(other.index_)
+    , strokes_(other.strokes_)
+    , state_(other.state_ ? std::make_unique<State>(*other.state_) : nullptr) {}
+
+StrokeSimulator& StrokeSimulator::operator=(const StrokeSimulator& other) {
+    if (this != &other) {
+        StrokeSimulator copy(other);
+        *this = std::move(copy);
+    }
+    return *this;
+}
+
+StrokeSimulator::StrokeSimulator(StrokeSimulator&& other) noexcept = default;
+StrokeSimulator& StrokeSimulator::operator=(StrokeSimulator&& other) noexcept = default;
+StrokeSimulator::~StrokeSimulator() = default;
+
+const MotionParams& StrokeSimulator::motion() const noexcept {
+    return state_->motion;
+}
+
+SimSample StrokeSimulator::next() noexcept {
+    State& st = *state_;
+    const double t = static_cast<double>(index_) / config_.sample_rate_hz;
+    // The host poll takes the latest finished conversion.
+    while (st.conv.next_time_s <= t) {
+        convert(st, config_, strokes_);
+    }
+    advance_to(st, config_, strokes_, t);
+    if (t >= st.cycle.onset_s) {
+        publish(st.cycle, strokes_);
+    }
+
+    SimSample sample;
+    for (std::size_t i = 0; i < 3; ++i) {
+        const double counts =
+            std::clamp(st.conv.output[i] / kG * config_.counts_per_g, -128.0, 127.0);
+        sample.counts[i] = static_cast<std::int16_t>(std::round(counts));
+    }
+    sample.buttons = button_at(st.cycle, t, config_.sample_rate_hz);
+    st.last_time_s = t;
+    st.has_sample = true;
+    ++index_;
+    return sample;
+}
+
+SimProbe StrokeSimulator::probe() const noexcept {
+    SimProbe p;
+    const State& st = *state_;
+    if (!st.has_sample) {
+        return p;
+    }
+    p.time_s = st.last_time_s;
+    p.sensor_output_mps2 = st.conv.output;
+    p.attitude_rad = attitude_at(st.cycle, st.last_time_s);
+    p.position_nav_m = position_at(st.cycle, st.last_time_s);
+    return p;
+}
+
+}  // namespace zstar::sim

@@ -1,0 +1,76 @@
+# Test suites: unit (per library), integration (real ptys), replay (captures vs golden), usb (umockdev).
+include(GoogleTest)
+
+# Where the optional cross-checks find ../shared (datasets, zfake.py). Tests skip when absent.
+set(ZSTAR_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "shared/ folder for cross-checks")
+
+add_library(zstar_test_support STATIC
+  support/frames.cpp
+  support/scripted_byte_stream.cpp
+  support/test_util.cpp
+)
+target_include_directories(zstar_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(zstar_test_support PUBLIC zstar::driver GTest::gmock)
+target_compile_definitions(zstar_test_support PUBLIC
+  ZSTAR_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  ZSTAR_SHARED_DIR="${ZSTAR_SHARED_DIR}")
+zstar_target_warnings(zstar_test_support)
+
+function(zstar_add_test_suite name label)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE zstar_test_support GTest::gtest_main)
+  zstar_target_warnings(${name})
+  gtest_discover_tests(${name} PROPERTIES LABELS ${label} TIMEOUT 120 DISCOVERY_TIMEOUT 30)
+endfunction()
+
+zstar_add_test_suite(zstar_driver_tests unit
+  unit/driver/capture_test.cpp
+  unit/driver/commands_test.cpp
+  unit/driver/framer_test.cpp
+  unit/driver/protocol_test.cpp
+  unit/driver/receiver_scripted_test.cpp
+  unit/driver/timestamp_test.cpp
+)
+
+zstar_add_test_suite(zstar_sim_fake_tests unit
+  unit/sim/stroke_simulator_test.cpp
+  unit/fake/stick_emulator_test.cpp
+)
+target_link_libraries(zstar_sim_fake_tests PRIVATE zstar::sim zstar::fake)
+
+zstar_add_test_suite(zstar_integration_tests integration
+  integration/pty_stick_test.cpp
+  integration/receiver_pty_test.cpp
+  integration/zfake_interop_test.cpp
+)
+target_link_libraries(zstar_integration_tests PRIVATE zstar::fake zstar::sim)
+target_compile_definitions(zstar_integration_tests PRIVATE
+  ZSTAR_FAKE_EXE="$<TARGET_FILE:zstar-fake>" ZSTAR_DUMP_EXE="$<TARGET_FILE:zstar-dump>")
+add_dependencies(zstar_integration_tests zstar-fake zstar-dump)
+
+zstar_add_test_suite(zstar_replay_tests replay
+  replay/golden_test.cpp
+  replay/datasets_test.cpp
+)
+target_link_libraries(zstar_replay_tests PRIVATE zstar::fake)
+
+# USB discovery runs inside a umockdev test bed (an emulated sysfs + usbfs), via its LD_PRELOAD
+# wrapper; it is skipped with a message when umockdev is not installed.
+if(ZSTAR_WITH_LIBUSB)
+  pkg_check_modules(umockdev IMPORTED_TARGET umockdev-1.0)
+  find_program(ZSTAR_UMOCKDEV_WRAPPER umockdev-wrapper)
+  if(umockdev_FOUND AND ZSTAR_UMOCKDEV_WRAPPER)
+    add_executable(zstar_usb_tests unit/driver/usb_locator_test.cpp)
+    target_link_libraries(zstar_usb_tests PRIVATE zstar_test_support GTest::gtest_main
+                          PkgConfig::umockdev)
+    zstar_target_warnings(zstar_usb_tests)
+    add_test(NAME zstar_usb_tests COMMAND ${ZSTAR_UMOCKDEV_WRAPPER} $<TARGET_FILE:zstar_usb_tests>)
+    set_tests_properties(zstar_usb_tests PROPERTIES LABELS unit TIMEOUT 120)
+  else()
+    message(WARNING "umockdev not found: USB discovery tests are not built (apt-get install umockdev libumockdev-dev)")
+  endif()
+endif()
+
+if(ZSTAR_FUZZ)
+  add_subdirectory(fuzz)
+endif()

@@ -1,0 +1,38 @@
+# libFuzzer target for the receiver byte parser (Framer + TimestampUnwrapper). Clang only.
+# The parser sources are compiled into the fuzzer itself so that they carry coverage
+# instrumentation; zstar::driver (Boost, spdlog, libusb) is not needed.
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(STATUS "ZSTAR_FUZZ: compiler is ${CMAKE_CXX_COMPILER_ID}, not Clang; fuzz targets skipped")
+  return()
+endif()
+
+set(_zstar_fuzz_flags -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+
+add_executable(zstar_framer_fuzz
+  framer_fuzz.cpp
+  ${PROJECT_SOURCE_DIR}/driver/src/framer.cpp
+  ${PROJECT_SOURCE_DIR}/driver/src/timestamp.cpp
+)
+target_include_directories(zstar_framer_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/driver/include)
+target_compile_options(zstar_framer_fuzz PRIVATE ${_zstar_fuzz_flags})
+target_link_options(zstar_framer_fuzz PRIVATE ${_zstar_fuzz_flags})
+zstar_target_warnings(zstar_framer_fuzz)
+
+# ctest: replay the committed seed corpus (every regression input stays there), then a short
+# bounded fuzz run. New inputs go to a scratch directory in the build tree, never to the sources.
+set(_zstar_fuzz_corpus ${CMAKE_CURRENT_SOURCE_DIR}/corpus)
+set(_zstar_fuzz_work ${CMAKE_CURRENT_BINARY_DIR}/corpus-work)
+file(MAKE_DIRECTORY ${_zstar_fuzz_work})
+set(ZSTAR_FUZZ_SECONDS 20 CACHE STRING "Duration of the bounded fuzz run in ctest")
+
+add_test(NAME zstar_framer_fuzz_corpus
+  COMMAND zstar_framer_fuzz -runs=0 -timeout=1 -rss_limit_mb=256
+          -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/ ${_zstar_fuzz_corpus})
+add_test(NAME zstar_framer_fuzz_bounded
+  COMMAND zstar_framer_fuzz -max_total_time=${ZSTAR_FUZZ_SECONDS} -timeout=1 -rss_limit_mb=256
+          -max_len=4096 -dict=${CMAKE_CURRENT_SOURCE_DIR}/framer.dict
+          -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/
+          ${_zstar_fuzz_work} ${_zstar_fuzz_corpus})
+set_tests_properties(zstar_framer_fuzz_corpus PROPERTIES LABELS fuzz TIMEOUT 120)
+set_tests_properties(zstar_framer_fuzz_bounded PROPERTIES LABELS fuzz TIMEOUT 300)

@@ -1,0 +1,40 @@
+// Small helpers shared by the test suites: deadline waits, temporary directories.
+#pragma once
+
+#include <chrono>
+#include <filesystem>
+#include <functional>
+#include <string>
+
+#include "zstar/driver/asio.hpp"
+
+namespace zstar::test {
+
+/// Runs `io` until `predicate` holds or `timeout` passes; returns the predicate's last value.
+/// Never sleeps a fixed time: it only waits for handlers.
+bool run_until(boost::asio::io_context& io, const std::function<bool()>& predicate,
+               std::chrono::milliseconds timeout);
+
+/// Polls `predicate` (for state owned by other threads) every millisecond until it holds.
+bool wait_until(const std::function<bool()>& predicate, std::chrono::milliseconds timeout);
+
+/// A fresh directory under $TMPDIR, removed with its contents on destruction.
+class TempDir {
+public:
+    TempDir();
+    ~TempDir();
+    TempDir(const TempDir&) = delete;
+    TempDir& operator=(const TempDir&) = delete;
+    [[nodiscard]] const std::filesystem::path& path() const noexcept { return path_; }
+    [[nodiscard]] std::string file(const std::string& name) const { return (path_ / name).string(); }
+
+private:
+    std::filesystem::path path_;
+};
+
+/// Path of shared/ (cross-checks), or empty if it is not there.
+std::string shared_dir();
+/// Path of tests/data.
+std::string test_data_dir();
+
+}  // namespace zstar::test

@@ -1,0 +1,208 @@
+// Receiver over a ScriptedByteStream: deterministic chunking, disconnects, back-off, recording.
+#include "zstar/driver/receiver.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "frames.hpp"
+#include "scripted_byte_stream.hpp"
+#include "test_util.hpp"
+#include "zstar/driver/error.hpp"
+
+namespace zstar::driver {
+namespace {
+
+using namespace std::chrono_literals;
+using test::ScriptedByteStream;
+
+/// Answers the start-up commands like the stick (8-bit, sensor 0 connected).
+std::vector<std::uint8_t> mini_stick(std::span<const std::uint8_t> in) {
+    std::vector<std::uint8_t> out;
+    for (std::size_t i = 0; i < in.size(); ++i) {
+        switch (in[i]) {
+            case 'R':
+                out.push_back('N');
+                break;
+            case 'C':
+                out.push_back('c');
+                break;
+            case 'n':
+                out.insert(out.end(), {0x00, 0x00, 0x01});
+                break;
+            case 'N':
+                out.push_back('n');
+                out.push_back(i + 1 < in.size() ? in[++i] : 0);
+                break;
+            case 'W':
+                out.insert(out.end(), {0x02, 0x01, 0x00, 0x03, 0x00});
+                break;
+            case 'K':
+                out.insert(out.end(), {'X', 0x00, 0x3F, 'Y', 0x00, 0x3F, 'Z', 0x00, 0x3F});
+                break;
+            case 'X':
+                out.insert(out.end(), {'x', 0x00, 0x01});
+                i += 2;
+                break;
+            default:
+                break;
+        }
+    }
+    return out;
+}
+
+struct Counter final : ReceiverListener {
+    std::size_t samples = 0;
+    std::size_t connects = 0;
+    std::size_t disconnects = 0;
+    std::vector<LinkState> states;
+    void on_state(LinkState s, std::string_view) override { states.push_back(s); }
+    void on_sensor(const SensorInfo&) override {}
+    void on_sample(const Sample&) override { ++samples; }
+    void on_gap(const Gap&) override {}
+    void on_connected(const std::string&) override { ++connects; }
+    void on_disconnected(const std::error_code&, std::string_view) override { ++disconnects; }
+};
+
+class ReceiverScriptedTest : public ::testing::Test {
+protected:
+    void SetUp() override {
+        options_.protocol.drain_after_stop = 5ms;
+        options_.backoff_initial = 20ms;
+        options_.backoff_max = 80ms;
+        options_.watch_path = false;
+    }
+    void make() {
+        receiver_ = std::make_unique<Receiver>(io_.get_executor(),
+                                               std::make_unique<PathLocator>("/dev/null"),
+                                               options_, listener_);
+        receiver_->set_stream_opener([this](const std::string&, std::error_code& ec)
+                                         -> std::unique_ptr<ByteStream> {
+            ++opens_;
+            if (fail_opens_ > 0) {
+                --fail_opens_;
+                ec = std::make_error_code(std::errc::no_such_file_or_directory);
+                return nullptr;
+            }
+            auto stream = std::make_unique<ScriptedByteStream>(io_.get_executor());
+            stream->set_max_read(max_read_);
+            stream->set_responder([this](std::span<const std::uint8_t> in) {
+                auto out = mini_stick(in);
+                if (std::find(in.begin(), in.end(), 'X') != in.end()) {
+                    for (int k = 0; k < frames_per_session_; ++k) {
+                        const auto f = test::rest_frame(static_cast<std::uint32_t>(0x100000 + 8333 * k));
+                        out.insert(out.end(), f.begin(), f.end());
+                    }
+                }
+                return out;
+            });
+            current_ = stream.get();
+            return stream;
+        });
+    }
+
+    boost::asio::io_context io_;
+    ReceiverOptions options_;
+    Counter listener_;
+    std::unique_ptr<Receiver> receiver_;
+    ScriptedByteStream* current_ = nullptr;
+    int opens_ = 0;
+    int fail_opens_ = 0;
+    int frames_per_session_ = 10;
+    std::size_t max_read_ = 4096;
+};
+
+TEST_F(ReceiverScriptedTest, StreamsSamplesThroughTheSession) {
+    make();
+    receiver_->start();
+    ASSERT_TRUE(test::run_until(io_, [&] { return listener_.samples >= 40; }, 3s));
+    EXPECT_EQ(receiver_->state(), LinkState::Streaming);
+    EXPECT_EQ(receiver_->framer_stats().bytes_discarded, 0U);
+    const std::string written(current_->written().begin(), current_->written().end());
+    EXPECT_EQ(written, std::string("xRCnN\x00WKX\x00\x01", 11));
+    EXPECT_EQ(current_->discards(), 1U);  // input flushed once after the drain
+}
+
+TEST_F(ReceiverScriptedTest, OneByteReadsDecodeTheSame) {
+    max_read_ = 1;
+    make();
+    receiver_->start();
+    ASSERT_TRUE(test::run_until(io_, [&] { return listener_.samples >= 40; }, 5s));
+    EXPECT_EQ(receiver_->framer_stats().bytes_discarded, 0U);
+    EXPECT_EQ(receiver_->protocol_stats().timeouts, 0U);
+}
+
+TEST_F(ReceiverScriptedTest, EndOfFileMidFrameReconnectsAndStreamsAgain) {
+    make();
+    receiver_->start();
+    ASSERT_TRUE(test::run_until(io_, [&] { return listener_.samples >= 40; }, 3s));
+    current_->push("[10000080FF");
+    current_->push_error(make_error_code(Errc::Disconnected));
+    ASSERT_TRUE(test::run_until(io_, [&] { return listener_.samples >= 80; }, 3s));
+    EXPECT_EQ(listener_.connects, 2U);
+    EXPECT_EQ(listener_.disconnects, 1U);
+    EXPECT_EQ(receiver_->stats().disconnects, 1U);
+}
+
+TEST_F(ReceiverScriptedTest, OpenFailuresBackOffAndRecover) {
+    fail_opens_ = 4;
+    make();
+    const auto t0 = std::chrono::steady_clock::now();
+    receiver_->start();
+    ASSERT_TRUE(test::run_until(io_, [&] { return listener_.samples >= 40; }, 3s));
+    const auto elapsed = std::chrono::steady_clock::now() - t0;
+    EXPECT_EQ(opens_, 5);
+    // 20 + 40 + 80 + 80 ms of back-off at least.
+    EXPECT_GE(elapsed, 220ms);
+    EXPECT_EQ(receiver_->stats().open_attempts, 5U);
+}
+
+TEST_F(ReceiverScriptedTest, AbsentDeviceDoesNotSpin) {
+    fail_opens_ = 1000000;
+    options_.backoff_max = 200ms;
+    make();
+    receiver_->start();
+    test::run_until(io_, [] { return false; }, 1000ms);
+    // 20, 40, 80, 160, 200, 200, 200 ms ... about 8 attempts in a second, never hundreds.
+    EXPECT_LE(receiver_->stats().open_attempts, 10U);
+    EXPECT_LE(receiver_->stats().wakeups, 12U);
+    EXPECT_EQ(receiver_->state(), LinkState::Absent);
+}
+
+TEST_F(ReceiverScriptedTest, StopDuringAReadIsClean) {
+    frames_per_session_ = 1;
+    make();
+    receiver_->start();
+    ASSERT_TRUE(test::run_until(io_, [&] { return listener_.samples >= 4; }, 3s));
+    receiver_->stop();
+    const auto samples = listener_.samples;
+    io_.restart();
+    io_.run_for(50ms);
+    EXPECT_EQ(listener_.samples, samples);
+    EXPECT_EQ(receiver_->state(), LinkState::Stopped);
+}
+
+TEST_F(ReceiverScriptedTest, RecordsBothDirectionsToACapture) {
+    test::TempDir dir;
+    options_.record_path = dir.file("session.cap");
+    make();
+    receiver_->start();
+    ASSERT_TRUE(test::run_until(io_, [&] { return listener_.samples >= 40; }, 3s));
+    receiver_->stop();
+    const Capture cap = Capture::load(options_.record_path);
+    EXPECT_FALSE(cap.raw);
+    std::string tx;
+    std::string rx;
+    for (const auto& r : cap.records) {
+        auto& target = r.direction == Direction::ToDevice ? tx : rx;
+        for (auto b : r.bytes) {
+            target.push_back(static_cast<char>(b));
+        }
+    }
+    EXPECT_EQ(tx, std::string("xRCnN\x00WKX\x00\x01", 11));
+    EXPECT_NE(rx.find(test::rest_frame(0x100000)), std::string::npos);
+    EXPECT_EQ(cap.metadata.at("mode"), "8-bit");
+}
+
+}  // namespace
+}  // namespace zstar::driver
