@@ -1,6 +1,7 @@
 // CaptureDecoder: replays the host/device conversation of a capture through framer + decoder.
 #include "zstar/driver/capture_decoder.hpp"
 
+#include <algorithm>
 #include <variant>
 
 #include "zstar/driver/commands.hpp"
@@ -104,7 +105,15 @@ void CaptureDecoder::on_host_bytes(std::span<const std::uint8_t> bytes) {
 }
 
 void CaptureDecoder::on_device_bytes(std::span<const std::uint8_t> bytes, SampleSink& sink) {
-    framer_.feed(bytes);
+    // Feed in read-sized pieces, as the live session does: the framer bounds its buffer.
+    constexpr std::size_t kChunk = 4096;
+    for (std::size_t at = 0; at < bytes.size(); at += kChunk) {
+        framer_.feed(bytes.subspan(at, std::min(kChunk, bytes.size() - at)));
+        drain(sink);
+    }
+}
+
+void CaptureDecoder::drain(SampleSink& sink) {
     while (auto frame = framer_.next()) {
         if (const auto* burst = std::get_if<BurstFrame>(&*frame)) {
             if (!streaming_) {

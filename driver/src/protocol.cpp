@@ -132,8 +132,11 @@ void ReceiverProtocol::on_bytes(std::span<const std::uint8_t> bytes, Clock::time
         } else if (const auto* reply = std::get_if<Reply>(&*frame)) {
             handle_reply(*reply, now);
         } else if (const auto* async = std::get_if<AsyncAnswer>(&*frame)) {
-            ++stats_.async_answers;
-            listener_.on_async(*async);
+            // Only answers in the inferred layout mean anything; the framer counts the rest.
+            if (async->parsed) {
+                ++stats_.async_answers;
+                listener_.on_async(*async);
+            }
         }
         // TextReply: only `I` produces text and the session does not send it.
     }

@@ -1147,6 +1147,14 @@ TEST(FramerTest, ZeroLengthReplyCompletesWithoutInput) {
     EXPECT_FALSE(framer.reply_pending());
 }
 
+TEST(FramerTest, ZeroLengthTextCompletesWithoutInput) {
+    Framer framer;
+    framer.expect_reply(ReplySpec::free_text(0));
+    EXPECT_EQ(drain(framer), std::vector<std::string>{"T ''"});
+    EXPECT_FALSE(framer.reply_pending());
+    EXPECT_EQ(framer.stats().texts, 1U);
+}
+
 TEST(FramerTest, ClampsReplyLengthToLongestReply) {
     Framer framer;
     framer.expect_reply(ReplySpec::with_lead(40, {'v'}));

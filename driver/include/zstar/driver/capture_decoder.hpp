@@ -34,6 +34,8 @@ public:
     [[nodiscard]] bool mode16() const noexcept { return config_.mode16; }
 
 private:
+    void drain(SampleSink& sink);
+
     ReceiverConfig config_;
     Framer framer_;
     SampleDecoder decoder_;
