@@ -41,7 +41,7 @@ deps() {
 configure_build() {
     local dir=$1
     shift
-    cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DZSTAR_WERROR=ON "$@" >/dev/null
+    cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo "$@" >/dev/null
     cmake --build "$dir" -j "$JOBS"
 }
 
@@ -54,24 +54,25 @@ fuzz_smoke() {
 case "${1:-}" in
     demo)
         deps
-        configure_build "$BUILD_DIR"
+        configure_build "$BUILD_DIR" -DZSTAR_WERROR=ON
         "$BUILD_DIR/tools/zstar-dump" --simulate --duration "${DURATION:-10}" --every 12
         ;;
     test)
         deps
-        configure_build "$BUILD_DIR"
+        configure_build "$BUILD_DIR" -DZSTAR_WERROR=ON
         ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" -LE fuzz
         fuzz_smoke
         ;;
     asan)
         deps
+        # No -Werror here: GCC warns differently with sanitizer instrumentation.
         configure_build "$BUILD_DIR-asan" -DZSTAR_SANITIZE=address,undefined
         ASAN_OPTIONS=halt_on_error=1:detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
             ctest --test-dir "$BUILD_DIR-asan" --output-on-failure -j "$JOBS" -LE fuzz
         ;;
     build)
         deps
-        configure_build "$BUILD_DIR"
+        configure_build "$BUILD_DIR" -DZSTAR_WERROR=ON
         ;;
     *)
         sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'

@@ -220,7 +220,7 @@ void ReceiverProtocol::handle_reply(const Reply& reply, Clock::time_point now) {
 }
 
 void ReceiverProtocol::next_sensor_step(Clock::time_point now) {
-    while (sensor_cursor_ < 16 && ((stream_mask_ >> sensor_cursor_) & 1U) == 0) {
+    while (sensor_cursor_ < 16 && ((static_cast<unsigned>(stream_mask_) >> sensor_cursor_) & 1U) == 0) {
         ++sensor_cursor_;
     }
     if (sensor_cursor_ < 16) {
@@ -249,7 +249,7 @@ void ReceiverProtocol::handle_frame(const BurstFrame& frame, Clock::time_point n
     if (step_ != Step::StartBurst && step_ != Step::Streaming && step_ != Step::Keepalive) {
         return;  // frames queued before the stop, or while polling: not this session's data
     }
-    if (((stream_mask_ >> frame.sensor) & 1U) == 0) {
+    if (((static_cast<unsigned>(stream_mask_) >> frame.sensor) & 1U) == 0) {
         ++stats_.unexpected_sensor_frames;
         return;
     }
@@ -269,7 +269,7 @@ void ReceiverProtocol::poll_next(Clock::time_point now) {
     unsigned next = sensor_cursor_;
     for (unsigned tries = 0; tries < 16; ++tries) {
         next = (next + 1) % 16;
-        if (((stream_mask_ >> next) & 1U) != 0) {
+        if (((static_cast<unsigned>(stream_mask_) >> next) & 1U) != 0) {
             break;
         }
     }
