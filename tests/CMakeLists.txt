@@ -32,6 +32,30 @@ zstar_add_test_suite(zstar_driver_tests unit
   unit/driver/timestamp_test.cpp
 )
 
+zstar_add_test_suite(zstar_core_tests unit
+  unit/core/attitude_test.cpp
+  unit/core/calibration_test.cpp
+  unit/core/default_method_test.cpp
+  unit/core/fir_filter_test.cpp
+  unit/core/integrator_test.cpp
+  unit/core/pipeline_test.cpp
+  unit/core/thesis_method_test.cpp
+)
+target_link_libraries(zstar_core_tests PRIVATE zstar::core)
+
+# Property tests of the pipeline over the C++ stroke simulator (core + sim only).
+zstar_add_test_suite(zstar_core_property_tests unit unit/core/pipeline_property_test.cpp)
+target_link_libraries(zstar_core_property_tests PRIVATE zstar::core zstar::sim)
+
+zstar_add_test_suite(zstar_proto_tests unit unit/proto/codec_test.cpp)
+target_link_libraries(zstar_proto_tests PRIVATE zstar::proto)
+
+zstar_add_test_suite(zstar_daemon_tests unit
+  unit/daemon/adapters_test.cpp
+  unit/daemon/config_test.cpp
+)
+target_link_libraries(zstar_daemon_tests PRIVATE zstar::daemon_lib)
+
 zstar_add_test_suite(zstar_sim_fake_tests unit
   unit/sim/stroke_simulator_test.cpp
   unit/fake/stick_emulator_test.cpp
@@ -66,6 +90,10 @@ if(ZSTAR_WITH_LIBUSB)
     zstar_target_warnings(zstar_usb_tests)
     add_test(NAME zstar_usb_tests COMMAND ${ZSTAR_UMOCKDEV_WRAPPER} $<TARGET_FILE:zstar_usb_tests>)
     set_tests_properties(zstar_usb_tests PROPERTIES LABELS unit TIMEOUT 120)
+    if(ZSTAR_SANITIZE MATCHES "address")
+      # umockdev's LD_PRELOAD library comes before the ASan runtime; that order is harmless here.
+      set_tests_properties(zstar_usb_tests PROPERTIES ENVIRONMENT "ASAN_OPTIONS=verify_asan_link_order=0:halt_on_error=1")
+    endif()
   else()
     message(WARNING "umockdev not found: USB discovery tests are not built (apt-get install umockdev libumockdev-dev)")
   endif()

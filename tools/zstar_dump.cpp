@@ -44,24 +44,41 @@ struct Options {
 /// Prints samples (every Nth) and every event; tracks the stroke button for a readable trace.
 class Printer final : public driver::ReceiverListener {
 public:
-    Printer(unsigned every, bool quiet) : every_(every == 0 ? 1 : every), quiet_(quiet) {}
+    Printer(unsigned every, bool quiet)
+        : every_(every == 0 ? 1 : every)
+        , quiet_(quiet) {}
 
     void on_state(driver::LinkState state, std::string_view reason) override {
-        std::printf("# link %s (%.*s)\n", std::string(driver::to_string(state)).c_str(),
-                    static_cast<int>(reason.size()), reason.data());
+        std::printf("# link %s (%.*s)\n",
+                    std::string(driver::to_string(state)).c_str(),
+                    static_cast<int>(reason.size()),
+                    reason.data());
         std::fflush(stdout);
     }
-    void on_connected(const std::string& path) override { std::printf("# opened %s\n", path.c_str()); }
+    void on_connected(const std::string& path) override {
+        std::printf("# opened %s\n", path.c_str());
+    }
     void on_disconnected(const std::error_code& ec, std::string_view reason) override {
-        std::printf("# disconnected: %.*s (%s)\n", static_cast<int>(reason.size()), reason.data(),
+        std::printf("# disconnected: %.*s (%s)\n",
+                    static_cast<int>(reason.size()),
+                    reason.data(),
                     ec.message().c_str());
     }
     void on_sensor(const driver::SensorInfo& info) override {
         const auto& c = info.calibration;
         std::printf("# sensor %u: id %02X %02X %02X %02X %02X, K 0g [%d %d %d] 1g [%d %d %d]%s\n",
-                    info.index, info.identification[0], info.identification[1],
-                    info.identification[2], info.identification[3], info.identification[4],
-                    c.zero_g[0], c.zero_g[1], c.zero_g[2], c.one_g[0], c.one_g[1], c.one_g[2],
+                    info.index,
+                    info.identification[0],
+                    info.identification[1],
+                    info.identification[2],
+                    info.identification[3],
+                    info.identification[4],
+                    c.zero_g[0],
+                    c.zero_g[1],
+                    c.zero_g[2],
+                    c.one_g[0],
+                    c.one_g[1],
+                    c.one_g[2],
                     c.from_device ? "" : " (default)");
     }
     void on_sample(const driver::Sample& s) override {
@@ -70,19 +87,32 @@ public:
         const bool pressed = (s.buttons & 1U) != 0;
         if (pressed != pressed_[s.sensor & 15U]) {
             pressed_[s.sensor & 15U] = pressed;
-            std::printf("# sensor %u button 1 %s at t=%.3f s\n", s.sensor, pressed ? "down" : "up", t);
+            std::printf(
+                "# sensor %u button 1 %s at t=%.3f s\n", s.sensor, pressed ? "down" : "up", t);
         }
         if (quiet_ || s.seq % every_ != 0) {
             return;
         }
-        std::printf("S%-2u seq %7llu t %9.4f  counts %4d %4d %4d  g %+7.3f %+7.3f %+7.3f  buttons %u%u%u\n",
-                    s.sensor, static_cast<unsigned long long>(s.seq), t, s.counts[0], s.counts[1],
-                    s.counts[2], s.accel_g[0], s.accel_g[1], s.accel_g[2], s.buttons & 1U,
-                    (s.buttons >> 1U) & 1U, (s.buttons >> 2U) & 1U);
+        std::printf(
+            "S%-2u seq %7llu t %9.4f  counts %4d %4d %4d  g %+7.3f %+7.3f %+7.3f  buttons %u%u%u\n",
+            s.sensor,
+            static_cast<unsigned long long>(s.seq),
+            t,
+            s.counts[0],
+            s.counts[1],
+            s.counts[2],
+            s.accel_g[0],
+            s.accel_g[1],
+            s.accel_g[2],
+            s.buttons & 1U,
+            (s.buttons >> 1U) & 1U,
+            (s.buttons >> 2U) & 1U);
     }
     void on_gap(const driver::Gap& g) override {
         std::printf("# gap sensor %u: %u frames lost (%llu samples) between t=%.3f and t=%.3f s\n",
-                    g.sensor, g.lost_frames, static_cast<unsigned long long>(g.lost_samples),
+                    g.sensor,
+                    g.lost_frames,
+                    static_cast<unsigned long long>(g.lost_samples),
                     std::chrono::duration<double>(g.from).count(),
                     std::chrono::duration<double>(g.to).count());
     }
@@ -96,14 +126,17 @@ private:
 };
 
 void print_summary(const driver::FramerStats& f, const driver::DecoderStats& d) {
-    std::printf("# summary: %llu frames, %llu samples, %llu gaps (%llu frames / %llu samples lost), "
-                "%llu bytes discarded, %llu invalid, %llu truncated frames\n",
-                static_cast<unsigned long long>(d.frames), static_cast<unsigned long long>(d.samples),
-                static_cast<unsigned long long>(d.gaps), static_cast<unsigned long long>(d.lost_frames),
-                static_cast<unsigned long long>(d.lost_samples),
-                static_cast<unsigned long long>(f.bytes_discarded),
-                static_cast<unsigned long long>(f.invalid_frames),
-                static_cast<unsigned long long>(f.truncated_frames));
+    std::printf(
+        "# summary: %llu frames, %llu samples, %llu gaps (%llu frames / %llu samples lost), "
+        "%llu bytes discarded, %llu invalid, %llu truncated frames\n",
+        static_cast<unsigned long long>(d.frames),
+        static_cast<unsigned long long>(d.samples),
+        static_cast<unsigned long long>(d.gaps),
+        static_cast<unsigned long long>(d.lost_frames),
+        static_cast<unsigned long long>(d.lost_samples),
+        static_cast<unsigned long long>(f.bytes_discarded),
+        static_cast<unsigned long long>(f.invalid_frames),
+        static_cast<unsigned long long>(f.truncated_frames));
 }
 
 int decode_files(const Options& opt) {
@@ -117,7 +150,8 @@ int decode_files(const Options& opt) {
             status = 1;
             continue;
         }
-        std::printf("# file %s (%s)\n", path.c_str(), capture.raw ? "raw receiver bytes" : "capture");
+        std::printf(
+            "# file %s (%s)\n", path.c_str(), capture.raw ? "raw receiver bytes" : "capture");
         driver::ReceiverConfig config;
         config.mode16 = opt.mode16;
         driver::CaptureDecoder decoder(config);
@@ -142,8 +176,10 @@ int run_live(const Options& opt, const std::shared_ptr<spdlog::logger>& log) {
         fo.pacing = fake::Pacing::RealTime;
         stick = std::make_unique<fake::PtyStick>(fo, fake::simulated_source(sim));
         stick->start();
-        std::printf("# simulated receiver on %s (seed %llu, preset %s)\n", stick->device_path().c_str(),
-                    static_cast<unsigned long long>(opt.seed), opt.preset.c_str());
+        std::printf("# simulated receiver on %s (seed %llu, preset %s)\n",
+                    stick->device_path().c_str(),
+                    static_cast<unsigned long long>(opt.seed),
+                    opt.preset.c_str());
         locator = std::make_unique<driver::PathLocator>(stick->device_path());
     } else if (opt.device == "auto") {
         driver::UsbMatch match;
@@ -207,13 +243,18 @@ int main(int argc, char** argv) {
     CLI::App app{
         "zstar-dump: run the ZSTAR3 receiver driver and print the decoded samples.\n"
         "  zstar-dump --simulate                 built-in fake receiver with simulated strokes\n"
-        "  zstar-dump --device /dev/zstar3       a real receiver (or --device auto: USB discovery)\n"
+        "  zstar-dump --device /dev/zstar3       a real receiver (or --device auto: USB "
+        "discovery)\n"
         "  zstar-dump FILE...                    decode captures or raw receiver byte files",
         "zstar-dump"};
-    app.add_option("files", opt.files, "Capture (.cap) or raw receiver byte files to decode offline");
-    app.add_option("-d,--device", opt.device, "Serial port of the receiver, or 'auto' for USB discovery");
-    app.add_flag("-s,--simulate", opt.simulate, "Run the built-in fake receiver on an internal pty");
-    app.add_option("--record", opt.record, "Tee the raw bytes of both directions into a capture file");
+    app.add_option(
+        "files", opt.files, "Capture (.cap) or raw receiver byte files to decode offline");
+    app.add_option(
+        "-d,--device", opt.device, "Serial port of the receiver, or 'auto' for USB discovery");
+    app.add_flag(
+        "-s,--simulate", opt.simulate, "Run the built-in fake receiver on an internal pty");
+    app.add_option(
+        "--record", opt.record, "Tee the raw bytes of both directions into a capture file");
     app.add_flag("--mode16", opt.mode16, "Use the receiver's 16-bit mode (default 8-bit)");
     app.add_option("--every", opt.every, "Print every Nth sample (events are always printed)")
         ->check(CLI::PositiveNumber);
@@ -222,15 +263,18 @@ int main(int argc, char** argv) {
     app.add_option("--seed", opt.seed, "Simulator seed (--simulate)");
     app.add_option("--preset", opt.preset, "Simulated strokes: replica (3 cm, thesis-like) or full")
         ->check(CLI::IsMember({"replica", "full"}));
-    app.add_option("--sensors", opt.sensors, "Simulated sensor boards (--simulate)")->check(CLI::Range(1, 16));
+    app.add_option("--sensors", opt.sensors, "Simulated sensor boards (--simulate)")
+        ->check(CLI::Range(1, 16));
     app.add_option("--pid", opt.pids, "USB product IDs accepted by --device auto (default 0x0120)");
     app.add_option("--serial", opt.serial, "Only the receiver with this USB serial number");
     app.add_option("--log-level", opt.log_level, "trace, debug, info, warn, error or off");
     CLI11_PARSE(app, argc, argv);
 
-    const int modes = (opt.simulate ? 1 : 0) + (opt.device.empty() ? 0 : 1) + (opt.files.empty() ? 0 : 1);
+    const int modes =
+        (opt.simulate ? 1 : 0) + (opt.device.empty() ? 0 : 1) + (opt.files.empty() ? 0 : 1);
     if (modes != 1) {
-        std::fprintf(stderr, "zstar-dump: give exactly one of --simulate, --device or FILE...\n%s",
+        std::fprintf(stderr,
+                     "zstar-dump: give exactly one of --simulate, --device or FILE...\n%s",
                      app.help().c_str());
         return 2;
     }

@@ -14,14 +14,20 @@ Command make(std::string_view name, std::initializer_list<std::uint8_t> bytes, R
     return c;
 }
 
-std::uint8_t high(std::uint16_t v) { return static_cast<std::uint8_t>(v >> 8U); }
-std::uint8_t low(std::uint16_t v) { return static_cast<std::uint8_t>(v & 0xFFU); }
+std::uint8_t high(std::uint16_t v) {
+    return static_cast<std::uint8_t>(v >> 8U);
+}
+std::uint8_t low(std::uint16_t v) {
+    return static_cast<std::uint8_t>(v & 0xFFU);
+}
 
 }  // namespace
 
 namespace command {
 
-Command stop_burst() { return make("stop-burst", {'x'}, ReplySpec::with_lead(1, {'X'})); }
+Command stop_burst() {
+    return make("stop-burst", {'x'}, ReplySpec::with_lead(1, {'X'}));
+}
 
 Command select_mode(const ReceiverConfig& config) {
     if (!config.mode16) {
@@ -35,10 +41,14 @@ Command select_mode(const ReceiverConfig& config) {
     return make("handshake-16bit", {'r'}, reply);
 }
 
-Command hello() { return make("hello", {'C'}, ReplySpec::with_lead(1, {'c'})); }
+Command hello() {
+    return make("hello", {'C'}, ReplySpec::with_lead(1, {'c'}));
+}
 
 // `n` has no echo letter: the focused index (0..15) comes first, which keeps `[`/`{` apart.
-Command read_connected() { return make("read-connected", {'n'}, ReplySpec::data(3, 0x0F)); }
+Command read_connected() {
+    return make("read-connected", {'n'}, ReplySpec::data(3, 0x0F));
+}
 
 Command focus(std::uint8_t sensor, IndexEncoding encoding) {
     const auto nibble = static_cast<std::uint8_t>(sensor & 0x0FU);
@@ -49,7 +59,9 @@ Command focus(std::uint8_t sensor, IndexEncoding encoding) {
     return make("focus", {'N', param}, ReplySpec::with_lead(2, {'n'}));
 }
 
-Command identify() { return make("identify", {'W'}, ReplySpec::data(5)); }
+Command identify() {
+    return make("identify", {'W'}, ReplySpec::data(5));
+}
 
 Command calibration(bool mode16) {
     return make("calibration", {'K'}, ReplySpec::with_lead(mode16 ? 15 : 9, {'X'}));
@@ -61,9 +73,13 @@ Command start_burst(std::uint16_t mask, bool msb_first) {
     return make("start-burst", {'X', first, second}, ReplySpec::with_lead(3, {'x'}));
 }
 
-Command poll_extended() { return make("poll", {'v'}, ReplySpec::with_lead(17, {'x'})); }
+Command poll_extended() {
+    return make("poll", {'v'}, ReplySpec::with_lead(17, {'x'}));
+}
 
-Command read_info() { return make("info", {'I'}, ReplySpec::free_text(256)); }
+Command read_info() {
+    return make("info", {'I'}, ReplySpec::free_text(256));
+}
 
 }  // namespace command
 

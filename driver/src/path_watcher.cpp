@@ -13,7 +13,9 @@ PathWatcher::PathWatcher(boost::asio::any_io_executor executor, std::function<vo
     : descriptor_(std::move(executor))
     , on_change_(std::move(on_change)) {}
 
-PathWatcher::~PathWatcher() { stop(); }
+PathWatcher::~PathWatcher() {
+    stop();
+}
 
 void PathWatcher::watch(const std::string& path, std::error_code& ec) {
     ec.clear();
@@ -44,8 +46,8 @@ void PathWatcher::watch(const std::string& path, std::error_code& ec) {
         static_cast<void>(::inotify_rm_watch(descriptor_.native_handle(), watch_));
         watch_ = -1;
     }
-    watch_ = ::inotify_add_watch(descriptor_.native_handle(), dir.c_str(),
-                                 IN_CREATE | IN_MOVED_TO | IN_ATTRIB);
+    watch_ = ::inotify_add_watch(
+        descriptor_.native_handle(), dir.c_str(), IN_CREATE | IN_MOVED_TO | IN_ATTRIB);
     if (watch_ < 0) {
         ec = {errno, std::system_category()};
         directory_.clear();

@@ -9,7 +9,6 @@
 namespace zstar::driver {
 namespace {
 
-
 std::int16_t be16(const Reply& r, std::size_t at) {
     return static_cast<std::int16_t>(
         static_cast<std::uint16_t>((r.bytes[at] << 8U) | r.bytes[at + 1]));
@@ -220,12 +219,14 @@ void ReceiverProtocol::handle_reply(const Reply& reply, Clock::time_point now) {
 }
 
 void ReceiverProtocol::next_sensor_step(Clock::time_point now) {
-    while (sensor_cursor_ < 16 && ((static_cast<unsigned>(stream_mask_) >> sensor_cursor_) & 1U) == 0) {
+    while (sensor_cursor_ < 16 &&
+           ((static_cast<unsigned>(stream_mask_) >> sensor_cursor_) & 1U) == 0) {
         ++sensor_cursor_;
     }
     if (sensor_cursor_ < 16) {
         step_ = Step::Focus;
-        send(command::focus(static_cast<std::uint8_t>(sensor_cursor_), config_.index_encoding), now);
+        send(command::focus(static_cast<std::uint8_t>(sensor_cursor_), config_.index_encoding),
+             now);
         return;
     }
     step_ = Step::StartBurst;

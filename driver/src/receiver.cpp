@@ -11,15 +11,18 @@ namespace zstar::driver {
 namespace {
 
 std::shared_ptr<spdlog::logger> null_logger() {
-    return std::make_shared<spdlog::logger>("driver", std::make_shared<spdlog::sinks::null_sink_mt>());
+    return std::make_shared<spdlog::logger>("driver",
+                                            std::make_shared<spdlog::sinks::null_sink_mt>());
 }
 
 constexpr std::size_t kReadChunk = 4096;
 
 }  // namespace
 
-Receiver::Receiver(boost::asio::any_io_executor executor, std::unique_ptr<DeviceLocator> locator,
-                   ReceiverOptions options, ReceiverListener& listener,
+Receiver::Receiver(boost::asio::any_io_executor executor,
+                   std::unique_ptr<DeviceLocator> locator,
+                   ReceiverOptions options,
+                   ReceiverListener& listener,
                    std::shared_ptr<spdlog::logger> logger)
     : executor_(executor)
     , locator_(std::move(locator))
@@ -37,7 +40,9 @@ Receiver::Receiver(boost::asio::any_io_executor executor, std::unique_ptr<Device
     };
 }
 
-Receiver::~Receiver() { stop(); }
+Receiver::~Receiver() {
+    stop();
+}
 
 void Receiver::start() {
     if (running_) {
@@ -57,7 +62,8 @@ void Receiver::start() {
             watcher_.watch(path_locator->path(), ec);
             if (ec) {
                 log_->warn("cannot watch {} for the device to appear ({}); relying on retries",
-                           path_locator->path(), ec.message());
+                           path_locator->path(),
+                           ec.message());
             }
         }
     }
@@ -155,26 +161,27 @@ void Receiver::attempt_open() {
 void Receiver::read() {
     const auto gen = generation_;
     auto stream = stream_;
-    stream->async_read_some(read_buffer_, [this, gen, stream](const std::error_code& ec, std::size_t n) {
-        if (gen != generation_) {
-            return;  // the port was closed meanwhile
-        }
-        ++stats_.wakeups;
-        if (ec) {
-            disconnect(ec, "read failed");
-            return;
-        }
-        stats_.bytes_read += n;
-        const std::span<const std::byte> bytes(read_buffer_.data(), n);
-        record(Direction::FromDevice, bytes);
-        protocol_.on_bytes(
-            std::span<const std::uint8_t>(reinterpret_cast<const std::uint8_t*>(bytes.data()), n),
-            Clock::now());
-        pump();
-        if (gen == generation_) {
-            read();
-        }
-    });
+    stream->async_read_some(
+        read_buffer_, [this, gen, stream](const std::error_code& ec, std::size_t n) {
+            if (gen != generation_) {
+                return;  // the port was closed meanwhile
+            }
+            ++stats_.wakeups;
+            if (ec) {
+                disconnect(ec, "read failed");
+                return;
+            }
+            stats_.bytes_read += n;
+            const std::span<const std::byte> bytes(read_buffer_.data(), n);
+            record(Direction::FromDevice, bytes);
+            protocol_.on_bytes(std::span<const std::uint8_t>(
+                                   reinterpret_cast<const std::uint8_t*>(bytes.data()), n),
+                               Clock::now());
+            pump();
+            if (gen == generation_) {
+                read();
+            }
+        });
 }
 
 void Receiver::pump() {
@@ -293,9 +300,17 @@ void Receiver::on_state(LinkState state, std::string_view reason) {
     set_link_state(state, reason);
 }
 
-void Receiver::on_sensor(const SensorInfo& info) { listener_.on_sensor(info); }
-void Receiver::on_sample(const Sample& sample) { listener_.on_sample(sample); }
-void Receiver::on_gap(const Gap& gap) { listener_.on_gap(gap); }
-void Receiver::on_async(const AsyncAnswer& answer) { listener_.on_async(answer); }
+void Receiver::on_sensor(const SensorInfo& info) {
+    listener_.on_sensor(info);
+}
+void Receiver::on_sample(const Sample& sample) {
+    listener_.on_sample(sample);
+}
+void Receiver::on_gap(const Gap& gap) {
+    listener_.on_gap(gap);
+}
+void Receiver::on_async(const AsyncAnswer& answer) {
+    listener_.on_async(answer);
+}
 
 }  // namespace zstar::driver

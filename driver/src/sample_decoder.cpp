@@ -58,11 +58,27 @@ void SampleDecoder::reset(std::uint32_t epoch) noexcept {
     }
     calibrations_.fill(default_calibration(config_));
     last_sample_time_.fill(std::chrono::nanoseconds{0});
+    for (unsigned sensor = 0; sensor < 16; ++sensor) {
+        update_linear(sensor);
+    }
+}
+
+void SampleDecoder::update_linear(unsigned sensor) noexcept {
+    // to_g(c) = (c * k - zero) / (one - zero) with k the layout factor: linear in c.
+    const AxisCalibration& cal = calibrations_[sensor];
+    for (unsigned axis = 0; axis < 3; ++axis) {
+        for (unsigned layout = 0; layout < 2; ++layout) {
+            const double at0 = to_g(0, axis, cal, layout == 1);
+            const double at1 = to_g(1, axis, cal, layout == 1);
+            linear_[sensor][axis][layout] = Linear{at1 - at0, -at0};
+        }
+    }
 }
 
 void SampleDecoder::set_calibration(std::uint8_t sensor,
                                     const AxisCalibration& calibration) noexcept {
     calibrations_[sensor & 0x0FU] = calibration;
+    update_linear(sensor & 0x0FU);
 }
 
 bool SampleDecoder::decode(const BurstFrame& frame, SampleSink& sink) noexcept {
@@ -106,7 +122,8 @@ bool SampleDecoder::decode(const BurstFrame& frame, SampleSink& sink) noexcept {
         sink.on_gap(gap);
     }
 
-    const AxisCalibration& cal = calibrations_[sensor];
+    const auto& linear = linear_[sensor];
+    const unsigned layout = frame.mode16 ? 1U : 0U;
     Sample sample;
     sample.sensor = static_cast<std::uint8_t>(sensor);
     sample.epoch = epoch_;
@@ -117,7 +134,8 @@ bool SampleDecoder::decode(const BurstFrame& frame, SampleSink& sink) noexcept {
         sample.device_time = frame_time + sample_step * k;
         sample.counts = frame.samples[k].counts;
         for (unsigned axis = 0; axis < 3; ++axis) {
-            sample.accel_g[axis] = to_g(sample.counts[axis], axis, cal, frame.mode16);
+            const Linear& l = linear[axis][layout];
+            sample.accel_g[axis] = static_cast<double>(sample.counts[axis]) * l.gain - l.offset;
         }
         ++stats_.samples;
         sink.on_sample(sample);
@@ -126,7 +144,9 @@ bool SampleDecoder::decode(const BurstFrame& frame, SampleSink& sink) noexcept {
     return true;
 }
 
-double SampleDecoder::to_g(std::int32_t counts, unsigned axis, const AxisCalibration& cal,
+double SampleDecoder::to_g(std::int32_t counts,
+                           unsigned axis,
+                           const AxisCalibration& cal,
                            bool frame_mode16) const noexcept {
     double c = counts;
     const double shift = std::ldexp(1.0, static_cast<int>(config_.justify_shift));

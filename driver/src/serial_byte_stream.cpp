@@ -14,7 +14,9 @@
 namespace zstar::driver {
 namespace {
 
-std::error_code last_error() { return {errno, std::system_category()}; }
+std::error_code last_error() {
+    return {errno, std::system_category()};
+}
 
 /// cfmakeraw plus the explicit bits gpsd clears: no echo, no canonical mode, no signals, no
 /// input translation or software flow control, no output processing, 8 data bits, receiver on,

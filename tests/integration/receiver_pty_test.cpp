@@ -1,18 +1,19 @@
 // Receiver + SerialByteStream against the fake stick on a real pty: start-up in both modes,
 // 16 sensors, unplug/replug, faults, termios and exclusivity.
-#include "zstar/driver/receiver.hpp"
-
-#include <gtest/gtest.h>
-
 #include <atomic>
+
 #include <fcntl.h>
 #include <termios.h>
 #include <unistd.h>
 
-#include "test_util.hpp"
+#include <gtest/gtest.h>
+
 #include "zstar/driver/error.hpp"
+#include "zstar/driver/receiver.hpp"
 #include "zstar/fake/pty_stick.hpp"
 #include "zstar/fake/sources.hpp"
+
+#include "test_util.hpp"
 
 namespace zstar {
 namespace {
@@ -41,7 +42,9 @@ struct Collector final : driver::ReceiverListener {
     void on_disconnected(const std::error_code&, std::string_view) override { ++disconnects; }
 };
 
-bool have_ptys() { return ::access("/dev/ptmx", R_OK | W_OK) == 0; }
+bool have_ptys() {
+    return ::access("/dev/ptmx", R_OK | W_OK) == 0;
+}
 
 class ReceiverPtyTest : public ::testing::Test {
 protected:
@@ -68,7 +71,8 @@ protected:
         stick_->start();
         receiver_ = std::make_unique<driver::Receiver>(io_.get_executor(),
                                                        std::make_unique<driver::PathLocator>(link_),
-                                                       receiver_options_, collector_);
+                                                       receiver_options_,
+                                                       collector_);
         receiver_->start();
     }
     bool run_until(const std::function<bool()>& p, std::chrono::milliseconds t) {
@@ -85,7 +89,9 @@ protected:
     std::unique_ptr<driver::Receiver> receiver_;
 };
 
-std::string as_string(const std::vector<std::uint8_t>& v) { return {v.begin(), v.end()}; }
+std::string as_string(const std::vector<std::uint8_t>& v) {
+    return {v.begin(), v.end()};
+}
 
 TEST_F(ReceiverPtyTest, StartsUpIn8BitModeAndDecodesEverySample) {
     start(fake::constant_source(fake::SensorSample{{0, 0, 63}, 0}, 4000));
@@ -117,7 +123,8 @@ TEST_F(ReceiverPtyTest, StreamsSixteenSensors) {
     start(fake::constant_source(fake::SensorSample{{0, 63, 0}, 0}, 800));
     ASSERT_TRUE(run_until(
         [&] {
-            return std::all_of(collector_.per_sensor.begin(), collector_.per_sensor.end(),
+            return std::all_of(collector_.per_sensor.begin(),
+                               collector_.per_sensor.end(),
                                [](std::uint64_t n) { return n >= 800; });
         },
         15s));
@@ -147,8 +154,9 @@ TEST_F(ReceiverPtyTest, SurvivesTwentyUnplugsAndReconnectsWithinASecond) {
         const auto t0 = std::chrono::steady_clock::now();
         ASSERT_TRUE(run_until([&] { return collector_.samples > samples_before; }, 3s))
             << "cycle " << cycle << ": no samples after replug";
-        worst = std::max(worst, std::chrono::duration_cast<std::chrono::milliseconds>(
-                                    std::chrono::steady_clock::now() - t0));
+        worst = std::max(worst,
+                         std::chrono::duration_cast<std::chrono::milliseconds>(
+                             std::chrono::steady_clock::now() - t0));
     }
     EXPECT_LT(worst, 1000ms);
     EXPECT_EQ(collector_.connects, 21U);

@@ -1,18 +1,20 @@
 // A second, independent reading of the protocol: the driver against ../shared/sim/zfake.py on a
 // pty, streaming a recorded dataset. Skipped when shared/ or python3-numpy is not available.
-#include <gtest/gtest.h>
-
 #include <csignal>
 #include <cstdlib>
 #include <filesystem>
+
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "test_util.hpp"
+#include <gtest/gtest.h>
+
 #include "zstar/driver/capture.hpp"
 #include "zstar/driver/capture_decoder.hpp"
 #include "zstar/driver/receiver.hpp"
+
+#include "test_util.hpp"
 
 extern char** environ;
 
@@ -63,7 +65,9 @@ private:
 
 /// zfake.py's own interpreter (its shebang is /usr/bin/python3, where Debian's numpy lives);
 /// whatever python3 is first in PATH otherwise.
-std::string python() { return std::filesystem::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3"; }
+std::string python() {
+    return std::filesystem::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3";
+}
 
 bool python_numpy_available() {
     return std::system((python() + " -c 'import numpy' >/dev/null 2>&1").c_str()) == 0;
@@ -98,11 +102,11 @@ void stream_dataset(const std::string& name, bool mode16) {
     driver::ReceiverOptions options;
     options.protocol.mode16 = mode16;
     Recorder live;
-    driver::Receiver receiver(io.get_executor(), std::make_unique<driver::PathLocator>(link),
-                              options, live);
+    driver::Receiver receiver(
+        io.get_executor(), std::make_unique<driver::PathLocator>(link), options, live);
     receiver.start();
-    ASSERT_TRUE(test::run_until(io, [&] { return live.samples.size() >= expected.samples.size(); },
-                                60s))
+    ASSERT_TRUE(test::run_until(
+        io, [&] { return live.samples.size() >= expected.samples.size(); }, 60s))
         << live.samples.size() << " of " << expected.samples.size();
     receiver.stop();
 
@@ -121,9 +125,13 @@ void stream_dataset(const std::string& name, bool mode16) {
     EXPECT_EQ(receiver.protocol_stats().timeouts, 0U);
 }
 
-TEST(ZfakeInteropTest, StreamsAReplicaRecordingIn8BitMode) { stream_dataset("replica/replica-000.raw", false); }
+TEST(ZfakeInteropTest, StreamsAReplicaRecordingIn8BitMode) {
+    stream_dataset("replica/replica-000.raw", false);
+}
 
-TEST(ZfakeInteropTest, StreamsAMode16RecordingIn16BitMode) { stream_dataset("mode16/mode16-000.raw", true); }
+TEST(ZfakeInteropTest, StreamsAMode16RecordingIn16BitMode) {
+    stream_dataset("mode16/mode16-000.raw", true);
+}
 
 }  // namespace
 }  // namespace zstar

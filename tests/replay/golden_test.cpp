@@ -1,16 +1,17 @@
 // Golden replay (gpsd's regression model): every committed capture decoded offline must match
 // its <name>.golden.csv. ZSTAR_UPDATE_GOLDEN=1 rewrites the golden files instead of comparing.
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
 
-#include "test_util.hpp"
+#include <gtest/gtest.h>
+
 #include "zstar/driver/capture.hpp"
 #include "zstar/driver/capture_decoder.hpp"
+
+#include "test_util.hpp"
 
 namespace zstar {
 namespace {
@@ -44,24 +45,42 @@ class GoldenWriter final : public driver::SampleSink {
 public:
     void on_sample(const driver::Sample& s) override {
         char line[256];
-        std::snprintf(line, sizeof line, "S,%u,%u,%llu,%lld,%d,%d,%d,%.9f,%.9f,%.9f,%u,%u\n", s.sensor,
-                      s.epoch, static_cast<unsigned long long>(s.seq),
-                      static_cast<long long>(s.device_time.count()), s.counts[0], s.counts[1],
-                      s.counts[2], s.accel_g[0], s.accel_g[1], s.accel_g[2], s.buttons,
+        std::snprintf(line,
+                      sizeof line,
+                      "S,%u,%u,%llu,%lld,%d,%d,%d,%.9f,%.9f,%.9f,%u,%u\n",
+                      s.sensor,
+                      s.epoch,
+                      static_cast<unsigned long long>(s.seq),
+                      static_cast<long long>(s.device_time.count()),
+                      s.counts[0],
+                      s.counts[1],
+                      s.counts[2],
+                      s.accel_g[0],
+                      s.accel_g[1],
+                      s.accel_g[2],
+                      s.buttons,
                       s.frame_status);
         out_ += line;
     }
     void on_gap(const driver::Gap& g) override {
         char line[160];
-        std::snprintf(line, sizeof line, "G,%u,%u,%u,%llu,%llu,%lld,%lld\n", g.sensor, g.epoch,
-                      g.lost_frames, static_cast<unsigned long long>(g.lost_samples),
+        std::snprintf(line,
+                      sizeof line,
+                      "G,%u,%u,%u,%llu,%llu,%lld,%lld\n",
+                      g.sensor,
+                      g.epoch,
+                      g.lost_frames,
+                      static_cast<unsigned long long>(g.lost_samples),
                       static_cast<unsigned long long>(g.first_lost_seq),
-                      static_cast<long long>(g.from.count()), static_cast<long long>(g.to.count()));
+                      static_cast<long long>(g.from.count()),
+                      static_cast<long long>(g.to.count()));
         out_ += line;
     }
     void stats(const driver::FramerStats& f, const driver::DecoderStats& d) {
         char line[256];
-        std::snprintf(line, sizeof line, "T,frames=%llu,samples=%llu,gaps=%llu,lost_samples=%llu,"
+        std::snprintf(line,
+                      sizeof line,
+                      "T,frames=%llu,samples=%llu,gaps=%llu,lost_samples=%llu,"
                       "discarded=%llu,invalid=%llu,truncated=%llu\n",
                       static_cast<unsigned long long>(d.frames),
                       static_cast<unsigned long long>(d.samples),
@@ -150,7 +169,8 @@ TEST_P(GoldenReplayTest, MatchesGolden) {
 
 TEST_P(GoldenReplayTest, ChunkingDoesNotChangeTheResult) {
     const Entry& e = GetParam();
-    const driver::Capture capture = driver::Capture::load(test::test_data_dir() + "/captures/" + e.file);
+    const driver::Capture capture =
+        driver::Capture::load(test::test_data_dir() + "/captures/" + e.file);
     driver::ReceiverConfig config;
     config.mode16 = e.mode16;
     driver::CaptureDecoder whole(config);
@@ -182,7 +202,9 @@ TEST_P(GoldenReplayTest, ChunkingDoesNotChangeTheResult) {
     EXPECT_EQ(a.text(), b.text());
 }
 
-INSTANTIATE_TEST_SUITE_P(Captures, GoldenReplayTest, ::testing::ValuesIn(manifest()),
+INSTANTIATE_TEST_SUITE_P(Captures,
+                         GoldenReplayTest,
+                         ::testing::ValuesIn(manifest()),
                          [](const ::testing::TestParamInfo<Entry>& param_info) {
                              std::string name = param_info.param.file;
                              for (char& c : name) {

@@ -15,8 +15,11 @@ void hex(std::string& out, unsigned value, int digits) {
 
 }  // namespace
 
-std::string burst_frame(std::uint32_t ticks, unsigned sensor, const std::vector<FrameSample>& samples,
-                        std::uint8_t frame_status, bool mode16) {
+std::string burst_frame(std::uint32_t ticks,
+                        unsigned sensor,
+                        const std::vector<FrameSample>& samples,
+                        std::uint8_t frame_status,
+                        bool mode16) {
     const unsigned rate = samples.size() == 4 ? 2U : samples.size() == 2 ? 1U : 0U;
     std::string out = "[";
     hex(out, ticks & 0xFFFFFFU, 6);
@@ -36,12 +39,17 @@ std::string burst_frame(std::uint32_t ticks, unsigned sensor, const std::vector<
     return out;
 }
 
-std::string rest_frame(std::uint32_t ticks, unsigned sensor, std::array<int, 3> counts,
-                       std::uint8_t frame_status, bool mode16) {
+std::string rest_frame(std::uint32_t ticks,
+                       unsigned sensor,
+                       std::array<int, 3> counts,
+                       std::uint8_t frame_status,
+                       bool mode16) {
     const FrameSample s{counts, 0x01};
     return burst_frame(ticks, sensor, {s, s, s, s}, frame_status, mode16);
 }
 
-std::vector<std::uint8_t> bytes(std::string_view text) { return {text.begin(), text.end()}; }
+std::vector<std::uint8_t> bytes(std::string_view text) {
+    return {text.begin(), text.end()};
+}
 
 }  // namespace zstar::test

@@ -21,7 +21,8 @@ class ScriptedByteStream final : public driver::ByteStream {
 public:
     using Responder = std::function<std::vector<std::uint8_t>(std::span<const std::uint8_t>)>;
 
-    explicit ScriptedByteStream(boost::asio::any_io_executor executor) : executor_(std::move(executor)) {}
+    explicit ScriptedByteStream(boost::asio::any_io_executor executor)
+        : executor_(std::move(executor)) {}
 
     void push(std::vector<std::uint8_t> bytes);
     void push(std::string_view text);

@@ -9,7 +9,8 @@
 
 namespace zstar::test {
 
-bool run_until(boost::asio::io_context& io, const std::function<bool()>& predicate,
+bool run_until(boost::asio::io_context& io,
+               const std::function<bool()>& predicate,
                std::chrono::milliseconds timeout) {
     const auto deadline = std::chrono::steady_clock::now() + timeout;
     while (!predicate()) {
@@ -53,9 +54,12 @@ std::string shared_dir() {
     }
     std::error_code ec;
     const std::filesystem::path dir(ZSTAR_SHARED_DIR);
-    return std::filesystem::is_directory(dir, ec) ? std::filesystem::canonical(dir, ec).string() : "";
+    return std::filesystem::is_directory(dir, ec) ? std::filesystem::canonical(dir, ec).string()
+                                                  : "";
 }
 
-std::string test_data_dir() { return ZSTAR_TEST_DATA_DIR; }
+std::string test_data_dir() {
+    return ZSTAR_TEST_DATA_DIR;
+}
 
 }  // namespace zstar::test

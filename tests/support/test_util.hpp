@@ -12,7 +12,8 @@ namespace zstar::test {
 
 /// Runs `io` until `predicate` holds or `timeout` passes; returns the predicate's last value.
 /// Never sleeps a fixed time: it only waits for handlers.
-bool run_until(boost::asio::io_context& io, const std::function<bool()>& predicate,
+bool run_until(boost::asio::io_context& io,
+               const std::function<bool()>& predicate,
                std::chrono::milliseconds timeout);
 
 /// Polls `predicate` (for state owned by other threads) every millisecond until it holds.
@@ -26,7 +27,9 @@ public:
     TempDir(const TempDir&) = delete;
     TempDir& operator=(const TempDir&) = delete;
     [[nodiscard]] const std::filesystem::path& path() const noexcept { return path_; }
-    [[nodiscard]] std::string file(const std::string& name) const { return (path_ / name).string(); }
+    [[nodiscard]] std::string file(const std::string& name) const {
+        return (path_ / name).string();
+    }
 
 private:
     std::filesystem::path path_;

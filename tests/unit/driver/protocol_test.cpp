@@ -1,13 +1,14 @@
 // ReceiverProtocol: start-up sequence, retries, streaming, gaps, stale, polling (sans-I/O).
 #include "zstar/driver/protocol.hpp"
 
-#include <gtest/gtest.h>
-
 #include <string>
 #include <vector>
 
-#include "frames.hpp"
+#include <gtest/gtest.h>
+
 #include "zstar/driver/error.hpp"
+
+#include "frames.hpp"
 
 namespace zstar::driver {
 namespace {
@@ -29,7 +30,9 @@ struct Recorder final : ProtocolListener {
     void on_async(const AsyncAnswer& a) override { asyncs.push_back(a); }
 };
 
-std::string str(const std::vector<std::uint8_t>& v) { return {v.begin(), v.end()}; }
+std::string str(const std::vector<std::uint8_t>& v) {
+    return {v.begin(), v.end()};
+}
 
 class ProtocolTest : public ::testing::Test {
 protected:
@@ -55,8 +58,8 @@ protected:
         ASSERT_EQ(out(), "C");
         feed("c");
         ASSERT_EQ(out(), "n");
-        feed(std::vector<std::uint8_t>{0x00, static_cast<std::uint8_t>(mask >> 8),
-                                       static_cast<std::uint8_t>(mask & 0xFF)});
+        feed(std::vector<std::uint8_t>{
+            0x00, static_cast<std::uint8_t>(mask >> 8), static_cast<std::uint8_t>(mask & 0xFF)});
         for (unsigned i = 0; i < 16; ++i) {
             if (((mask >> i) & 1U) == 0) {
                 continue;
@@ -72,7 +75,8 @@ protected:
                 feed(bytes(std::string("X\x00\x3FY\x00\x3FZ\x00\x3F", 9)));
             }
         }
-        const std::string expect_x{'X', static_cast<char>(mask >> 8), static_cast<char>(mask & 0xFF)};
+        const std::string expect_x{
+            'X', static_cast<char>(mask >> 8), static_cast<char>(mask & 0xFF)};
         ASSERT_EQ(out(), expect_x);
         feed(std::string{'x', static_cast<char>(mask >> 8), static_cast<char>(mask & 0xFF)});
     }
@@ -308,7 +312,8 @@ TEST_F(ProtocolTest, FallsBackToPollingWhenBurstsNeverCome) {
     EXPECT_EQ(out(), std::string("N\x00", 2));
     feed(std::string("n\x00", 2));
     EXPECT_EQ(out(), "v");
-    const std::string v{'x', 0x01, 0x00, 'y', 0x00, 0x00, 'z', 0x3F, 0x00, 's', 0x01, 't', 0, 0, 'b', 0, 0};
+    const std::string v{
+        'x', 0x01, 0x00, 'y', 0x00, 0x00, 'z', 0x3F, 0x00, 's', 0x01, 't', 0, 0, 'b', 0, 0};
     feed(v);
     ASSERT_EQ(rec_.samples.size(), 1U);
     EXPECT_TRUE(rec_.samples[0].polled);
@@ -388,13 +393,14 @@ TEST_F(ProtocolTest, NeverSendsForbiddenCommandsWhateverItReceives) {
         x ^= x << 17U;
         return x;
     };
+    static constexpr char kAlphabet[] = "NcnxXzW[]{}0123456789ABCDEF\x00\x01\xFF";
     std::string written;
     for (int round = 0; round < 200; ++round) {
         protocol_->start(now_);
         for (int i = 0; i < 50 && !protocol_->failed(); ++i) {
             std::vector<std::uint8_t> junk(rnd() % 40);
             for (auto& b : junk) {
-                b = static_cast<std::uint8_t>("NcnxXzW[]{}0123456789ABCDEF\x00\x01\xFF"[rnd() % 33]);
+                b = static_cast<std::uint8_t>(kAlphabet[rnd() % (sizeof kAlphabet - 1)]);
             }
             feed(junk);
             advance(std::chrono::milliseconds(rnd() % 400));

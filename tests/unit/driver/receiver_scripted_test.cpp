@@ -1,14 +1,14 @@
 // Receiver over a ScriptedByteStream: deterministic chunking, disconnects, back-off, recording.
-#include "zstar/driver/receiver.hpp"
+#include <filesystem>
 
 #include <gtest/gtest.h>
 
-#include <filesystem>
+#include "zstar/driver/error.hpp"
+#include "zstar/driver/receiver.hpp"
 
 #include "frames.hpp"
 #include "scripted_byte_stream.hpp"
 #include "test_util.hpp"
-#include "zstar/driver/error.hpp"
 
 namespace zstar::driver {
 namespace {
@@ -73,32 +73,32 @@ protected:
         options_.watch_path = false;
     }
     void make() {
-        receiver_ = std::make_unique<Receiver>(io_.get_executor(),
-                                               std::make_unique<PathLocator>("/dev/null"),
-                                               options_, listener_);
-        receiver_->set_stream_opener([this](const std::string&, std::error_code& ec)
-                                         -> std::unique_ptr<ByteStream> {
-            ++opens_;
-            if (fail_opens_ > 0) {
-                --fail_opens_;
-                ec = std::make_error_code(std::errc::no_such_file_or_directory);
-                return nullptr;
-            }
-            auto stream = std::make_unique<ScriptedByteStream>(io_.get_executor());
-            stream->set_max_read(max_read_);
-            stream->set_responder([this](std::span<const std::uint8_t> in) {
-                auto out = mini_stick(in);
-                if (std::find(in.begin(), in.end(), 'X') != in.end()) {
-                    for (int k = 0; k < frames_per_session_; ++k) {
-                        const auto f = test::rest_frame(static_cast<std::uint32_t>(0x100000 + 8333 * k));
-                        out.insert(out.end(), f.begin(), f.end());
-                    }
+        receiver_ = std::make_unique<Receiver>(
+            io_.get_executor(), std::make_unique<PathLocator>("/dev/null"), options_, listener_);
+        receiver_->set_stream_opener(
+            [this](const std::string&, std::error_code& ec) -> std::unique_ptr<ByteStream> {
+                ++opens_;
+                if (fail_opens_ > 0) {
+                    --fail_opens_;
+                    ec = std::make_error_code(std::errc::no_such_file_or_directory);
+                    return nullptr;
                 }
-                return out;
+                auto stream = std::make_unique<ScriptedByteStream>(io_.get_executor());
+                stream->set_max_read(max_read_);
+                stream->set_responder([this](std::span<const std::uint8_t> in) {
+                    auto out = mini_stick(in);
+                    if (std::find(in.begin(), in.end(), 'X') != in.end()) {
+                        for (int k = 0; k < frames_per_session_; ++k) {
+                            const auto f =
+                                test::rest_frame(static_cast<std::uint32_t>(0x100000 + 8333 * k));
+                            out.insert(out.end(), f.begin(), f.end());
+                        }
+                    }
+                    return out;
+                });
+                current_ = stream.get();
+                return stream;
             });
-            current_ = stream.get();
-            return stream;
-        });
     }
 
     boost::asio::io_context io_;
@@ -115,7 +115,8 @@ protected:
 TEST_F(ReceiverScriptedTest, StreamsSamplesThroughTheSession) {
     make();
     receiver_->start();
-    ASSERT_TRUE(test::run_until(io_, [&] { return listener_.samples >= 40; }, 3s));
+    ASSERT_TRUE(test::run_until(
+        io_, [&] { return listener_.samples >= 40; }, 3s));
     EXPECT_EQ(receiver_->state(), LinkState::Streaming);
     EXPECT_EQ(receiver_->framer_stats().bytes_discarded, 0U);
     const std::string written(current_->written().begin(), current_->written().end());
@@ -127,7 +128,8 @@ TEST_F(ReceiverScriptedTest, OneByteReadsDecodeTheSame) {
     max_read_ = 1;
     make();
     receiver_->start();
-    ASSERT_TRUE(test::run_until(io_, [&] { return listener_.samples >= 40; }, 5s));
+    ASSERT_TRUE(test::run_until(
+        io_, [&] { return listener_.samples >= 40; }, 5s));
     EXPECT_EQ(receiver_->framer_stats().bytes_discarded, 0U);
     EXPECT_EQ(receiver_->protocol_stats().timeouts, 0U);
 }
@@ -135,10 +137,12 @@ TEST_F(ReceiverScriptedTest, OneByteReadsDecodeTheSame) {
 TEST_F(ReceiverScriptedTest, EndOfFileMidFrameReconnectsAndStreamsAgain) {
     make();
     receiver_->start();
-    ASSERT_TRUE(test::run_until(io_, [&] { return listener_.samples >= 40; }, 3s));
+    ASSERT_TRUE(test::run_until(
+        io_, [&] { return listener_.samples >= 40; }, 3s));
     current_->push("[10000080FF");
     current_->push_error(make_error_code(Errc::Disconnected));
-    ASSERT_TRUE(test::run_until(io_, [&] { return listener_.samples >= 80; }, 3s));
+    ASSERT_TRUE(test::run_until(
+        io_, [&] { return listener_.samples >= 80; }, 3s));
     EXPECT_EQ(listener_.connects, 2U);
     EXPECT_EQ(listener_.disconnects, 1U);
     EXPECT_EQ(receiver_->stats().disconnects, 1U);
@@ -149,7 +153,8 @@ TEST_F(ReceiverScriptedTest, OpenFailuresBackOffAndRecover) {
     make();
     const auto t0 = std::chrono::steady_clock::now();
     receiver_->start();
-    ASSERT_TRUE(test::run_until(io_, [&] { return listener_.samples >= 40; }, 3s));
+    ASSERT_TRUE(test::run_until(
+        io_, [&] { return listener_.samples >= 40; }, 3s));
     const auto elapsed = std::chrono::steady_clock::now() - t0;
     EXPECT_EQ(opens_, 5);
     // 20 + 40 + 80 + 80 ms of back-off at least.
@@ -162,7 +167,8 @@ TEST_F(ReceiverScriptedTest, AbsentDeviceDoesNotSpin) {
     options_.backoff_max = 200ms;
     make();
     receiver_->start();
-    test::run_until(io_, [] { return false; }, 1000ms);
+    test::run_until(
+        io_, [] { return false; }, 1000ms);
     // 20, 40, 80, 160, 200, 200, 200 ms ... about 8 attempts in a second, never hundreds.
     EXPECT_LE(receiver_->stats().open_attempts, 10U);
     EXPECT_LE(receiver_->stats().wakeups, 12U);
@@ -173,7 +179,8 @@ TEST_F(ReceiverScriptedTest, StopDuringAReadIsClean) {
     frames_per_session_ = 1;
     make();
     receiver_->start();
-    ASSERT_TRUE(test::run_until(io_, [&] { return listener_.samples >= 4; }, 3s));
+    ASSERT_TRUE(test::run_until(
+        io_, [&] { return listener_.samples >= 4; }, 3s));
     receiver_->stop();
     const auto samples = listener_.samples;
     io_.restart();
@@ -187,7 +194,8 @@ TEST_F(ReceiverScriptedTest, RecordsBothDirectionsToACapture) {
     options_.record_path = dir.file("session.cap");
     make();
     receiver_->start();
-    ASSERT_TRUE(test::run_until(io_, [&] { return listener_.samples >= 40; }, 3s));
+    ASSERT_TRUE(test::run_until(
+        io_, [&] { return listener_.samples >= 40; }, 3s));
     receiver_->stop();
     const Capture cap = Capture::load(options_.record_path);
     EXPECT_FALSE(cap.raw);

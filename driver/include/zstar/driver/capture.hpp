@@ -35,7 +35,9 @@ class CaptureWriter {
 public:
     CaptureWriter() = default;
     void open(const std::string& path, const CaptureMetadata& metadata);
-    void append(Direction direction, std::chrono::nanoseconds time, std::span<const std::byte> bytes,
+    void append(Direction direction,
+                std::chrono::nanoseconds time,
+                std::span<const std::byte> bytes,
                 std::error_code& ec) noexcept;
     void flush() noexcept;
     [[nodiscard]] bool is_open() const noexcept { return out_.is_open(); }

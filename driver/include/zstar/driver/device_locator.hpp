@@ -14,11 +14,11 @@ namespace zstar::driver {
 struct UsbReceiverInfo {
     std::uint16_t vendor_id = 0;
     std::uint16_t product_id = 0;
-    std::string serial;        ///< iSerialNumber string, empty if the device has none
+    std::string serial;  ///< iSerialNumber string, empty if the device has none
     std::uint8_t bus = 0;
-    std::string port_path;     ///< "1-2.3": bus number and port chain, as in sysfs
-    std::string sysfs_path;    ///< /sys/bus/usb/devices/<port_path>
-    std::string tty;           ///< "/dev/ttyACM0", empty if no tty node was found
+    std::string port_path;   ///< "1-2.3": bus number and port chain, as in sysfs
+    std::string sysfs_path;  ///< /sys/bus/usb/devices/<port_path>
+    std::string tty;         ///< "/dev/ttyACM0", empty if no tty node was found
 };
 
 /// Resolves the tty to open. Called each time the receiver (re)connects.
@@ -34,7 +34,8 @@ public:
 /// An explicit path (ideally a /dev/serial/by-id link); present when the node exists.
 class PathLocator final : public DeviceLocator {
 public:
-    explicit PathLocator(std::string path) : path_(std::move(path)) {}
+    explicit PathLocator(std::string path)
+        : path_(std::move(path)) {}
     std::string find_port(std::error_code& ec) override;
     [[nodiscard]] std::string describe() const override { return path_; }
     [[nodiscard]] const std::string& path() const noexcept { return path_; }

@@ -32,13 +32,13 @@ struct BurstSample {
 
 /// A `[`...`]` burst frame (ZSTAR3-PROTOCOL.md section 5).
 struct BurstFrame {
-    std::uint32_t ticks = 0;         ///< 24-bit receive time, 4 us per tick (not unwrapped)
-    std::uint8_t manage = 0;         ///< raw manage byte `mm`
-    std::uint8_t sensor = 0;         ///< sensor index, low nibble of `mm`
-    bool mode16 = false;             ///< layout, derived from the frame length
-    std::uint8_t sample_count = 0;   ///< 1, 2 or 4, derived from the frame length
+    std::uint32_t ticks = 0;        ///< 24-bit receive time, 4 us per tick (not unwrapped)
+    std::uint8_t manage = 0;        ///< raw manage byte `mm`
+    std::uint8_t sensor = 0;        ///< sensor index, low nibble of `mm`
+    bool mode16 = false;            ///< layout, derived from the frame length
+    std::uint8_t sample_count = 0;  ///< 1, 2 or 4, derived from the frame length
     std::array<BurstSample, kMaxSamplesPerFrame> samples{};
-    std::uint8_t frame_status = 0;   ///< `ss`: g-range, buttons and events of the last sample
+    std::uint8_t frame_status = 0;  ///< `ss`: g-range, buttons and events of the last sample
 };
 
 /// A `{`...`}` extended asynchronous answer (section 6). `parsed` is false when the body did not
@@ -67,9 +67,9 @@ using Frame = std::variant<BurstFrame, AsyncAnswer, Reply, TextReply>;
 
 /// What the framer should accept as the reply to the one outstanding command.
 struct ReplySpec {
-    std::size_t length = 0;       ///< exact byte count; for text: the most bytes to collect
-    std::bitset<256> first_bytes; ///< allowed first byte values; none set = any byte
-    bool text = false;            ///< free text ending at LF (or `length` bytes)
+    std::size_t length = 0;        ///< exact byte count; for text: the most bytes to collect
+    std::bitset<256> first_bytes;  ///< allowed first byte values; none set = any byte
+    bool text = false;             ///< free text ending at LF (or `length` bytes)
 
     /// A reply of `length` bytes that starts with one of `leads`.
     static ReplySpec with_lead(std::size_t length, std::initializer_list<std::uint8_t> leads) {

@@ -27,12 +27,13 @@ struct FramerStats {
     std::uint64_t bytes_discarded = 0;  ///< garbage, truncated or invalid frames
     std::uint64_t burst_frames = 0;
     std::uint64_t async_answers = 0;
-    std::uint64_t async_unparsed = 0;   ///< `{...}` consumed whole but not in the inferred layout
+    std::uint64_t async_unparsed = 0;  ///< `{...}` consumed whole but not in the inferred layout
     std::uint64_t replies = 0;
     std::uint64_t texts = 0;
-    std::uint64_t invalid_frames = 0;   ///< `[` ... `]` with a bad length, alphabet or manage byte
-    std::uint64_t truncated_frames = 0; ///< a frame start interrupted by a new `[`/`{` or by garbage
-    std::uint64_t resyncs = 0;          ///< times the parser skipped bytes to find a frame start
+    std::uint64_t invalid_frames = 0;  ///< `[` ... `]` with a bad length, alphabet or manage byte
+    std::uint64_t truncated_frames =
+        0;                      ///< a frame start interrupted by a new `[`/`{` or by garbage
+    std::uint64_t resyncs = 0;  ///< times the parser skipped bytes to find a frame start
 };
 
 /// Splits receiver bytes into frames. No clock, no I/O, no logging, no exceptions after

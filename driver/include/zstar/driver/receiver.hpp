@@ -25,11 +25,11 @@ namespace zstar::driver {
 struct ReceiverOptions {
     ReceiverConfig protocol;
     SerialOptions serial;
-    std::chrono::milliseconds backoff_initial{100};  ///< first retry after a failure or unplug
-    std::chrono::milliseconds backoff_max{2000};     ///< cap of the doubling back-off
-    std::chrono::milliseconds min_wake_interval{50}; ///< wake() never rescans faster than this
-    bool watch_path = true;                          ///< inotify on the device path's directory
-    std::string record_path;                         ///< capture file ("" = none)
+    std::chrono::milliseconds backoff_initial{100};   ///< first retry after a failure or unplug
+    std::chrono::milliseconds backoff_max{2000};      ///< cap of the doubling back-off
+    std::chrono::milliseconds min_wake_interval{50};  ///< wake() never rescans faster than this
+    bool watch_path = true;                           ///< inotify on the device path's directory
+    std::string record_path;                          ///< capture file ("" = none)
     CaptureMetadata record_metadata;
 };
 
@@ -58,11 +58,13 @@ struct ReceiverStats {
 /// capped back-off until stop(). A failure to open the capture file throws from start().
 class Receiver : private ProtocolListener {
 public:
-    using StreamOpener = std::function<std::unique_ptr<ByteStream>(const std::string& path,
-                                                                   std::error_code& ec)>;
+    using StreamOpener =
+        std::function<std::unique_ptr<ByteStream>(const std::string& path, std::error_code& ec)>;
 
-    Receiver(boost::asio::any_io_executor executor, std::unique_ptr<DeviceLocator> locator,
-             ReceiverOptions options, ReceiverListener& listener,
+    Receiver(boost::asio::any_io_executor executor,
+             std::unique_ptr<DeviceLocator> locator,
+             ReceiverOptions options,
+             ReceiverListener& listener,
              std::shared_ptr<spdlog::logger> logger = nullptr);
     ~Receiver() override;
     Receiver(const Receiver&) = delete;
@@ -79,7 +81,9 @@ public:
     [[nodiscard]] LinkState state() const noexcept { return state_; }
     [[nodiscard]] const ReceiverStats& stats() const noexcept { return stats_; }
     [[nodiscard]] const ProtocolStats& protocol_stats() const noexcept { return protocol_.stats(); }
-    [[nodiscard]] const FramerStats& framer_stats() const noexcept { return protocol_.framer_stats(); }
+    [[nodiscard]] const FramerStats& framer_stats() const noexcept {
+        return protocol_.framer_stats();
+    }
     [[nodiscard]] const ReceiverProtocol& protocol() const noexcept { return protocol_; }
     [[nodiscard]] const std::string& port() const noexcept { return port_; }
 

@@ -24,14 +24,14 @@ struct AxisCalibration {
 /// One decoded acceleration sample.
 struct Sample {
     std::uint8_t sensor = 0;
-    std::uint32_t epoch = 0;      ///< increments at every (re)connect; seq/time restart with it
-    std::uint64_t seq = 0;        ///< sample slot since the epoch's first frame, lost ones counted
+    std::uint32_t epoch = 0;  ///< increments at every (re)connect; seq/time restart with it
+    std::uint64_t seq = 0;    ///< sample slot since the epoch's first frame, lost ones counted
     std::chrono::nanoseconds device_time{0};  ///< receiver time since the epoch's first frame
     std::array<std::int16_t, 3> counts{};
-    std::array<double, 3> accel_g{};          ///< from the receiver's K calibration
-    std::uint8_t buttons = 0;     ///< bit i = button i+1 pressed (after the configured bit map)
+    std::array<double, 3> accel_g{};  ///< from the receiver's K calibration
+    std::uint8_t buttons = 0;         ///< bit i = button i+1 pressed (after the configured bit map)
     std::uint8_t frame_status = 0;
-    bool polled = false;          ///< from `v` polling: device_time is host time
+    bool polled = false;  ///< from `v` polling: device_time is host time
 };
 
 /// Frames lost between two received frames of one sensor.
@@ -89,7 +89,9 @@ public:
     bool decode(const BurstFrame& frame, SampleSink& sink) noexcept;
 
     /// Counts to g for one axis; `frame_mode16` is the layout the counts came in.
-    [[nodiscard]] double to_g(std::int32_t counts, unsigned axis, const AxisCalibration& cal,
+    [[nodiscard]] double to_g(std::int32_t counts,
+                              unsigned axis,
+                              const AxisCalibration& cal,
                               bool frame_mode16) const noexcept;
     /// Frame status byte to buttons (bit i = button i+1).
     [[nodiscard]] std::uint8_t map_buttons(std::uint8_t status) const noexcept;
@@ -103,6 +105,14 @@ private:
     std::uint32_t epoch_ = 0;
     std::array<TimestampUnwrapper, 16> clocks_{};
     std::array<AxisCalibration, 16> calibrations_{};
+    /// Per sensor, axis and frame layout (8/16-bit): g = counts * gain - offset, precomputed
+    /// from the calibration so the per-sample path has no division.
+    struct Linear {
+        double gain = 0;
+        double offset = 0;
+    };
+    std::array<std::array<std::array<Linear, 2>, 3>, 16> linear_{};
+    void update_linear(unsigned sensor) noexcept;
     std::array<std::chrono::nanoseconds, 16> last_sample_time_{};
 };
 

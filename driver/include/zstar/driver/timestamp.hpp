@@ -23,7 +23,8 @@ struct TimestampStep {
     Kind kind = Kind::First;
     std::uint64_t device_ticks = 0;  ///< unwrapped ticks since the first frame (0 for First)
     std::uint32_t lost_frames = 0;   ///< frames missing between the previous frame and this one
-    std::uint64_t frame_index = 0;   ///< 0-based frame slot since the first frame, lost ones included
+    std::uint64_t frame_index =
+        0;  ///< 0-based frame slot since the first frame, lost ones included
 };
 
 /// One per sensor. Wraps are recovered modulo 2^24 ticks (67.1 s): a silence longer than half a
@@ -31,7 +32,8 @@ struct TimestampStep {
 class TimestampUnwrapper {
 public:
     TimestampUnwrapper() noexcept = default;
-    explicit TimestampUnwrapper(TimestampConfig config) noexcept : config_(config) {}
+    explicit TimestampUnwrapper(TimestampConfig config) noexcept
+        : config_(config) {}
 
     /// Classifies `ticks24` (the frame's raw 24-bit time) against the previous accepted frame.
     /// Duplicate and Backwards steps do not advance the state.

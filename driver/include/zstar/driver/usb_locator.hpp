@@ -1,4 +1,5 @@
-// USB discovery of ZSTAR3 receivers with libusb (VID/PID, serial, hot-plug) mapped to ttys via sysfs.
+// USB discovery of ZSTAR3 receivers with libusb (VID/PID, serial, hot-plug) mapped to ttys via
+// sysfs.
 #pragma once
 
 #include <cstdint>

@@ -1,0 +1,103 @@
+// The streaming stroke pipeline: per sensor, calibrate, buffer, segment strokes from the button,
+// emit samples, stroke starts and live positions, and solve each stroke once enough rest after
+// it has been seen. Deterministic; no I/O, no logging, no allocation per sample after set-up.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "zstar/core/calibration.hpp"
+#include "zstar/core/fir_filter.hpp"
+#include "zstar/core/stroke_solver.hpp"
+#include "zstar/core/types.hpp"
+
+namespace zstar::core {
+
+enum class Method { Default, Thesis };
+
+/// Every parameter of the pipeline, with its default (the daemon loads it from its config).
+struct PipelineConfig {
+    Method method = Method::Default;
+    double sample_rate_hz = 120.0;  ///< nominal; dt for integration is 1 / this
+    double counts_per_g = 63.0;     ///< one LSB = 1 / counts_per_g g (thresholds, confidence)
+    std::int16_t saturation_counts = 127;  ///< |count| at or above this is saturated
+    /// Applied to every sensor unless `per_sensor_calibration` has one for it.
+    SensorCalibration calibration;
+    std::array<SensorCalibration, 16> per_sensor_calibration{};
+    std::array<bool, 16> has_sensor_calibration{};
+    FirConfig fir;                    ///< the causal filter (thesis) and the centred one (default)
+    std::uint8_t button_mask = 0x01;  ///< which button marks a stroke (bit i = button i+1)
+    unsigned debounce_samples = 2;    ///< a change must hold this many samples (0: none)
+    double pre_rest_max_s = 1.5;      ///< rest kept before a press for the default method
+    double post_rest_s = 0.6;         ///< rest after a release before solving (default method)
+    double max_stroke_s = 20.0;       ///< a longer press is cut and solved (confidence lowered)
+    double thesis_max_post_rest_s = 30.0;  ///< thesis: solve at the next press, or after this
+    std::size_t history_samples = 8192;    ///< per sensor ring (68 s at 120 Hz)
+    bool emit_samples = true;
+    bool emit_positions = true;
+    bool emit_path = true;
+    ThesisMethodConfig thesis;
+    DefaultMethodConfig default_method;
+};
+
+struct PipelineStats {
+    std::uint64_t samples = 0;
+    std::uint64_t interpolated_samples = 0;
+    std::uint64_t strokes = 0;
+    std::uint64_t strokes_cut = 0;    ///< finalised by a time or history limit
+    std::uint64_t out_of_order = 0;   ///< samples whose seq did not advance (dropped)
+    std::uint64_t gaps_too_long = 0;  ///< gaps longer than the history: the sensor restarted
+};
+
+class Pipeline {
+public:
+    /// Validates the configuration (throws std::invalid_argument naming the field).
+    explicit Pipeline(const PipelineConfig& config);
+    ~Pipeline();
+    Pipeline(Pipeline&&) noexcept;
+    Pipeline& operator=(Pipeline&&) noexcept;
+
+    void push(const RawSample& sample, EventSink& sink) noexcept;
+    /// Samples lost before the next sample of `gap.sensor`: filled by interpolation on arrival.
+    void gap(const GapEvent& gap, EventSink& sink) noexcept;
+    /// End of input: solves strokes still waiting for rest (confidence lowered if short).
+    void flush(EventSink& sink) noexcept;
+    /// Forgets a sensor's state (its device clock restarted, e.g. after a reconnect).
+    void reset_sensor(std::uint8_t sensor) noexcept;
+
+    [[nodiscard]] const PipelineStats& stats() const noexcept { return stats_; }
+    [[nodiscard]] const PipelineConfig& config() const noexcept { return config_; }
+    /// Samples between a raw sample and the events it completes, for each stage (documentation).
+    [[nodiscard]] std::size_t filter_delay_samples() const noexcept;
+
+private:
+    struct SensorState;
+    SensorState& state(std::uint8_t sensor);
+    void admit(SensorState& s,
+               std::uint8_t sensor,
+               BufferedSample sample,
+               bool raw_pressed,
+               std::uint64_t seq,
+               EventSink& sink) noexcept;
+    void on_press(SensorState& s,
+                  std::uint8_t sensor,
+                  std::uint64_t edge,
+                  EventSink& sink) noexcept;
+    void advance_live(SensorState& s, std::uint8_t sensor, EventSink& sink) noexcept;
+    void finish_stroke(SensorState& s,
+                       std::uint8_t sensor,
+                       std::uint64_t end,
+                       EventSink& sink) noexcept;
+    void flush_sensor(SensorState& s, std::uint8_t sensor, EventSink& sink) noexcept;
+
+    PipelineConfig config_;
+    PipelineStats stats_;
+    std::array<std::unique_ptr<SensorState>, 16> sensors_;
+};
+
+std::string_view to_string(Method method) noexcept;
+
+}  // namespace zstar::core

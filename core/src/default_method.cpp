@@ -1,0 +1,564 @@
+// The `default` stroke method (ALGORITHM.md B.0-B.10): zero-phase FIR, boundaries refined from
+// the acceleration (widen only), gravity directions from the rest next to the refined window,
+// slerp across the window by motion progress, linear velocity de-drift, trapezoid integration.
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <limits>
+#include <numbers>
+#include <span>
+
+#include <Eigen/Core>
+
+#include "zstar/core/attitude.hpp"
+#include "zstar/core/fir_filter.hpp"
+#include "zstar/core/integrator.hpp"
+#include "zstar/core/stroke_solver.hpp"
+#include "zstar/core/types.hpp"
+
+namespace zstar::core {
+
+namespace {
+
+constexpr std::size_t kNone = std::numeric_limits<std::size_t>::max();
+/// Fewest samples that make a mean worth using (a gravity direction, a reference).
+constexpr std::size_t kMinMeanSamples = 3;
+
+/// Statistics of a slice [begin, end) of a record.
+struct Slice {
+    std::size_t begin = 0;
+    std::size_t end = 0;
+    Eigen::Vector3d mean{0, 0, 0};
+    double rms_dev = 0;  ///< RMS of |x - mean|, g
+    double max_dev = 0;  ///< max of |x - mean|, g
+    [[nodiscard]] bool valid() const noexcept { return end > begin; }
+    [[nodiscard]] std::size_t size() const noexcept { return end - begin; }
+};
+
+Slice make_slice(std::span<const Eigen::Vector3d> x, std::size_t begin, std::size_t end) noexcept {
+    Slice s;
+    s.begin = begin;
+    s.end = std::max(begin, std::min(end, x.size()));
+    if (!s.valid()) {
+        return s;
+    }
+    Eigen::Vector3d sum{0, 0, 0};
+    for (std::size_t k = s.begin; k < s.end; ++k) {
+        sum += x[k];
+    }
+    s.mean = sum / static_cast<double>(s.size());
+    double sq = 0;
+    for (std::size_t k = s.begin; k < s.end; ++k) {
+        const double d = (x[k] - s.mean).norm();
+        sq += d * d;
+        s.max_dev = std::max(s.max_dev, d);
+    }
+    s.rms_dev = std::sqrt(sq / static_cast<double>(s.size()));
+    return s;
+}
+
+/// A reference slice of `len` samples starting in [lo, hi] (hi = last allowed begin): the
+/// preferred one if it is quiet (max deviation <= quiet_g), otherwise the quietest of all.
+/// An empty slice when the range holds none.
+Slice find_reference(std::span<const Eigen::Vector3d> x,
+                     std::ptrdiff_t lo,
+                     std::ptrdiff_t hi,
+                     std::ptrdiff_t preferred,
+                     std::size_t len,
+                     double quiet_g) noexcept {
+    lo = std::max<std::ptrdiff_t>(lo, 0);
+    hi = std::min(hi, static_cast<std::ptrdiff_t>(x.size()) - static_cast<std::ptrdiff_t>(len));
+    if (len == 0 || hi < lo) {
+        return {};
+    }
+    preferred = std::clamp(preferred, lo, hi);
+    const Slice first = make_slice(
+        x, static_cast<std::size_t>(preferred), static_cast<std::size_t>(preferred) + len);
+    if (first.max_dev <= quiet_g) {
+        return first;
+    }
+    // Not quiet: the hand moved there (a previous stroke's tail, a corrective movement). Take
+    // the quietest slice; on a tie the one nearest the preferred position.
+    Slice best = first;
+    std::ptrdiff_t best_dist = 0;
+    for (std::ptrdiff_t b = lo; b <= hi; ++b) {
+        const Slice s =
+            make_slice(x, static_cast<std::size_t>(b), static_cast<std::size_t>(b) + len);
+        const std::ptrdiff_t dist = b > preferred ? b - preferred : preferred - b;
+        if (s.max_dev < best.max_dev || (s.max_dev == best.max_dev && dist < best_dist)) {
+            best = s;
+            best_dist = dist;
+        }
+    }
+    return best;
+}
+
+/// Motion threshold against a reference slice: max(threshold_lsb LSB, threshold_sigma sigma).
+double motion_threshold(const Slice& ref,
+                        const DefaultMethodConfig& config,
+                        double lsb_g) noexcept {
+    return std::max(config.threshold_lsb * lsb_g, config.threshold_sigma * ref.rms_dev);
+}
+
+/// First k in [from, to) that starts a run of `run` samples with |x - ref| > tau (the run may
+/// extend to `limit`); kNone if there is none.
+std::size_t scan_forward(std::span<const Eigen::Vector3d> x,
+                         const Eigen::Vector3d& ref,
+                         double tau,
+                         std::size_t from,
+                         std::size_t to,
+                         std::size_t limit,
+                         unsigned run) noexcept {
+    limit = std::min(limit, x.size());
+    unsigned count = 0;
+    for (std::size_t k = from; k < limit; ++k) {
+        if ((x[k] - ref).norm() > tau) {
+            if (count == 0 && k >= to) {
+                break;  // a run may end past `to`, but not start there
+            }
+            if (++count >= run) {
+                return k + 1 - run;
+            }
+        } else {
+            count = 0;
+            if (k + 1 >= to) {
+                break;
+            }
+        }
+    }
+    return kNone;
+}
+
+/// Scanning backwards from `from` - 1 down to `to`: the last sample of the latest run of `run`
+/// samples with |x - ref| > tau; kNone if there is none.
+std::size_t scan_backward(std::span<const Eigen::Vector3d> x,
+                          const Eigen::Vector3d& ref,
+                          double tau,
+                          std::size_t from,
+                          std::size_t to,
+                          unsigned run) noexcept {
+    from = std::min(from, x.size());
+    unsigned count = 0;
+    for (std::size_t k = from; k > to; --k) {
+        if ((x[k - 1] - ref).norm() > tau) {
+            if (++count >= run) {
+                return k - 1 + run - 1;
+            }
+        } else {
+            count = 0;
+        }
+    }
+    return kNone;
+}
+
+std::size_t to_samples(double t_s, double dt_s) noexcept {
+    if (!(t_s > 0) || !(dt_s > 0)) {
+        return 0;
+    }
+    return static_cast<std::size_t>(std::lround(t_s / dt_s));
+}
+
+/// A rest window for a gravity direction, and how good it is.
+struct Rest {
+    Slice slice;
+    bool moved = false;   ///< motion above the threshold inside the window
+    bool guarded = true;  ///< the FIR guard could be kept
+};
+
+/// The rest window before sample `edge`: [edge - guard - len, edge - guard), clipped at 0, with
+/// the part before the last sample moving against the reference trimmed away.
+Rest rest_before(std::span<const Eigen::Vector3d> x,
+                 std::size_t edge,
+                 std::size_t guard,
+                 std::size_t len,
+                 const Slice& ref,
+                 double tau) noexcept {
+    Rest r;
+    if (edge < guard + kMinMeanSamples) {
+        guard = 0;  // too close to the record start: keep samples, lose the guard
+        r.guarded = false;
+    }
+    const std::size_t end = edge > guard ? edge - guard : 0;
+    std::size_t begin = end > len ? end - len : 0;
+    if (ref.valid()) {
+        // Keep the still part next to the stroke: anything earlier that moved is another motion.
+        for (std::size_t k = end; k > begin; --k) {
+            if ((x[k - 1] - ref.mean).norm() > tau) {
+                if (end - k >= kMinMeanSamples) {
+                    begin = k;
+                } else {
+                    r.moved = true;
+                }
+                break;
+            }
+        }
+    }
+    r.slice = make_slice(x, begin, end);
+    return r;
+}
+
+/// The rest window after sample `edge`: [edge + guard, edge + guard + len), clipped at the end.
+Rest rest_after(std::span<const Eigen::Vector3d> x,
+                std::size_t edge,
+                std::size_t guard,
+                std::size_t len,
+                const Slice& ref,
+                double tau) noexcept {
+    Rest r;
+    const std::size_t n = x.size();
+    if (edge + guard + kMinMeanSamples > n) {
+        guard = 0;
+        r.guarded = false;
+    }
+    const std::size_t begin = std::min(edge + guard, n);
+    std::size_t end = std::min(begin + len, n);
+    if (ref.valid()) {
+        for (std::size_t k = begin; k < end; ++k) {
+            if ((x[k] - ref.mean).norm() > tau) {
+                if (k - begin >= kMinMeanSamples) {
+                    end = k;
+                } else {
+                    r.moved = true;
+                }
+                break;
+            }
+        }
+    }
+    r.slice = make_slice(x, begin, end);
+    return r;
+}
+
+bool same_design(const FirConfig& a, const FirConfig& b) noexcept {
+    return a.order == b.order && a.cutoff_hz == b.cutoff_hz && a.sample_rate_hz == b.sample_rate_hz;
+}
+
+/// The centred low-pass of B.2 with the scratch's prepared filter (no allocation), or a filter
+/// designed now for a scratch that was not prepared for `config`. Returns the half-length (the
+/// guard band); an undesignable configuration copies the input and returns 0 (never throws).
+std::size_t filter_centred(const FirConfig& config,
+                           SolverScratch& scratch,
+                           std::span<const Eigen::Vector3d> in,
+                           std::span<Eigen::Vector3d> out) noexcept {
+    try {
+        if (!scratch.fir || !same_design(scratch.fir->config(), config)) {
+            scratch.fir.emplace(config);
+        }
+    } catch (...) {
+        std::copy(in.begin(), in.end(), out.begin());
+        return 0;
+    }
+    scratch.fir->filter_centered(in, out);
+    return scratch.fir->delay_samples();
+}
+
+/// One integration pass over the window [w0, w1] of the filtered record `f`: rotate with the
+/// gravity direction interpolated at u[k] (stored in u_store[k].x()), remove gravity, integrate
+/// twice with the velocity de-drift. Positions go to `pos` (window-relative indices).
+void integrate_pass(std::span<const Eigen::Vector3d> f,
+                    std::size_t w0,
+                    std::size_t w1,
+                    const Eigen::Vector3d& g1,
+                    const Eigen::Vector3d& g2,
+                    double norm1,
+                    double norm2,
+                    std::span<const Eigen::Vector3d> u_store,
+                    const DefaultMethodConfig& config,
+                    double dt_s,
+                    std::span<Eigen::Vector3d> acc_nav,
+                    std::span<Eigen::Vector3d> pos) noexcept {
+    const std::size_t m = w1 - w0 + 1;
+    const Eigen::Vector3d up{0, 0, 1};
+    const SphericalInterpolator gravity(g1, g2);
+    for (std::size_t i = 0; i < m; ++i) {
+        const double u = u_store[i].x();
+        const Eigen::Vector3d g_dir = gravity.at(u);
+        const Eigen::Matrix3d r = nav_from_gravity(g_dir);
+        // The rest reads |f_rest| = 1 g only with a perfect calibration. Uncalibrated bias moves
+        // it by up to ~0.1 g, and that says nothing about the horizontal axes' scale: by default
+        // subtract the interpolated rest magnitude (vertical channel only); the optional trim
+        // scales the whole reading instead.
+        const double rest_norm = (1.0 - u) * norm1 + u * norm2;
+        const Eigen::Vector3d f_nav = r * f[w0 + i];
+        acc_nav[i] = config.scale_trim ? Eigen::Vector3d((f_nav / rest_norm - up) * kGravityMps2)
+                                       : Eigen::Vector3d((f_nav - rest_norm * up) * kGravityMps2);
+    }
+    integrate(config.integrator, acc_nav.first(m), pos.first(m), dt_s);
+    // Zero-velocity correction: the ramp through v(w0) and v(w1) (B.0-1: the thesis's constant
+    // acceleration correction). Starting from v(w0) also removes the integrator's half-sample
+    // start value, so the position starts at exactly 0.
+    const Eigen::Vector3d v0 = pos[0];
+    const Eigen::Vector3d dv = pos[m - 1] - v0;
+    const double denom = m > 1 ? static_cast<double>(m - 1) : 1.0;
+    for (std::size_t i = 0; i < m; ++i) {
+        pos[i] -= v0 + dv * (static_cast<double>(i) / denom);
+    }
+    integrate(config.integrator, pos.first(m), pos.first(m), dt_s);
+}
+
+}  // namespace
+
+StrokeResult solve_default(const StrokeInput& input,
+                           const DefaultMethodConfig& config,
+                           SolverScratch& scratch) {
+    StrokeResult result;
+    result.sensor = input.sensor;
+    result.stroke = input.stroke;
+    const std::span<const BufferedSample> s = input.samples;
+    const std::size_t n = s.size();
+    const double dt = input.dt_s > 0 && std::isfinite(input.dt_s) ? input.dt_s : 1.0 / 120.0;
+    const double lsb = input.lsb_g > 0 && std::isfinite(input.lsb_g) ? input.lsb_g : 1.0 / 63.0;
+    if (input.by_time_limit) {
+        result.reasons |= kTimeLimit;
+    }
+    if (n == 0) {
+        result.reasons |= kTooShort | kShortPreRest | kShortPostRest;
+        return result;
+    }
+
+    // Button window [press, last_pressed], inclusive, inside the record.
+    const std::size_t press = std::min(input.press, n - 1);
+    const std::size_t release = std::clamp(input.release, press, n);
+    const std::size_t last_pressed = release > press ? release - 1 : press;
+    result.press_t = s[press].t_s;
+    result.release_t = s[std::min(release, n - 1)].t_s;
+    if (release <= press + 1) {
+        result.reasons |= kTooShort;
+    }
+
+    // Raw (non-finite readings zeroed so nothing downstream can turn NaN) and zero-phase filtered.
+    scratch.a.resize(n);
+    scratch.b.resize(n);
+    scratch.c.resize(n);
+    scratch.d.resize(n);
+    for (std::size_t k = 0; k < n; ++k) {
+        scratch.a[k] = s[k].accel_g.allFinite() ? s[k].accel_g : Eigen::Vector3d{0, 0, 1};
+    }
+    const std::size_t guard = filter_centred(config.fir, scratch, scratch.a, scratch.b);
+    const std::span<const Eigen::Vector3d> f = scratch.b;
+
+    // B.1 reference slices, well away from the button edges (the button is +-150 ms off).
+    const std::size_t near_n = to_samples(config.ref_slice_near_s, dt);
+    const std::size_t len_n =
+        std::max(to_samples(config.ref_slice_far_s - config.ref_slice_near_s, dt), kMinMeanSamples);
+    const double quiet_g = config.ref_quiet_lsb * lsb;
+    const auto ip = static_cast<std::ptrdiff_t>(press);
+    const auto ir = static_cast<std::ptrdiff_t>(release);
+    const auto inear = static_cast<std::ptrdiff_t>(near_n);
+    const auto ilen = static_cast<std::ptrdiff_t>(len_n);
+    Slice ref_a = find_reference(f, 0, ip - inear - ilen, ip - inear - ilen, len_n, quiet_g);
+    if (!ref_a.valid()) {
+        // Short record before the press: any slice before it, however close.
+        ref_a = find_reference(f, 0, ip - ilen, ip - ilen, len_n, quiet_g);
+    }
+    Slice ref_b =
+        find_reference(f, ir + inear, static_cast<std::ptrdiff_t>(n), ir + inear, len_n, quiet_g);
+    if (!ref_b.valid()) {
+        ref_b = find_reference(f, ir, static_cast<std::ptrdiff_t>(n), ir, len_n, quiet_g);
+    }
+    const double tau_a = motion_threshold(ref_a, config, lsb);
+    const double tau_b = motion_threshold(ref_b, config, lsb);
+
+    // Widen only: the window covers the button window and every detected motion next to it.
+    const unsigned run = std::max(config.consecutive, 1U);
+    // A minimum-jerk onset grows about linearly in acceleration: from the threshold crossing,
+    // trace back to where |f - f_ref| falls below trace_fraction * tau, and extrapolate that line
+    // to zero (the crossing is late by the same time again for a fraction of 1/2).
+    const double frac = std::clamp(config.trace_fraction, 0.0, 0.95);
+    std::size_t onset = press;
+    if (ref_a.valid()) {
+        // Only motion that can belong to this stroke: from `near` before the press on (a
+        // reference slice moved further out must not pull in an earlier, unrelated motion).
+        const std::size_t from = std::max(ref_a.end, press > near_n ? press - near_n : 0);
+        const std::size_t k =
+            scan_forward(f, ref_a.mean, tau_a, from, last_pressed + 1, last_pressed + run, run);
+        if (k != kNone) {
+            std::size_t j = k;
+            if (frac > 0) {
+                while (j > from && (f[j - 1] - ref_a.mean).norm() > frac * tau_a) {
+                    --j;
+                }
+            }
+            const std::size_t lead =
+                frac > 0 ? static_cast<std::size_t>(
+                               std::lround(static_cast<double>(k - j) * frac / (1.0 - frac)))
+                         : 0;
+            onset = std::min(onset, j > lead ? j - lead : 0);
+        }
+    }
+    std::size_t offset = last_pressed;
+    if (ref_b.valid()) {
+        const std::size_t to = std::min(ref_b.begin, release + near_n);
+        const std::size_t k = scan_backward(f, ref_b.mean, tau_b, to, press, run);
+        if (k != kNone) {
+            std::size_t j = k;
+            if (frac > 0) {
+                while (j + 1 < to && (f[j + 1] - ref_b.mean).norm() > frac * tau_b) {
+                    ++j;
+                }
+            }
+            const std::size_t lag =
+                frac > 0 ? static_cast<std::size_t>(
+                               std::lround(static_cast<double>(j - k) * frac / (1.0 - frac)))
+                         : 0;
+            offset = std::max(offset, std::min(j + lag, n - 1));
+        }
+    }
+    const std::size_t margin_n = to_samples(config.margin_s, dt);
+    const std::size_t w0 = onset > margin_n ? onset - margin_n : 0;
+    const std::size_t w1 = std::min(offset + margin_n, n - 1);
+    const std::size_t m = w1 - w0 + 1;
+    result.t_start = s[w0].t_s;
+    result.t_end = s[w1].t_s;
+
+    // Rest windows next to the refined window, minus the FIR guard (B.1-5).
+    const std::size_t rest_n = std::max(to_samples(config.rest_window_s, dt), kMinMeanSamples);
+    const std::size_t min_rest_n = to_samples(config.min_rest_s, dt);
+    Rest pre = rest_before(f, w0, guard, rest_n, ref_a, tau_a);
+    Rest post = rest_after(f, w1, guard, rest_n, ref_b, tau_b);
+    if (pre.slice.size() < std::max(min_rest_n, kMinMeanSamples) || !pre.guarded) {
+        result.reasons |= kShortPreRest;
+    }
+    if (post.slice.size() < std::max(min_rest_n, kMinMeanSamples) || !post.guarded) {
+        result.reasons |= kShortPostRest;
+    }
+    if (pre.moved || post.moved) {
+        result.reasons |= kMotionInRest;
+    }
+    const bool pre_has_rest = pre.slice.size() >= kMinMeanSamples;
+    const bool post_has_rest = post.slice.size() >= kMinMeanSamples;
+    // No rest at all on a side: borrow the other side's, or the window's own ends.
+    if (pre.slice.size() < kMinMeanSamples) {
+        pre.slice = post.slice.size() >= kMinMeanSamples
+                        ? post.slice
+                        : make_slice(f, w0, std::min(w0 + kMinMeanSamples, w1 + 1));
+    }
+    if (post.slice.size() < kMinMeanSamples) {
+        post.slice = pre.slice;
+    }
+    Eigen::Vector3d g1 = pre.slice.mean;
+    Eigen::Vector3d g2 = post.slice.mean;
+    double norm1 = g1.norm();
+    double norm2 = g2.norm();
+    // A rest reading far from 1 g is no gravity direction (free fall, a broken record).
+    if (!(norm1 > 0.5 && norm1 < 2.0) || !(norm2 > 0.5 && norm2 < 2.0)) {
+        result.reasons |= kMotionInRest;
+        g1 = g2 = Eigen::Vector3d{0, 0, 1};
+        norm1 = norm2 = 1.0;
+    }
+    g1 /= norm1;
+    g2 /= norm2;
+
+    // Lost frames and saturation inside the window (and saturation in the rest windows).
+    std::size_t interpolated = 0;
+    bool saturated = false;
+    for (std::size_t k = w0; k <= w1; ++k) {
+        interpolated += s[k].interpolated ? 1U : 0U;
+        saturated = saturated || s[k].saturated;
+    }
+    for (std::size_t k = pre.slice.begin; k < post.slice.end && k < n; ++k) {
+        saturated = saturated || s[k].saturated;
+    }
+    if (interpolated > 0) {
+        result.reasons |= kLostFrames;
+    }
+    if (saturated) {
+        result.reasons |= kSaturation;
+    }
+
+    // Pass 1: tilt interpolated linearly in time; further passes by motion progress (B.3).
+    const std::span<Eigen::Vector3d> u_store{scratch.a.data(), m};  // raw not needed any more
+    const std::span<Eigen::Vector3d> acc_nav{scratch.c.data(), m};
+    const std::span<Eigen::Vector3d> pos{scratch.d.data(), m};
+    for (std::size_t i = 0; i < m; ++i) {
+        u_store[i].x() = m > 1 ? static_cast<double>(i) / static_cast<double>(m - 1) : 0.0;
+    }
+    integrate_pass(f, w0, w1, g1, g2, norm1, norm2, u_store, config, dt, acc_nav, pos);
+    // Each progress pass is a fixed-point step u <- progress(p(u)). It converges fast when the
+    // path is mostly real motion; when gravity leak dominates (a weak stroke with rotation) it
+    // can run away. A pass after the first progress pass is kept only if it moved the endpoint
+    // less than `pass_contraction` times the move of the pass before; otherwise the previous
+    // pass is restored (its u is kept in the y slot) and the iteration stops.
+    const unsigned passes = config.progress_interpolation ? std::max(config.passes, 1U) : 1U;
+    Eigen::Vector3d end_prev = pos[m - 1];
+    double last_move = std::numeric_limits<double>::infinity();
+    for (unsigned pass = 1; pass < passes; ++pass) {
+        const Eigen::Vector2d chord = pos[m - 1].head<2>();
+        const double c2 = chord.squaredNorm();
+        if (!(std::sqrt(c2) >= config.progress_min_chord_m)) {
+            break;  // too short a chord for a progress direction: keep the last u
+        }
+        double run_max = 0;
+        for (std::size_t i = 0; i < m; ++i) {
+            const double p = std::clamp(pos[i].head<2>().dot(chord) / c2, 0.0, 1.0);
+            run_max = std::max(run_max, p);
+            u_store[i].y() = u_store[i].x();
+            u_store[i].x() = run_max;
+        }
+        u_store[m - 1].x() = 1.0;
+        integrate_pass(f, w0, w1, g1, g2, norm1, norm2, u_store, config, dt, acc_nav, pos);
+        const double move = (pos[m - 1] - end_prev).norm();
+        if (pass >= 2 && !(move <= config.pass_contraction * last_move)) {
+            for (std::size_t i = 0; i < m; ++i) {
+                u_store[i].x() = u_store[i].y();
+            }
+            integrate_pass(f, w0, w1, g1, g2, norm1, norm2, u_store, config, dt, acc_nav, pos);
+            break;
+        }
+        last_move = move;
+        end_prev = pos[m - 1];
+    }
+
+    const Eigen::Vector3d disp = pos[m - 1];
+    if (disp.allFinite()) {
+        result.displacement_m = disp;
+        result.distance_m = disp.head<2>().norm();
+    }
+    double peak = 0;
+    for (std::size_t i = 0; i < m; ++i) {
+        peak = std::max(peak, acc_nav[i].head<2>().norm());
+    }
+    result.peak_accel_lsb = std::isfinite(peak) ? peak / (kGravityMps2 * lsb) : 0.0;
+    if (result.peak_accel_lsb < config.low_signal_lsb) {
+        result.reasons |= kLowSignal;
+    }
+
+    // Confidence: a product of factors in [0, 1], one per weakness (documented in the header).
+    const double a_rel = result.peak_accel_lsb / std::max(config.low_signal_lsb, 1e-9);
+    double conf = a_rel * a_rel / (1.0 + a_rel * a_rel);  // 0.5 at the low-signal level
+    conf = std::min(1.0, conf * 1.25);
+    if ((result.reasons & kShortPreRest) != 0U) {
+        conf *= pre_has_rest ? 0.5 : 0.2;
+    }
+    if ((result.reasons & kShortPostRest) != 0U) {
+        conf *= post_has_rest ? 0.5 : 0.2;
+    }
+    if ((result.reasons & kMotionInRest) != 0U) {
+        conf *= 0.5;
+    }
+    if (interpolated > 0) {
+        conf *=
+            std::max(0.2, 1.0 - 2.0 * static_cast<double>(interpolated) / static_cast<double>(m));
+    }
+    if (saturated) {
+        conf *= 0.3;
+    }
+    if (input.by_time_limit) {
+        conf *= 0.3;
+    }
+    if ((result.reasons & kTooShort) != 0U) {
+        conf = std::min(conf, 0.05);
+    }
+    result.confidence = std::isfinite(conf) ? std::clamp(conf, 0.0, 1.0) : 0.0;
+
+    if (input.want_path) {
+        result.path.resize(m);
+        for (std::size_t i = 0; i < m; ++i) {
+            result.path[i].t_s = s[w0 + i].t_s;
+            result.path[i].position_m = pos[i].allFinite() ? pos[i] : Eigen::Vector3d{0, 0, 0};
+        }
+    }
+    return result;
+}
+
+}  // namespace zstar::core

@@ -1,0 +1,293 @@
+// Configuration file parsing and the pipeline's keys.
+#include "config.hpp"
+
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <functional>
+#include <sstream>
+
+namespace zstar::daemon {
+namespace {
+
+std::string trim(const std::string& s) {
+    const auto b = s.find_first_not_of(" \t\r");
+    if (b == std::string::npos) {
+        return "";
+    }
+    const auto e = s.find_last_not_of(" \t\r");
+    return s.substr(b, e - b + 1);
+}
+
+[[noreturn]] void fail(const ConfigFile& f,
+                       const ConfigFile::Entry* e,
+                       const std::string& key,
+                       const std::string& why) {
+    std::string where = f.path.empty() ? std::string("config") : f.path;
+    if (e != nullptr) {
+        where += ":" + std::to_string(e->line);
+    }
+    throw ConfigError(where + ": " + key + ": " + why);
+}
+
+double to_double(const ConfigFile& f, const std::string& key, const ConfigFile::Entry& e) {
+    const char* begin = e.value.c_str();
+    char* end = nullptr;
+    errno = 0;
+    const double v = std::strtod(begin, &end);
+    if (end == begin || *end != '\0' || errno != 0 || !std::isfinite(v)) {
+        fail(f, &e, key, "'" + e.value + "' is not a number");
+    }
+    return v;
+}
+
+long to_long(const ConfigFile& f, const std::string& key, const ConfigFile::Entry& e) {
+    long v = 0;
+    const auto* first = e.value.data();
+    const auto* last = first + e.value.size();
+    const auto [ptr, ec] = std::from_chars(first, last, v);
+    if (ec != std::errc() || ptr != last) {
+        fail(f, &e, key, "'" + e.value + "' is not an integer");
+    }
+    return v;
+}
+
+bool to_bool(const ConfigFile& f, const std::string& key, const ConfigFile::Entry& e) {
+    if (e.value == "true" || e.value == "yes" || e.value == "on" || e.value == "1") {
+        return true;
+    }
+    if (e.value == "false" || e.value == "no" || e.value == "off" || e.value == "0") {
+        return false;
+    }
+    fail(f, &e, key, "'" + e.value + "' is not a boolean (true/false)");
+}
+
+core::IntegratorKind to_integrator(const ConfigFile& f,
+                                   const std::string& key,
+                                   const ConfigFile::Entry& e) {
+    if (e.value == "running_sum") {
+        return core::IntegratorKind::RunningSum;
+    }
+    if (e.value == "trapezoid") {
+        return core::IntegratorKind::Trapezoid;
+    }
+    if (e.value == "simpson13") {
+        return core::IntegratorKind::Simpson13;
+    }
+    if (e.value == "simpson38") {
+        return core::IntegratorKind::Simpson38;
+    }
+    fail(
+        f, &e, key, "'" + e.value + "' is not one of running_sum, trapezoid, simpson13, simpson38");
+}
+
+}  // namespace
+
+ConfigFile ConfigFile::parse(const std::string& text, const std::string& path) {
+    ConfigFile file;
+    file.path = path;
+    std::istringstream in(text);
+    std::string line;
+    std::string section;
+    int number = 0;
+    while (std::getline(in, line)) {
+        ++number;
+        const auto hash = line.find('#');
+        if (hash != std::string::npos) {
+            line.erase(hash);
+        }
+        line = trim(line);
+        if (line.empty()) {
+            continue;
+        }
+        if (line.front() == '[') {
+            if (line.back() != ']' || line.size() < 3) {
+                throw ConfigError(path + ":" + std::to_string(number) +
+                                  ": malformed section header");
+            }
+            section = trim(line.substr(1, line.size() - 2));
+            continue;
+        }
+        const auto eq = line.find('=');
+        if (eq == std::string::npos) {
+            throw ConfigError(path + ":" + std::to_string(number) + ": expected key = value");
+        }
+        const std::string key = trim(line.substr(0, eq));
+        const std::string value = trim(line.substr(eq + 1));
+        if (key.empty()) {
+            throw ConfigError(path + ":" + std::to_string(number) + ": empty key");
+        }
+        const std::string full = section.empty() ? key : section + "." + key;
+        if (file.entries.count(full) != 0) {
+            throw ConfigError(path + ":" + std::to_string(number) + ": " + full + " is set twice");
+        }
+        file.entries[full] = Entry{value, number};
+    }
+    return file;
+}
+
+ConfigFile ConfigFile::load(const std::string& path) {
+    std::ifstream in(path);
+    if (!in) {
+        throw ConfigError(path + ": cannot open configuration file");
+    }
+    std::stringstream text;
+    text << in.rdbuf();
+    return parse(text.str(), path);
+}
+
+void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
+    using Setter = std::function<void(const std::string&, const ConfigFile::Entry&)>;
+    auto number = [&](double& field, double min, double max) -> Setter {
+        return [&file, &field, min, max](const std::string& key, const ConfigFile::Entry& e) {
+            const double v = to_double(file, key, e);
+            if (v < min || v > max) {
+                fail(file,
+                     &e,
+                     key,
+                     "must be between " + std::to_string(min) + " and " + std::to_string(max));
+            }
+            field = v;
+        };
+    };
+    auto count = [&](unsigned& field, long min, long max) -> Setter {
+        return [&file, &field, min, max](const std::string& key, const ConfigFile::Entry& e) {
+            const long v = to_long(file, key, e);
+            if (v < min || v > max) {
+                fail(file,
+                     &e,
+                     key,
+                     "must be between " + std::to_string(min) + " and " + std::to_string(max));
+            }
+            field = static_cast<unsigned>(v);
+        };
+    };
+    auto flag = [&](bool& field) -> Setter {
+        return [&file, &field](const std::string& key, const ConfigFile::Entry& e) {
+            field = to_bool(file, key, e);
+        };
+    };
+    auto& d = c.default_method;
+    const std::map<std::string, Setter> setters = {
+        {"pipeline.method",
+         [&](const std::string& key, const ConfigFile::Entry& e) {
+             if (e.value == "default") {
+                 c.method = core::Method::Default;
+             } else if (e.value == "thesis") {
+                 c.method = core::Method::Thesis;
+             } else {
+                 fail(file, &e, key, "'" + e.value + "' is not default or thesis");
+             }
+         }},
+        {"pipeline.sample_rate_hz", number(c.sample_rate_hz, 1, 10000)},
+        {"pipeline.counts_per_g", number(c.counts_per_g, 1, 1e6)},
+        {"pipeline.button",
+         [&](const std::string& key, const ConfigFile::Entry& e) {
+             const long b = to_long(file, key, e);
+             if (b < 1 || b > 3) {
+                 fail(file, &e, key, "must be 1, 2 or 3");
+             }
+             c.button_mask = static_cast<std::uint8_t>(1U << (b - 1));
+         }},
+        {"pipeline.debounce_samples",
+         [&](const std::string& key, const ConfigFile::Entry& e) {
+             const long v = to_long(file, key, e);
+             if (v < 0 || v > 120) {
+                 fail(file, &e, key, "must be between 0 and 120");
+             }
+             c.debounce_samples = static_cast<unsigned>(v);
+         }},
+        {"pipeline.pre_rest_max_s", number(c.pre_rest_max_s, 0, 10)},
+        {"pipeline.post_rest_s", number(c.post_rest_s, 0, 10)},
+        {"pipeline.max_stroke_s", number(c.max_stroke_s, 0.1, 60)},
+        {"pipeline.thesis_max_post_rest_s", number(c.thesis_max_post_rest_s, 0.1, 60)},
+        {"pipeline.history_samples",
+         [&](const std::string& key, const ConfigFile::Entry& e) {
+             const long v = to_long(file, key, e);
+             if (v < 256 || v > 1 << 20) {
+                 fail(file, &e, key, "must be between 256 and 1048576");
+             }
+             c.history_samples = static_cast<std::size_t>(v);
+         }},
+        {"pipeline.path", flag(c.emit_path)},
+        {"pipeline.calibration",
+         [&](const std::string& key, const ConfigFile::Entry& e) {
+             try {
+                 c.calibration = core::load_calibration(e.value);
+             } catch (const std::exception& ex) {
+                 fail(file, &e, key, ex.what());
+             }
+         }},
+        {"pipeline.fir_cutoff_hz", number(c.fir.cutoff_hz, 0.1, 1000)},
+        {"thesis.integrator",
+         [&](const std::string& key, const ConfigFile::Entry& e) {
+             c.thesis.integrator = to_integrator(file, key, e);
+         }},
+        {"thesis.min_rest_samples",
+         [&](const std::string& key, const ConfigFile::Entry& e) {
+             const long v = to_long(file, key, e);
+             if (v < 1 || v > 1200) {
+                 fail(file, &e, key, "must be between 1 and 1200");
+             }
+             c.thesis.min_rest_samples = static_cast<std::size_t>(v);
+         }},
+        {"default.integrator",
+         [&](const std::string& key, const ConfigFile::Entry& e) {
+             d.integrator = to_integrator(file, key, e);
+         }},
+        {"default.ref_slice_near_s", number(d.ref_slice_near_s, 0, 5)},
+        {"default.ref_slice_far_s", number(d.ref_slice_far_s, 0, 5)},
+        {"default.threshold_lsb", number(d.threshold_lsb, 0, 100)},
+        {"default.threshold_sigma", number(d.threshold_sigma, 0, 100)},
+        {"default.margin_s", number(d.margin_s, 0, 2)},
+        {"default.rest_window_s", number(d.rest_window_s, 0.01, 5)},
+        {"default.min_rest_s", number(d.min_rest_s, 0, 5)},
+        {"default.progress_interpolation", flag(d.progress_interpolation)},
+        {"default.ref_quiet_lsb", number(d.ref_quiet_lsb, 0, 100)},
+        {"default.trace_fraction", number(d.trace_fraction, 0, 1)},
+        {"default.pass_contraction", number(d.pass_contraction, 0, 1)},
+        {"default.progress_min_chord_m", number(d.progress_min_chord_m, 0, 1)},
+        {"default.low_signal_lsb", number(d.low_signal_lsb, 0, 100)},
+        {"default.consecutive", count(d.consecutive, 1, 120)},
+        {"default.passes", count(d.passes, 1, 10)},
+        {"default.scale_trim", flag(d.scale_trim)},
+    };
+    for (const auto& [key, entry] : file.entries) {
+        const auto dot = key.find('.');
+        const std::string section = dot == std::string::npos ? "" : key.substr(0, dot);
+        if (key.rfind("pipeline.calibration.sensor", 0) == 0) {
+            const std::string n = key.substr(std::string("pipeline.calibration.sensor").size());
+            const ConfigFile::Entry index_entry{n, entry.line};
+            const long i = to_long(file, key, index_entry);
+            if (i < 0 || i > 15) {
+                fail(file, &entry, key, "sensor index must be 0..15");
+            }
+            try {
+                c.per_sensor_calibration[static_cast<std::size_t>(i)] =
+                    core::load_calibration(entry.value);
+            } catch (const std::exception& ex) {
+                fail(file, &entry, key, ex.what());
+            }
+            c.has_sensor_calibration[static_cast<std::size_t>(i)] = true;
+            continue;
+        }
+        if (section != "pipeline" && section != "default" && section != "thesis") {
+            continue;  // other sections belong to the daemon
+        }
+        const auto it = setters.find(key);
+        if (it == setters.end()) {
+            fail(file, &entry, key, "unknown key");
+        }
+        it->second(key, entry);
+    }
+    // Let the pipeline validate the combination (throws std::invalid_argument).
+    try {
+        static_cast<void>(core::Pipeline(c));
+    } catch (const std::invalid_argument& ex) {
+        throw ConfigError(file.path + ": " + ex.what());
+    }
+}
+
+}  // namespace zstar::daemon

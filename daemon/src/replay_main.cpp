@@ -1,0 +1,163 @@
+// zstar-replay: the stroke pipeline offline, over captures or raw receiver byte files, printing
+// the JSON lines the daemon publishes. Results depend only on the bytes.
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "zstar/core/pipeline.hpp"
+#include "zstar/driver/capture.hpp"
+#include "zstar/driver/capture_decoder.hpp"
+#include "zstar/proto/codec.hpp"
+
+#include "adapters.hpp"
+#include "config.hpp"
+
+namespace {
+
+using namespace zstar;
+
+/// Prints selected events as protocol lines on a buffered stdout.
+class LinePrinter final : public core::EventSink {
+public:
+    explicit LinePrinter(const daemon::EventSelection& selection)
+        : selection_(selection) {}
+    void on_event(const core::Event& event) override {
+        if (auto message = daemon::to_proto(event, selection_)) {
+            const std::string line = proto::encode(*message);
+            std::fwrite(line.data(), 1, line.size(), stdout);
+        }
+        if (std::holds_alternative<core::StrokeEnded>(event)) {
+            ++strokes_;
+        }
+    }
+    [[nodiscard]] std::uint64_t strokes() const noexcept { return strokes_; }
+
+private:
+    daemon::EventSelection selection_;
+    std::uint64_t strokes_ = 0;
+};
+
+/// Driver samples into the pipeline; a new epoch (reconnect in a capture) restarts the sensor.
+class Feeder final : public driver::SampleSink {
+public:
+    Feeder(core::Pipeline& pipeline, core::EventSink& sink)
+        : pipeline_(pipeline)
+        , sink_(sink) {}
+    void on_sample(const driver::Sample& s) override {
+        auto& epoch = epochs_[s.sensor & 15U];
+        if (epoch != s.epoch) {
+            if (epoch != 0) {
+                pipeline_.reset_sensor(s.sensor);
+            }
+            epoch = s.epoch;
+        }
+        pipeline_.push(daemon::to_core(s), sink_);
+    }
+    void on_gap(const driver::Gap& g) override { pipeline_.gap(daemon::to_core(g), sink_); }
+
+private:
+    core::Pipeline& pipeline_;
+    core::EventSink& sink_;
+    std::array<std::uint32_t, 16> epochs_{};
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    std::vector<std::string> files;
+    std::string method = "default";
+    std::string config_path;
+    bool samples = false;
+    bool positions = false;
+    bool no_path = false;
+    bool mode16 = false;
+    bool stats = false;
+    CLI::App app{
+        "zstar-replay: run the stroke pipeline over captures or raw ZSTAR3 receiver byte files "
+        "and\n"
+        "print the daemon's JSON lines (STROKE_START, STROKE, GAP; SAMPLE and POSITION on "
+        "request).\n"
+        "Times are device seconds since the first sample of each file; lengths in metres.",
+        "zstar-replay"};
+    app.add_option("files", files, "Capture (.cap) or raw receiver byte files")
+        ->required()
+        ->check(CLI::ExistingFile);
+    app.add_option(
+           "-m,--method", method, "Stroke method: default (best) or thesis (as the 2010 thesis)")
+        ->check(CLI::IsMember({"default", "thesis"}));
+    app.add_option("-c,--config",
+                   config_path,
+                   "Configuration file ([pipeline], [default], [thesis] sections)")
+        ->check(CLI::ExistingFile);
+    app.add_flag("--samples", samples, "Also print a SAMPLE line per sample");
+    app.add_flag(
+        "--positions", positions, "Also print the provisional POSITION lines during strokes");
+    app.add_flag("--no-path", no_path, "Leave the trajectory out of STROKE lines");
+    app.add_flag("--mode16",
+                 mode16,
+                 "Raw files are in the 16-bit layout's calibration (captures say it themselves)");
+    app.add_flag("--stats", stats, "Print per-file counters on stderr");
+    CLI11_PARSE(app, argc, argv);
+
+    core::PipelineConfig config;
+    try {
+        if (!config_path.empty()) {
+            daemon::apply_pipeline_config(daemon::ConfigFile::load(config_path), config);
+        }
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "zstar-replay: %s\n", e.what());
+        return 78;  // EX_CONFIG
+    }
+    // The command line wins over the file for the method.
+    if (app.count("--method") > 0 || config_path.empty()) {
+        config.method = method == "thesis" ? core::Method::Thesis : core::Method::Default;
+    }
+    config.emit_samples = samples;
+    config.emit_positions = positions;
+    config.emit_path = !no_path && config.emit_path;
+
+    static char buffer[1 << 16];
+    std::setvbuf(stdout, buffer, _IOFBF, sizeof buffer);
+    daemon::EventSelection selection;
+    selection.samples = samples;
+    selection.positions = positions;
+    selection.path = config.emit_path;
+
+    int status = 0;
+    for (const auto& path : files) {
+        driver::Capture capture;
+        try {
+            capture = driver::Capture::load(path);
+        } catch (const std::exception& e) {
+            std::fprintf(stderr, "zstar-replay: %s\n", e.what());
+            status = 1;
+            continue;
+        }
+        driver::ReceiverConfig receiver;
+        receiver.mode16 = mode16;
+        driver::CaptureDecoder decoder(receiver);
+        core::Pipeline pipeline(config);
+        LinePrinter printer(selection);
+        Feeder feeder(pipeline, printer);
+        decoder.decode(capture, feeder);
+        pipeline.flush(printer);
+        if (stats) {
+            const auto& f = decoder.framer_stats();
+            const auto& d = decoder.decoder_stats();
+            std::fprintf(
+                stderr,
+                "%s: %llu frames, %llu samples, %llu lost, %llu bytes discarded, %llu strokes\n",
+                path.c_str(),
+                static_cast<unsigned long long>(d.frames),
+                static_cast<unsigned long long>(d.samples),
+                static_cast<unsigned long long>(d.lost_samples),
+                static_cast<unsigned long long>(f.bytes_discarded),
+                static_cast<unsigned long long>(printer.strokes()));
+        }
+    }
+    std::fflush(stdout);
+    return status;
+}

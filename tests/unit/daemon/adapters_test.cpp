@@ -1,0 +1,76 @@
+// The daemon's adapters: driver -> core samples, core events -> protocol messages.
+#include "adapters.hpp"
+
+#include <gtest/gtest.h>
+
+namespace zstar::daemon {
+namespace {
+
+TEST(AdaptersTest, DriverSampleBecomesACoreSample) {
+    driver::Sample s;
+    s.sensor = 3;
+    s.seq = 42;
+    s.device_time = std::chrono::nanoseconds(1'500'000'000);
+    s.accel_g = {0.5, -0.25, 1.0};
+    s.counts = {32, -16, 63};
+    s.buttons = 5;
+    const core::RawSample r = to_core(s);
+    EXPECT_EQ(r.sensor, 3);
+    EXPECT_EQ(r.seq, 42U);
+    EXPECT_DOUBLE_EQ(r.t_s, 1.5);
+    EXPECT_DOUBLE_EQ(r.accel_g.y(), -0.25);
+    EXPECT_EQ(r.counts[2], 63);
+    EXPECT_EQ(r.buttons, 5);
+    driver::Gap g;
+    g.sensor = 1;
+    g.first_lost_seq = 8;
+    g.lost_samples = 12;
+    const core::GapEvent ge = to_core(g);
+    EXPECT_EQ(ge.first_lost_seq, 8U);
+    EXPECT_EQ(ge.lost_samples, 12U);
+}
+
+TEST(AdaptersTest, StrokeBecomesAStrokeMessageWithNamedReasons) {
+    core::StrokeEnded e;
+    e.result.sensor = 2;
+    e.result.stroke = 7;
+    e.result.t_start = 1;
+    e.result.t_end = 2;
+    e.result.displacement_m = Eigen::Vector3d(0.03, 0.04, 0);
+    e.result.distance_m = 0.05;
+    e.result.confidence = 0.5;
+    e.result.reasons = core::kLowSignal | core::kLostFrames;
+    e.result.path = {core::PathPoint{1.0, Eigen::Vector3d::Zero()},
+                     core::PathPoint{2.0, Eigen::Vector3d(0.03, 0.04, 0)}};
+    EventSelection sel;
+    auto m = to_proto(e, sel);
+    ASSERT_TRUE(m.has_value());
+    const auto& s = std::get<proto::Stroke>(*m);
+    EXPECT_EQ(s.sensor, 2U);
+    EXPECT_EQ(s.stroke, 7U);
+    EXPECT_DOUBLE_EQ(s.displacement[1], 0.04);
+    EXPECT_EQ(s.reasons, (std::vector<std::string>{"low_signal", "lost_frames"}));
+    ASSERT_TRUE(s.path.has_value());
+    EXPECT_EQ(s.path->size(), 2U);
+    sel.path = false;
+    EXPECT_FALSE(std::get<proto::Stroke>(*to_proto(e, sel)).path.has_value());
+}
+
+TEST(AdaptersTest, SelectionFiltersSamplesAndPositions) {
+    EventSelection sel;
+    EXPECT_FALSE(to_proto(core::SampleOut{}, sel).has_value());
+    EXPECT_FALSE(to_proto(core::PositionUpdate{}, sel).has_value());
+    sel.samples = true;
+    sel.positions = true;
+    EXPECT_TRUE(std::holds_alternative<proto::Sample>(*to_proto(core::SampleOut{}, sel)));
+    EXPECT_TRUE(std::get<proto::Position>(*to_proto(core::PositionUpdate{}, sel)).provisional);
+    EXPECT_TRUE(std::holds_alternative<proto::StrokeStart>(*to_proto(core::StrokeStarted{}, sel)));
+}
+
+TEST(AdaptersTest, EveryReasonBitHasAName) {
+    EXPECT_EQ(reason_names(0xFFU).size(), 8U);
+    EXPECT_TRUE(reason_names(0).empty());
+}
+
+}  // namespace
+}  // namespace zstar::daemon

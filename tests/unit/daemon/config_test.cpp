@@ -1,0 +1,83 @@
+// Configuration parsing: sections, comments, every pipeline key, and errors that name the line.
+#include "config.hpp"
+
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "zstar/core/calibration.hpp"
+
+#include "test_util.hpp"
+
+namespace zstar::daemon {
+namespace {
+
+TEST(ConfigTest, ParsesSectionsAndComments) {
+    const auto f = ConfigFile::parse(
+        "# top\n[pipeline]\nmethod = thesis  # inline\n\n[device]\npath=/dev/x\n", "t.ini");
+    ASSERT_EQ(f.entries.size(), 2U);
+    EXPECT_EQ(f.entries.at("pipeline.method").value, "thesis");
+    EXPECT_EQ(f.entries.at("pipeline.method").line, 3);
+    EXPECT_EQ(f.entries.at("device.path").value, "/dev/x");
+}
+
+TEST(ConfigTest, AppliesPipelineKeys) {
+    const auto f = ConfigFile::parse(
+        "[pipeline]\nmethod = thesis\nbutton = 2\ndebounce_samples = 0\npost_rest_s = 0.8\n"
+        "[default]\nmargin_s = 0.2\nprogress_interpolation = false\nintegrator = simpson38\n"
+        "[thesis]\nintegrator = trapezoid\n[daemon]\nanything = goes\n",
+        "t.ini");
+    core::PipelineConfig c;
+    apply_pipeline_config(f, c);
+    EXPECT_EQ(c.method, core::Method::Thesis);
+    EXPECT_EQ(c.button_mask, 0x02);
+    EXPECT_EQ(c.debounce_samples, 0U);
+    EXPECT_DOUBLE_EQ(c.post_rest_s, 0.8);
+    EXPECT_DOUBLE_EQ(c.default_method.margin_s, 0.2);
+    EXPECT_FALSE(c.default_method.progress_interpolation);
+    EXPECT_EQ(c.default_method.integrator, core::IntegratorKind::Simpson38);
+    EXPECT_EQ(c.thesis.integrator, core::IntegratorKind::Trapezoid);
+}
+
+void expect_error(const std::string& text, const std::string& fragment) {
+    core::PipelineConfig c;
+    try {
+        apply_pipeline_config(ConfigFile::parse(text, "bad.ini"), c);
+        FAIL() << "no error for: " << text;
+    } catch (const ConfigError& e) {
+        EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+}
+
+TEST(ConfigTest, ErrorsNameTheFileLineAndKey) {
+    expect_error("[pipeline]\nmethd = x\n", "bad.ini:2: pipeline.methd: unknown key");
+    expect_error("[pipeline]\nmethod = best\n", "not default or thesis");
+    expect_error("[pipeline]\nbutton = 4\n", "must be 1, 2 or 3");
+    expect_error("[pipeline]\npost_rest_s = soon\n", "is not a number");
+    expect_error("[default]\nscale_trim = maybe\n", "not a boolean");
+    expect_error("[pipeline]\nmax_stroke_s = 59\nhistory_samples = 300\n", "history_samples");
+    EXPECT_THROW(ConfigFile::parse("[pipeline\n", "x"), ConfigError);
+    EXPECT_THROW(ConfigFile::parse("novalue\n", "x"), ConfigError);
+    EXPECT_THROW(ConfigFile::parse("a=1\na=2\n", "x"), ConfigError);
+    EXPECT_THROW(ConfigFile::load("/nonexistent/zstard.conf"), ConfigError);
+}
+
+TEST(ConfigTest, LoadsCalibrationFiles) {
+    test::TempDir dir;
+    core::SensorCalibration cal;
+    cal.bias_g = Eigen::Vector3d(0.01, -0.02, 0.03);
+    cal.matrix(0, 1) = 0.01;
+    core::save_calibration(cal, dir.file("cal.txt"));
+    const auto f = ConfigFile::parse("[pipeline]\ncalibration = " + dir.file("cal.txt") +
+                                         "\ncalibration.sensor3 = " + dir.file("cal.txt") + "\n",
+                                     "t.ini");
+    core::PipelineConfig c;
+    apply_pipeline_config(f, c);
+    EXPECT_DOUBLE_EQ(c.calibration.bias_g.y(), -0.02);
+    EXPECT_TRUE(c.has_sensor_calibration[3]);
+    EXPECT_DOUBLE_EQ(c.per_sensor_calibration[3].matrix(0, 1), 0.01);
+    expect_error("[pipeline]\ncalibration = /nonexistent.cal\n", "pipeline.calibration");
+}
+
+}  // namespace
+}  // namespace zstar::daemon
