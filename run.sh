@@ -2,7 +2,8 @@
 # One entry point for humans and CI: installs the Debian packages the project needs (as root,
 # only those missing), configures, builds, then runs what was asked.
 #
-#   ./run.sh demo    the fake receiver streams simulated strokes into the driver (10 s)
+#   ./run.sh demo    zstard on its built-in fake receiver (simulated strokes) and a live
+#                    `zstarctl watch` for 20 s (DURATION=seconds to change)
 #   ./run.sh test    the whole test suite (unit, integration, replay, USB discovery, fuzz smoke)
 #   ./run.sh asan    the suite again under AddressSanitizer + UndefinedBehaviorSanitizer
 #   ./run.sh build   dependencies and build only
@@ -19,6 +20,7 @@ PACKAGES=(
     umockdev libumockdev-dev            # USB discovery tests (emulated sysfs/usbfs)
     clang libclang-rt-14-dev            # libFuzzer target
     python3 python3-numpy python3-scipy # cross-check against ../shared/sim (skipped if absent)
+    systemd                             # systemd-analyze verify, systemd-socket-activate (tests)
 )
 
 deps() {
@@ -55,7 +57,13 @@ case "${1:-}" in
     demo)
         deps
         configure_build "$BUILD_DIR" -DZSTAR_WERROR=ON
-        "$BUILD_DIR/tools/zstar-dump" --simulate --duration "${DURATION:-10}" --every 12
+        sock=$(mktemp -u /tmp/zstard-demo.XXXXXX.sock)
+        "$BUILD_DIR/daemon/zstard" --simulate --socket "$sock" --log-level warn &
+        daemon=$!
+        trap 'kill "$daemon" 2>/dev/null; wait "$daemon" 2>/dev/null' EXIT
+        for _ in $(seq 50); do [ -S "$sock" ] && break; sleep 0.1; done
+        echo "run.sh: zstard --simulate is serving $sock; zstarctl watch for ${DURATION:-20} s"
+        timeout --foreground "${DURATION:-20}" "$BUILD_DIR/ctl/zstarctl" watch --socket "$sock" || [ $? -eq 124 ]
         ;;
     test)
         deps
@@ -75,7 +83,7 @@ case "${1:-}" in
         configure_build "$BUILD_DIR" -DZSTAR_WERROR=ON
         ;;
     *)
-        sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'
+        sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'
         exit 2
         ;;
 esac

@@ -2,3 +2,7 @@
 add_executable(zstar-bench-throughput throughput.cpp)
 target_link_libraries(zstar-bench-throughput PRIVATE zstar::daemon_lib zstar::fake CLI11::CLI11)
 zstar_target_warnings(zstar-bench-throughput)
+
+add_executable(zstar-bench-daemon daemon_latency.cpp)
+target_link_libraries(zstar-bench-daemon PRIVATE zstar::fake CLI11::CLI11 Threads::Threads)
+zstar_target_warnings(zstar-bench-daemon)

@@ -7,10 +7,11 @@ set(ZSTAR_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "shared/ folde
 add_library(zstar_test_support STATIC
   support/frames.cpp
   support/scripted_byte_stream.cpp
+  support/socket_client.cpp
   support/test_util.cpp
 )
 target_include_directories(zstar_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
-target_link_libraries(zstar_test_support PUBLIC zstar::driver GTest::gmock)
+target_link_libraries(zstar_test_support PUBLIC zstar::driver GTest::gmock nlohmann_json::nlohmann_json)
 target_compile_definitions(zstar_test_support PUBLIC
   ZSTAR_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
   ZSTAR_SHARED_DIR="${ZSTAR_SHARED_DIR}")
@@ -47,12 +48,13 @@ target_link_libraries(zstar_core_tests PRIVATE zstar::core)
 zstar_add_test_suite(zstar_core_property_tests unit unit/core/pipeline_property_test.cpp)
 target_link_libraries(zstar_core_property_tests PRIVATE zstar::core zstar::sim)
 
-zstar_add_test_suite(zstar_proto_tests unit unit/proto/codec_test.cpp)
+zstar_add_test_suite(zstar_proto_tests unit unit/proto/codec_test.cpp unit/proto/requests_test.cpp)
 target_link_libraries(zstar_proto_tests PRIVATE zstar::proto)
 
 zstar_add_test_suite(zstar_daemon_tests unit
   unit/daemon/adapters_test.cpp
   unit/daemon/config_test.cpp
+  unit/daemon/sd_notify_test.cpp
 )
 target_link_libraries(zstar_daemon_tests PRIVATE zstar::daemon_lib)
 
@@ -61,6 +63,17 @@ zstar_add_test_suite(zstar_sim_fake_tests unit
   unit/fake/stick_emulator_test.cpp
 )
 target_link_libraries(zstar_sim_fake_tests PRIVATE zstar::sim zstar::fake)
+
+# zstarctl against a fake daemon (a real AF_UNIX socket in a TempDir).
+zstar_add_test_suite(zstar_ctl_tests unit
+  unit/ctl/calibrate_flow_test.cpp
+  unit/ctl/commands_test.cpp
+  unit/ctl/fake_daemon.cpp
+  unit/ctl/format_test.cpp
+  unit/ctl/stillness_test.cpp
+  unit/ctl/svg_plot_test.cpp
+)
+target_link_libraries(zstar_ctl_tests PRIVATE zstar::ctl_lib)
 
 zstar_add_test_suite(zstar_integration_tests integration
   integration/pty_stick_test.cpp
@@ -71,6 +84,21 @@ target_link_libraries(zstar_integration_tests PRIVATE zstar::fake zstar::sim)
 target_compile_definitions(zstar_integration_tests PRIVATE
   ZSTAR_FAKE_EXE="$<TARGET_FILE:zstar-fake>" ZSTAR_DUMP_EXE="$<TARGET_FILE:zstar-dump>")
 add_dependencies(zstar_integration_tests zstar-fake zstar-dump)
+
+# The client server on real Unix sockets (no socket mocks).
+zstar_add_test_suite(zstar_daemon_integration_tests integration
+  integration/client_server_test.cpp
+)
+target_link_libraries(zstar_daemon_integration_tests PRIVATE zstar::daemon_lib)
+
+# The daemon end to end: in-process Service on the fake pty, and the zstard binary itself.
+zstar_add_test_suite(zstar_daemon_e2e_tests integration
+  integration/daemon_e2e_test.cpp
+  integration/zstard_process_test.cpp
+)
+target_link_libraries(zstar_daemon_e2e_tests PRIVATE zstar::daemon_lib zstar::fake)
+target_compile_definitions(zstar_daemon_e2e_tests PRIVATE ZSTARD_EXE="$<TARGET_FILE:zstard>")
+add_dependencies(zstar_daemon_e2e_tests zstard)
 
 zstar_add_test_suite(zstar_replay_tests replay
   replay/golden_test.cpp
@@ -98,6 +126,12 @@ if(ZSTAR_WITH_LIBUSB)
     message(WARNING "umockdev not found: USB discovery tests are not built (apt-get install umockdev libumockdev-dev)")
   endif()
 endif()
+
+# systemd units: `systemd-analyze verify` with 0 warnings and `security` exposure <= 2.0 (S6),
+# plus sysusers/tmpfiles/udev checks. Needs no built binary; 77 = skipped (no systemd-analyze).
+add_test(NAME zstar_systemd_units
+         COMMAND ${PROJECT_SOURCE_DIR}/systemd/check-units.sh ${PROJECT_BINARY_DIR})
+set_tests_properties(zstar_systemd_units PROPERTIES LABELS unit SKIP_RETURN_CODE 77 TIMEOUT 60)
 
 if(ZSTAR_FUZZ)
   add_subdirectory(fuzz)

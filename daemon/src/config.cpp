@@ -8,6 +8,9 @@
 #include <fstream>
 #include <functional>
 #include <sstream>
+#include <type_traits>
+
+#include "service.hpp"
 
 namespace zstar::daemon {
 namespace {
@@ -288,6 +291,131 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
     } catch (const std::invalid_argument& ex) {
         throw ConfigError(file.path + ": " + ex.what());
     }
+}
+
+void apply_daemon_config(const ConfigFile& file, ServiceOptions& o, std::string& log_level) {
+    using Setter = std::function<void(const std::string&, const ConfigFile::Entry&)>;
+    auto text = [](std::string& field) -> Setter {
+        return [&field](const std::string&, const ConfigFile::Entry& e) {
+            field = e.value;
+        };
+    };
+    auto integer = [&file](auto& field, long min, long max) -> Setter {
+        return [&file, &field, min, max](const std::string& key, const ConfigFile::Entry& e) {
+            const long v = to_long(file, key, e);
+            if (v < min || v > max) {
+                fail(file,
+                     &e,
+                     key,
+                     "must be between " + std::to_string(min) + " and " + std::to_string(max));
+            }
+            field = static_cast<std::remove_reference_t<decltype(field)>>(v);
+        };
+    };
+    auto millis = [&file](std::chrono::milliseconds& field, long min, long max) -> Setter {
+        return [&file, &field, min, max](const std::string& key, const ConfigFile::Entry& e) {
+            const long v = to_long(file, key, e);
+            if (v < min || v > max) {
+                fail(file,
+                     &e,
+                     key,
+                     "must be between " + std::to_string(min) + " and " + std::to_string(max) +
+                         " ms");
+            }
+            field = std::chrono::milliseconds(v);
+        };
+    };
+    auto flag = [&file](bool& field) -> Setter {
+        return [&file, &field](const std::string& key, const ConfigFile::Entry& e) {
+            field = to_bool(file, key, e);
+        };
+    };
+    auto& r = o.receiver;
+    auto& p = r.protocol;
+    long idle_s = o.clients.idle_timeout.count();
+    const std::map<std::string, Setter> setters = {
+        {"daemon.device", text(o.device)},
+        {"daemon.socket", text(o.clients.socket_path)},
+        {"daemon.record", text(r.record_path)},
+        {"daemon.log_level", text(log_level)},
+        {"daemon.max_clients", integer(o.clients.max_clients, 1, 65536)},
+        {"daemon.client_queue_bytes", integer(o.clients.max_queue_bytes, 4096, 64L << 20)},
+        {"daemon.client_soft_queue_bytes", integer(o.clients.soft_queue_bytes, 1024, 64L << 20)},
+        {"daemon.max_bad_requests", integer(o.clients.max_bad_requests, 1, 1000)},
+        {"daemon.idle_timeout_s", integer(idle_s, 0, 86400)},
+        {"daemon.usb_serial", text(o.usb_serial)},
+        {"daemon.usb_product_ids",
+         [&](const std::string& key, const ConfigFile::Entry& e) {
+             o.usb_product_ids.clear();
+             std::stringstream list(e.value);
+             std::string item;
+             while (std::getline(list, item, ',')) {
+                 item = trim(item);
+                 char* end = nullptr;
+                 const unsigned long v = std::strtoul(item.c_str(), &end, 0);
+                 if (item.empty() || *end != '\0' || v > 0xFFFF) {
+                     fail(file, &e, key, "'" + item + "' is not a USB product ID (e.g. 0x0120)");
+                 }
+                 o.usb_product_ids.push_back(static_cast<std::uint16_t>(v));
+             }
+         }},
+        {"receiver.mode16", flag(p.mode16)},
+        {"receiver.r_replies", text(p.r_replies)},
+        {"receiver.index_encoding",
+         [&](const std::string& key, const ConfigFile::Entry& e) {
+             if (e.value == "raw") {
+                 p.index_encoding = driver::IndexEncoding::Raw;
+             } else if (e.value == "ascii") {
+                 p.index_encoding = driver::IndexEncoding::Ascii;
+             } else {
+                 fail(file, &e, key, "'" + e.value + "' is not raw or ascii");
+             }
+         }},
+        {"receiver.mask_msb_first", flag(p.mask_msb_first)},
+        {"receiver.sensor_mask", integer(p.sensor_mask, 1, 0xFFFF)},
+        {"receiver.button_bits",
+         [&](const std::string& key, const ConfigFile::Entry& e) {
+             std::stringstream list(e.value);
+             std::array<std::uint8_t, 3> bits{};
+             for (auto& b : bits) {
+                 long v = -1;
+                 if (!(list >> v) || v < 0 || v > 7) {
+                     fail(file, &e, key, "needs three bit numbers 0-7 (buttons 1, 2, 3)");
+                 }
+                 b = static_cast<std::uint8_t>(v);
+             }
+             p.button_bits = bits;
+         }},
+        {"receiver.default_counts_per_g",
+         [&](const std::string& key, const ConfigFile::Entry& e) {
+             const double v = to_double(file, key, e);
+             if (v < 1 || v > 1e6) {
+                 fail(file, &e, key, "must be between 1 and 1e6");
+             }
+             p.default_counts_per_g = v;
+         }},
+        {"receiver.read_identification", flag(p.read_identification)},
+        {"receiver.polling_fallback", flag(p.polling_fallback)},
+        {"receiver.reply_timeout_ms", millis(p.reply_timeout, 10, 10000)},
+        {"receiver.attempts", integer(p.attempts, 1, 100)},
+        {"receiver.keepalive_ms", millis(p.keepalive_interval, 100, 600000)},
+        {"receiver.stale_after_ms", millis(p.stale_after, 10, 60000)},
+        {"receiver.backoff_initial_ms", millis(r.backoff_initial, 10, 60000)},
+        {"receiver.backoff_max_ms", millis(r.backoff_max, 10, 600000)},
+    };
+    for (const auto& [key, entry] : file.entries) {
+        const auto dot = key.find('.');
+        const std::string section = dot == std::string::npos ? "" : key.substr(0, dot);
+        if (section != "daemon" && section != "receiver") {
+            continue;
+        }
+        const auto it = setters.find(key);
+        if (it == setters.end()) {
+            fail(file, &entry, key, "unknown key");
+        }
+        it->second(key, entry);
+    }
+    o.clients.idle_timeout = std::chrono::seconds(idle_s);
 }
 
 }  // namespace zstar::daemon

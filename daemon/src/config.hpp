@@ -33,4 +33,11 @@ struct ConfigFile {
 /// [pipeline] calibration / calibration.sensorN are loaded here.
 void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& config);
 
+struct ServiceOptions;
+
+/// The daemon's own keys: [daemon] (device, socket, record, log_level, clients) and [receiver]
+/// (the receiver protocol's undocumented choices and timing). Unknown keys throw. `log_level`
+/// receives [daemon] log_level if set.
+void apply_daemon_config(const ConfigFile& file, ServiceOptions& options, std::string& log_level);
+
 }  // namespace zstar::daemon

@@ -185,7 +185,7 @@ SensorSample StickEmulator::poll_sample(unsigned sensor) {
 std::uint8_t StickEmulator::status_byte(std::uint8_t buttons) const noexcept {
     unsigned ss = 0;
     for (std::size_t i = 0; i < config_.button_bits.size(); ++i) {
-        if ((buttons >> i) & 1U) {
+        if (((static_cast<unsigned>(buttons) >> i) & 1U) != 0U) {
             ss |= 1U << config_.button_bits[i];
         }
     }

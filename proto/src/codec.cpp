@@ -1,6 +1,9 @@
 // JSON encoding of protocol messages with nlohmann-json.
 #include "zstar/proto/codec.hpp"
 
+#include <cstdint>
+#include <string>
+
 #include <nlohmann/json.hpp>
 
 namespace zstar::proto {
@@ -75,6 +78,94 @@ json to_json(const Error& m) {
     return {{"class", "ERROR"}, {"message", m.message}};
 }
 
+json to_json(const Watch& m) {
+    return {{"class", "WATCH"},
+            {"enable", m.enable},
+            {"samples", m.samples},
+            {"positions", m.positions},
+            {"strokes", m.strokes},
+            {"sensor", m.sensor},
+            {"rate", m.rate},
+            {"path", m.path}};
+}
+
+/// USB IDs print as lsusb does: four lower-case hex digits.
+std::string hex4(std::uint16_t v) {
+    static constexpr char kDigits[] = "0123456789abcdef";
+    std::string s(4, '0');
+    for (int i = 3; i >= 0; --i) {
+        s[static_cast<std::size_t>(i)] = kDigits[v & 0xFU];
+        v = static_cast<std::uint16_t>(v >> 4U);
+    }
+    return s;
+}
+
+json to_json(const Device& m) {
+    json j = {
+        {"class", "DEVICE"}, {"path", m.path}, {"activated", m.activated}, {"state", m.state}};
+    if (m.vendor_id) {
+        j["vendor_id"] = hex4(*m.vendor_id);
+    }
+    if (m.product_id) {
+        j["product_id"] = hex4(*m.product_id);
+    }
+    if (m.serial) {
+        j["serial"] = *m.serial;
+    }
+    if (m.usb_port) {
+        j["usb_port"] = *m.usb_port;
+    }
+    j["sensors"] = m.sensors;
+    j["mode16"] = m.mode16;
+    return j;
+}
+
+json to_json(const Devices& m) {
+    json devices = json::array();
+    for (const auto& d : m.devices) {
+        devices.push_back(to_json(d));
+    }
+    return {{"class", "DEVICES"}, {"devices", std::move(devices)}};
+}
+
+json to_json(const Status& m) {
+    json clients = json::array();
+    for (const auto& c : m.per_client) {
+        clients.push_back({{"id", c.id},
+                           {"sent", c.sent},
+                           {"dropped", c.dropped},
+                           {"skipped", c.skipped},
+                           {"queued_bytes", c.queued_bytes}});
+    }
+    return {{"class", "STATUS"},
+            {"frames", m.frames},
+            {"samples", m.samples},
+            {"lost_frames", m.lost_frames},
+            {"lost_samples", m.lost_samples},
+            {"parse_errors", m.parse_errors},
+            {"bytes_discarded", m.bytes_discarded},
+            {"reconnects", m.reconnects},
+            {"strokes", m.strokes},
+            {"clients", m.clients},
+            {"clients_dropped", m.clients_dropped},
+            {"per_client", std::move(clients)}};
+}
+
+json to_json(const Poll& m) {
+    json samples = json::array();
+    for (const auto& s : m.samples) {
+        samples.push_back(to_json(s));
+    }
+    json positions = json::array();
+    for (const auto& p : m.positions) {
+        positions.push_back(to_json(p));
+    }
+    return {{"class", "POLL"},
+            {"time", m.time},
+            {"samples", std::move(samples)},
+            {"positions", std::move(positions)}};
+}
+
 }  // namespace
 
 std::string encode(const Message& message) {
@@ -85,8 +176,18 @@ std::string encode(const Message& message) {
 }
 
 const char* class_name(const Message& message) noexcept {
-    static constexpr const char* kNames[] = {
-        "VERSION", "SAMPLE", "STROKE_START", "POSITION", "STROKE", "GAP", "ERROR"};
+    static constexpr const char* kNames[] = {"VERSION",
+                                             "SAMPLE",
+                                             "STROKE_START",
+                                             "POSITION",
+                                             "STROKE",
+                                             "GAP",
+                                             "ERROR",
+                                             "WATCH",
+                                             "DEVICE",
+                                             "DEVICES",
+                                             "STATUS",
+                                             "POLL"};
     return kNames[message.index()];
 }
 

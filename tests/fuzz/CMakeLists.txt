@@ -36,3 +36,29 @@ add_test(NAME zstar_framer_fuzz_bounded
           ${_zstar_fuzz_work} ${_zstar_fuzz_corpus})
 set_tests_properties(zstar_framer_fuzz_corpus PROPERTIES LABELS fuzz TIMEOUT 120)
 set_tests_properties(zstar_framer_fuzz_bounded PROPERTIES LABELS fuzz TIMEOUT 300)
+
+# libFuzzer target for client requests (LineDecoder + parse_request); requests.cpp is compiled
+# in for coverage, nlohmann-json is header-only.
+add_executable(zstar_requests_fuzz
+  requests_fuzz.cpp
+  ${PROJECT_SOURCE_DIR}/proto/src/requests.cpp
+)
+target_include_directories(zstar_requests_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/proto/include)
+target_link_libraries(zstar_requests_fuzz PRIVATE nlohmann_json::nlohmann_json)
+target_compile_options(zstar_requests_fuzz PRIVATE ${_zstar_fuzz_flags})
+target_link_options(zstar_requests_fuzz PRIVATE ${_zstar_fuzz_flags})
+zstar_target_warnings(zstar_requests_fuzz)
+
+set(_zstar_requests_corpus ${CMAKE_CURRENT_SOURCE_DIR}/corpus_requests)
+set(_zstar_requests_work ${CMAKE_CURRENT_BINARY_DIR}/corpus-requests-work)
+file(MAKE_DIRECTORY ${_zstar_requests_work})
+add_test(NAME zstar_requests_fuzz_corpus
+  COMMAND zstar_requests_fuzz -runs=0 -timeout=1 -rss_limit_mb=256
+          -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/ ${_zstar_requests_corpus})
+add_test(NAME zstar_requests_fuzz_bounded
+  COMMAND zstar_requests_fuzz -max_total_time=${ZSTAR_FUZZ_SECONDS} -timeout=1 -rss_limit_mb=256
+          -max_len=16384 -dict=${CMAKE_CURRENT_SOURCE_DIR}/requests.dict
+          -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/
+          ${_zstar_requests_work} ${_zstar_requests_corpus})
+set_tests_properties(zstar_requests_fuzz_corpus PROPERTIES LABELS fuzz TIMEOUT 120)
+set_tests_properties(zstar_requests_fuzz_bounded PROPERTIES LABELS fuzz TIMEOUT 300)

@@ -69,5 +69,85 @@ TEST(CodecTest, ClassNames) {
     EXPECT_TRUE(nlohmann::json::parse(encode(Position{})).at("provisional").get<bool>());
 }
 
+TEST(CodecTest, WatchEchoesThePolicy) {
+    Watch w;
+    w.enable = true;
+    w.sensor = 3;
+    w.rate = 10;
+    w.path = false;
+    EXPECT_EQ(encode(w),
+              "{\"class\":\"WATCH\",\"enable\":true,\"samples\":false,\"positions\":true,"
+              "\"strokes\":true,\"sensor\":3,\"rate\":10.0,\"path\":false}\n");
+}
+
+TEST(CodecTest, DevicesNestDeviceObjects) {
+    Device d;
+    d.path = "/dev/ttyACM0";
+    d.activated = true;
+    d.state = "streaming";
+    d.vendor_id = 0x15a2;
+    d.product_id = 0x0038;
+    d.serial = "ABC";
+    d.sensors = {0, 2};
+    const auto single = nlohmann::json::parse(encode(d));
+    EXPECT_EQ(encode(d).rfind("{\"class\":\"DEVICE\",", 0), 0U);
+    EXPECT_EQ(single["class"], "DEVICE");
+    EXPECT_EQ(single["vendor_id"], "15a2");
+    EXPECT_EQ(single["product_id"], "0038");
+    EXPECT_EQ(single["sensors"], nlohmann::json::array({0, 2}));
+    EXPECT_FALSE(single.contains("usb_port"));
+    EXPECT_EQ(single["mode16"], false);
+
+    const std::string line = encode(Devices{{d, Device{}}});
+    EXPECT_EQ(line.find('\n'), line.size() - 1);
+    const auto j = nlohmann::json::parse(line);
+    EXPECT_EQ(j["class"], "DEVICES");
+    ASSERT_EQ(j["devices"].size(), 2U);
+    EXPECT_EQ(j["devices"][0], single);
+    EXPECT_EQ(j["devices"][1]["class"], "DEVICE");
+    EXPECT_FALSE(j["devices"][1].contains("vendor_id"));
+    EXPECT_EQ(nlohmann::json::parse(encode(Devices{}))["devices"], nlohmann::json::array());
+}
+
+TEST(CodecTest, StatusCarriesCountersAndPerClient) {
+    Status s;
+    s.frames = 100;
+    s.lost_frames = 2;
+    s.parse_errors = 3;
+    s.clients = 2;
+    s.clients_dropped = 1;
+    s.per_client = {{1, 50, 4, 7, 120}, {2, 9, 0, 0, 0}};
+    const auto j = nlohmann::json::parse(encode(s));
+    EXPECT_EQ(encode(s).rfind("{\"class\":\"STATUS\",", 0), 0U);
+    EXPECT_EQ(j["frames"], 100);
+    EXPECT_EQ(j["lost_frames"], 2);
+    EXPECT_EQ(j["parse_errors"], 3);
+    EXPECT_EQ(j["clients"], 2);
+    EXPECT_EQ(j["clients_dropped"], 1);
+    ASSERT_EQ(j["per_client"].size(), 2U);
+    EXPECT_EQ(j["per_client"][0]["id"], 1);
+    EXPECT_EQ(j["per_client"][0]["sent"], 50);
+    EXPECT_EQ(j["per_client"][0]["dropped"], 4);
+    EXPECT_EQ(j["per_client"][0]["skipped"], 7);
+    EXPECT_EQ(j["per_client"][0]["queued_bytes"], 120);
+    EXPECT_EQ(nlohmann::json::parse(encode(Status{}))["per_client"], nlohmann::json::array());
+}
+
+TEST(CodecTest, PollHoldsSampleAndPositionObjects) {
+    Poll p;
+    p.time = 1700000000.25;
+    p.samples.push_back(Sample{1, 2.5, {0.1, 0.2, 9.8}, 1, false});
+    p.positions.push_back(Position{1, 4, 2.5, {0.01, 0.02, 0.0}, true});
+    const auto j = nlohmann::json::parse(encode(p));
+    EXPECT_EQ(j["class"], "POLL");
+    EXPECT_EQ(j["time"].get<double>(), 1700000000.25);
+    EXPECT_EQ(j["samples"][0], nlohmann::json::parse(encode(p.samples[0])));
+    EXPECT_EQ(j["positions"][0], nlohmann::json::parse(encode(p.positions[0])));
+    EXPECT_EQ(j["samples"][0]["class"], "SAMPLE");
+    EXPECT_STREQ(class_name(Message{p}), "POLL");
+    EXPECT_STREQ(class_name(Message{Watch{}}), "WATCH");
+    EXPECT_STREQ(class_name(Message{Devices{}}), "DEVICES");
+}
+
 }  // namespace
 }  // namespace zstar::proto

@@ -73,6 +73,74 @@ struct Error {
     std::string message;
 };
 
-using Message = std::variant<Version, Sample, StrokeStart, Position, Stroke, Gap, Error>;
+/// The client's policy after a WATCH request (the server echoes it).
+struct Watch {
+    bool enable = false;
+    bool samples = false;
+    bool positions = true;
+    bool strokes = true;
+    int sensor = -1;  ///< -1 = all
+    double rate = 0;  ///< Hz, 0 = every sample
+    bool path = true;
+};
+
+/// One receiver as the daemon sees it.
+struct Device {
+    std::string path;        ///< tty opened (or to be opened)
+    bool activated = false;  ///< open and streaming (or polling)
+    std::string state;       ///< link state: absent, opening, handshaking, streaming, stale ...
+    std::optional<std::uint16_t> vendor_id;
+    std::optional<std::uint16_t> product_id;
+    std::optional<std::string> serial;
+    std::optional<std::string> usb_port;  ///< "bus-port.port"
+    std::vector<unsigned> sensors;        ///< sensors streaming
+    bool mode16 = false;
+};
+
+struct Devices {
+    std::vector<Device> devices;
+};
+
+struct ClientStatus {
+    std::uint64_t id = 0;
+    std::uint64_t sent = 0;     ///< messages queued to it
+    std::uint64_t dropped = 0;  ///< SAMPLE/POSITION dropped because its queue was full
+    std::uint64_t skipped = 0;  ///< SAMPLE/POSITION left out by its WATCH rate (by request)
+    std::uint64_t queued_bytes = 0;
+};
+
+struct Status {
+    std::uint64_t frames = 0;
+    std::uint64_t samples = 0;
+    std::uint64_t lost_frames = 0;
+    std::uint64_t lost_samples = 0;
+    std::uint64_t parse_errors = 0;  ///< invalid + truncated frames
+    std::uint64_t bytes_discarded = 0;
+    std::uint64_t reconnects = 0;
+    std::uint64_t strokes = 0;
+    std::uint64_t clients = 0;
+    std::uint64_t clients_dropped = 0;  ///< disconnected for overflow or bad requests
+    std::vector<ClientStatus> per_client;
+};
+
+/// Latest sample and live position per sensor (?POLL;).
+struct Poll {
+    double time = 0;  ///< wall clock, seconds since the Unix epoch
+    std::vector<Sample> samples;
+    std::vector<Position> positions;
+};
+
+using Message = std::variant<Version,
+                             Sample,
+                             StrokeStart,
+                             Position,
+                             Stroke,
+                             Gap,
+                             Error,
+                             Watch,
+                             Device,
+                             Devices,
+                             Status,
+                             Poll>;
 
 }  // namespace zstar::proto

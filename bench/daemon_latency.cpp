@@ -1,0 +1,385 @@
+// Daemon benchmark: latency from the last byte of a frame written to the pty to the SAMPLE line
+// a client receives (p50/p99), for 1 and 16 sensors and 1 and 100 clients; zstard's CPU per
+// second of real-time streaming (1 sensor, 10 clients) and its memory. Runs the real zstard
+// binary against a stick emulated here on a pty, in real time (30 radio periods per second).
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <fcntl.h>
+#include <poll.h>
+#include <pty.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <sys/wait.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+
+#include "zstar/fake/sources.hpp"
+#include "zstar/fake/stick_emulator.hpp"
+
+extern char** environ;
+
+namespace {
+namespace fake = zstar::fake;
+
+using Clock = std::chrono::steady_clock;
+using namespace std::chrono_literals;
+
+double now_s() {
+    return std::chrono::duration<double>(Clock::now().time_since_epoch()).count();
+}
+
+/// The emulated stick on a pty master: answers the daemon, then writes one period every 33.3 ms
+/// and notes when the last byte of each sensor's frame was written.
+class BenchStick {
+public:
+    BenchStick(unsigned sensors, std::size_t max_periods)
+        : sensors_(sensors)
+        , written_(sensors) {
+        termios tio{};
+        cfmakeraw(&tio);
+        if (::openpty(&master_, &slave_, name_, &tio, nullptr) != 0) {
+            std::perror("openpty");
+            std::exit(1);
+        }
+        for (auto& w : written_) {
+            w.assign(max_periods, 0.0);
+        }
+        fake::StickConfig sc;
+        sc.sensors = sensors;
+        emulator_ = std::make_unique<fake::StickEmulator>(sc, fake::constant_source());
+    }
+    ~BenchStick() {
+        stop_ = true;
+        if (thread_.joinable()) {
+            thread_.join();
+        }
+        ::close(master_);
+        ::close(slave_);
+    }
+    [[nodiscard]] std::string path() const { return name_; }
+    void start() {
+        thread_ = std::thread([this] { run(); });
+    }
+    void stop() { stop_ = true; }
+    [[nodiscard]] const std::vector<std::vector<double>>& written() const { return written_; }
+    [[nodiscard]] std::size_t periods() const { return periods_; }
+
+private:
+    void run() {
+        auto next = Clock::now();
+        std::uint8_t buf[4096];
+        while (!stop_) {
+            pollfd p{master_, POLLIN, 0};
+            const auto wait =
+                std::chrono::duration_cast<std::chrono::milliseconds>(next - Clock::now());
+            ::poll(&p,
+                   1,
+                   static_cast<int>(std::max<long long>(0, std::min<long long>(wait.count(), 5))));
+            if ((p.revents & POLLIN) != 0) {
+                const ssize_t n = ::read(master_, buf, sizeof buf);
+                if (n > 0) {
+                    const auto reply = emulator_->on_host_bytes({buf, static_cast<std::size_t>(n)});
+                    write_all(reply.data(), reply.size());
+                }
+            }
+            if (!emulator_->bursting()) {
+                next = Clock::now();
+                continue;
+            }
+            if (Clock::now() < next) {
+                continue;
+            }
+            next += std::chrono::microseconds(33333);
+            const auto period = emulator_->next_period();
+            if (!period || periods_ >= written_[0].size()) {
+                continue;
+            }
+            // Frames are written one by one: the time after each frame's last byte is its stamp.
+            const auto& bytes = *period;
+            std::size_t start = 0;
+            for (unsigned s = 0; s < sensors_; ++s) {
+                const auto end =
+                    std::find(bytes.begin() + static_cast<std::ptrdiff_t>(start), bytes.end(), ']');
+                const std::size_t stop = static_cast<std::size_t>(end - bytes.begin()) + 1;
+                write_all(bytes.data() + start, stop - start);
+                written_[s][periods_] = now_s();
+                start = stop;
+            }
+            ++periods_;
+        }
+    }
+    void write_all(const std::uint8_t* p, std::size_t n) {
+        while (n > 0) {
+            const ssize_t k = ::write(master_, p, n);
+            if (k <= 0) {
+                return;
+            }
+            p += k;
+            n -= static_cast<std::size_t>(k);
+        }
+    }
+
+    unsigned sensors_;
+    int master_ = -1;
+    int slave_ = -1;
+    char name_[128] = {};
+    std::unique_ptr<fake::StickEmulator> emulator_;
+    std::vector<std::vector<double>> written_;
+    std::atomic<bool> stop_{false};
+    std::size_t periods_ = 0;
+    std::thread thread_;
+};
+
+/// A client that watches samples and notes when each frame's last sample arrived.
+class Client {
+public:
+    Client(const std::string& socket, unsigned sensors, std::size_t max_periods)
+        : received_(sensors) {
+        for (auto& r : received_) {
+            r.assign(max_periods, 0.0);
+        }
+        counts_.assign(sensors, 0);
+        fd_ = ::socket(AF_UNIX, SOCK_STREAM, 0);
+        sockaddr_un a{};
+        a.sun_family = AF_UNIX;
+        std::strncpy(a.sun_path, socket.c_str(), sizeof a.sun_path - 1);
+        if (::connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+            std::perror("connect");
+            std::exit(1);
+        }
+        const std::string watch =
+            "?WATCH={\"enable\":true,\"samples\":true,\"positions\":false};\n";
+        static_cast<void>(::write(fd_, watch.data(), watch.size()));
+        thread_ = std::thread([this] { run(); });
+    }
+    ~Client() {
+        stop_ = true;
+        ::shutdown(fd_, SHUT_RDWR);
+        thread_.join();
+        ::close(fd_);
+    }
+    [[nodiscard]] const std::vector<std::vector<double>>& received() const { return received_; }
+
+private:
+    void run() {
+        std::string buffer;
+        char chunk[65536];
+        while (!stop_) {
+            const ssize_t n = ::recv(fd_, chunk, sizeof chunk, 0);
+            if (n <= 0) {
+                return;
+            }
+            const double t = now_s();
+            buffer.append(chunk, static_cast<std::size_t>(n));
+            std::size_t start = 0;
+            for (std::size_t nl = buffer.find('\n'); nl != std::string::npos;
+                 nl = buffer.find('\n', start)) {
+                on_line(std::string_view(buffer).substr(start, nl - start), t);
+                start = nl + 1;
+            }
+            buffer.erase(0, start);
+        }
+    }
+    void on_line(std::string_view line, double t) {
+        if (line.find("\"class\":\"SAMPLE\"") == std::string_view::npos) {
+            return;
+        }
+        const auto at = line.find("\"sensor\":");
+        if (at == std::string_view::npos) {
+            return;
+        }
+        const unsigned sensor = static_cast<unsigned>(std::atoi(line.data() + at + 9));
+        if (sensor >= counts_.size()) {
+            return;
+        }
+        const std::size_t k = counts_[sensor]++;
+        if (k % 4 == 3 && k / 4 < received_[sensor].size()) {
+            received_[sensor][k / 4] = t;  // the frame's last sample: the whole frame is in
+        }
+    }
+    int fd_ = -1;
+    std::vector<std::vector<double>> received_;
+    std::vector<std::size_t> counts_;
+    std::atomic<bool> stop_{false};
+    std::thread thread_;
+};
+
+struct ProcStats {
+    double cpu_s = 0;
+    long rss_kib = 0;
+    long hwm_kib = 0;
+};
+
+ProcStats proc_stats(pid_t pid) {
+    ProcStats s;
+    std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+    std::string text((std::istreambuf_iterator<char>(stat)), std::istreambuf_iterator<char>());
+    std::istringstream fields(text.substr(text.rfind(')') + 2));
+    std::string f;
+    long utime = 0;
+    long stime = 0;
+    for (int i = 3; i <= 15 && fields >> f; ++i) {
+        if (i == 14) {
+            utime = std::stol(f);
+        } else if (i == 15) {
+            stime = std::stol(f);
+        }
+    }
+    s.cpu_s = static_cast<double>(utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
+    std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+    std::string line;
+    while (std::getline(status, line)) {
+        if (line.rfind("VmRSS:", 0) == 0) {
+            s.rss_kib = std::stol(line.substr(6));
+        } else if (line.rfind("VmHWM:", 0) == 0) {
+            s.hwm_kib = std::stol(line.substr(6));
+        }
+    }
+    return s;
+}
+
+pid_t spawn_daemon(const std::string& exe, const std::string& device, const std::string& socket) {
+    std::vector<std::string> argv{
+        exe, "--device", device, "--socket", socket, "--log-level", "warn"};
+    std::vector<char*> args;
+    for (auto& a : argv) {
+        args.push_back(a.data());
+    }
+    args.push_back(nullptr);
+    pid_t pid = -1;
+    if (::posix_spawn(&pid, exe.c_str(), nullptr, nullptr, args.data(), environ) != 0) {
+        std::perror("posix_spawn zstard");
+        std::exit(1);
+    }
+    for (int i = 0; i < 500 && ::access(socket.c_str(), F_OK) != 0; ++i) {
+        std::this_thread::sleep_for(10ms);
+    }
+    return pid;
+}
+
+struct Result {
+    std::vector<double> latencies_ms;
+    std::size_t missing = 0;
+};
+
+double percentile(std::vector<double> v, double p) {
+    if (v.empty()) {
+        return 0;
+    }
+    std::sort(v.begin(), v.end());
+    return v[static_cast<std::size_t>(p * static_cast<double>(v.size() - 1))];
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    std::string zstard = "daemon/zstard";
+    double seconds = 8;
+    CLI::App app{"zstar-bench-daemon: zstard latency (pty write -> client SAMPLE), CPU and memory"};
+    app.add_option("--zstard",
+                   zstard,
+                   "Path of the zstard binary (default: daemon/zstard, from the build dir)");
+    app.add_option("--seconds", seconds, "Real-time seconds per scenario");
+    CLI11_PARSE(app, argc, argv);
+    if (::access(zstard.c_str(), X_OK) != 0) {
+        std::fprintf(
+            stderr,
+            "zstar-bench-daemon: %s not found (run from the build directory or pass --zstard)\n",
+            zstard.c_str());
+        return 1;
+    }
+    ::signal(SIGPIPE, SIG_IGN);
+    const std::string socket = "/tmp/zstar-bench-" + std::to_string(::getpid()) + ".sock";
+    const auto periods = static_cast<std::size_t>(seconds * 30) + 60;
+    std::printf(
+        "latency: last byte of a frame written to the pty -> its last SAMPLE line at a client\n");
+    std::printf("%8s %8s %10s %10s %10s %8s\n",
+                "sensors",
+                "clients",
+                "p50 ms",
+                "p99 ms",
+                "max ms",
+                "missing");
+    for (const unsigned sensors : {1U, 16U}) {
+        for (const unsigned nclients : {1U, 100U}) {
+            BenchStick stick(sensors, periods);
+            const pid_t pid = spawn_daemon(zstard, stick.path(), socket);
+            std::vector<std::unique_ptr<Client>> clients;
+            for (unsigned c = 0; c < nclients; ++c) {
+                clients.push_back(std::make_unique<Client>(socket, sensors, periods));
+            }
+            stick.start();
+            std::this_thread::sleep_for(std::chrono::duration<double>(seconds + 1.5));
+            stick.stop();
+            std::this_thread::sleep_for(200ms);
+            Result r;
+            const std::size_t used = stick.periods();
+            for (const auto& c : clients) {
+                for (unsigned s = 0; s < sensors; ++s) {
+                    // Skip the first second (start-up) and the last periods (may be in flight).
+                    for (std::size_t k = 30; k + 3 < used; ++k) {
+                        const double w = stick.written()[s][k];
+                        const double rcv = c->received()[s][k];
+                        if (w > 0 && rcv > 0) {
+                            r.latencies_ms.push_back((rcv - w) * 1e3);
+                        } else {
+                            ++r.missing;
+                        }
+                    }
+                }
+            }
+            clients.clear();
+            ::kill(pid, SIGTERM);
+            int status = 0;
+            ::waitpid(pid, &status, 0);
+            std::printf("%8u %8u %10.3f %10.3f %10.3f %8zu\n",
+                        sensors,
+                        nclients,
+                        percentile(r.latencies_ms, 0.5),
+                        percentile(r.latencies_ms, 0.99),
+                        percentile(r.latencies_ms, 1.0),
+                        r.missing);
+        }
+    }
+    // CPU and memory at 1 sensor, 10 clients, over `seconds` of real-time streaming.
+    {
+        BenchStick stick(1, periods);
+        const pid_t pid = spawn_daemon(zstard, stick.path(), socket);
+        std::vector<std::unique_ptr<Client>> clients;
+        for (int c = 0; c < 10; ++c) {
+            clients.push_back(std::make_unique<Client>(socket, 1, periods));
+        }
+        stick.start();
+        std::this_thread::sleep_for(1s);
+        const ProcStats a = proc_stats(pid);
+        const auto t0 = Clock::now();
+        std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
+        const ProcStats b = proc_stats(pid);
+        const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
+        std::printf(
+            "\nzstard, 1 sensor at 120 Hz, 10 clients watching samples: CPU %.2f %% of one core, "
+            "RSS %.1f MiB (peak %.1f MiB)\n",
+            100.0 * (b.cpu_s - a.cpu_s) / wall,
+            static_cast<double>(b.rss_kib) / 1024.0,
+            static_cast<double>(b.hwm_kib) / 1024.0);
+        stick.stop();
+        clients.clear();
+        ::kill(pid, SIGTERM);
+        int status = 0;
+        ::waitpid(pid, &status, 0);
+    }
+    return 0;
+}

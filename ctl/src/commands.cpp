@@ -1,0 +1,465 @@
+// watch, status, devices, record and plot: a request, then a loop over the daemon's lines.
+#include "commands.hpp"
+
+#include <deque>
+#include <fstream>
+#include <istream>
+#include <ostream>
+#include <utility>
+#include <vector>
+
+#include "zstar/proto/messages.hpp"
+
+#include "connection.hpp"
+#include "decode.hpp"
+#include "format.hpp"
+#include "session.hpp"
+#include "svg_plot.hpp"
+
+#include <nlohmann/json.hpp>
+
+namespace zstar::ctl {
+
+const char* release() {
+    return ZSTAR_RELEASE;
+}
+
+std::optional<Connection> connect_or_report(const std::string& socket_path, Io& io) {
+    try {
+        return Connection(socket_path);
+    } catch (const ConnectError& e) {
+        io.err << "zstarctl: " << e.what() << "\n";
+        return std::nullopt;
+    }
+}
+
+std::string watch_request(const WatchFlags& flags) {
+    nlohmann::ordered_json j = {{"enable", true},
+                                {"samples", flags.samples},
+                                {"positions", flags.positions},
+                                {"strokes", flags.strokes},
+                                {"path", flags.path}};
+    if (flags.sensor) {
+        j["sensor"] = *flags.sensor;
+    }
+    if (flags.rate_hz) {
+        j["rate"] = *flags.rate_hz;
+    }
+    return "?WATCH=" + j.dump() + ";\n";
+}
+
+void check_version(const ServerLine& line, Io& io) {
+    const proto::Version v = decode_version(line.json);
+    if (v.proto_major != proto::kProtoMajor) {
+        io.err << "zstarctl: warning: zstard " << v.release << " speaks protocol " << v.proto_major
+               << "." << v.proto_minor << ", this zstarctl protocol " << proto::kProtoMajor
+               << ".x; output may be incomplete\n";
+    }
+}
+
+PumpEnd pump(Connection& conn,
+             Io& io,
+             const std::function<bool(const std::string&)>& on_line,
+             std::optional<std::chrono::steady_clock::time_point> deadline,
+             const std::function<void()>& on_tick) {
+    constexpr std::chrono::milliseconds kSlice{100};
+    std::string line;
+    while (true) {
+        if (io.stop_requested()) {
+            return PumpEnd::Stopped;
+        }
+        auto slice = kSlice;
+        if (deadline) {
+            const auto now = std::chrono::steady_clock::now();
+            if (now >= *deadline) {
+                return PumpEnd::Deadline;
+            }
+            slice =
+                std::min(slice,
+                         std::chrono::duration_cast<std::chrono::milliseconds>(*deadline - now) +
+                             std::chrono::milliseconds(1));
+        }
+        switch (conn.read_line(line, slice)) {
+            case Connection::Read::Line:
+                if (!on_line(line)) {
+                    return PumpEnd::Finished;
+                }
+                break;
+            case Connection::Read::Timeout:
+                break;
+            case Connection::Read::Closed:
+                return PumpEnd::Closed;
+        }
+        if (on_tick) {
+            on_tick();
+        }
+    }
+}
+
+// --- watch -------------------------------------------------------------------------------------
+
+int run_watch(const std::string& socket_path, const WatchOptions& options, Io& io) {
+    std::optional<Connection> conn = connect_or_report(socket_path, io);
+    if (!conn) {
+        return 1;
+    }
+    WatchFlags flags;
+    flags.samples = options.samples;
+    flags.path = options.path;
+    flags.sensor = options.sensor;
+    flags.rate_hz = options.rate_hz;
+    try {
+        conn->send(watch_request(flags));
+    } catch (const std::exception& e) {
+        io.err << "zstarctl: " << e.what() << "\n";
+        return 1;
+    }
+
+    CursorThrottle throttle;
+    bool cursor_shown = false;
+    // A full line must not land after a half-drawn cursor: erase the cursor first.
+    auto clear_cursor = [&] {
+        if (cursor_shown) {
+            io.out << "\r\x1b[K";
+            cursor_shown = false;
+        }
+    };
+    auto draw_cursor = [&](const proto::Position& p) {
+        io.out << "\r" << format_cursor(p) << "\x1b[K";
+        cursor_shown = true;
+    };
+
+    const auto on_line = [&](const std::string& text) {
+        if (options.json) {
+            io.out << text << '\n' << std::flush;
+            return true;
+        }
+        const std::optional<ServerLine> line = parse_server_line(text);
+        if (!line) {
+            return true;
+        }
+        const std::string& cls = line->cls;
+        if (cls == "VERSION") {
+            check_version(*line, io);
+        } else if (cls == "DEVICE") {
+            clear_cursor();
+            io.out << format_device_event(decode_device(line->json)) << '\n';
+        } else if (cls == "DEVICES") {
+            if (const auto it = line->json.find("devices");
+                it != line->json.end() && it->is_array()) {
+                for (const auto& d : *it) {
+                    if (d.is_object()) {
+                        clear_cursor();
+                        io.out << format_device_event(decode_device(d)) << '\n';
+                    }
+                }
+            }
+        } else if (cls == "STROKE_START") {
+            if (io.out_is_tty) {
+                const proto::StrokeStart s = decode_stroke_start(line->json);
+                clear_cursor();
+                draw_cursor(proto::Position{s.sensor, s.stroke, s.t, {}, true});
+            }
+        } else if (cls == "POSITION") {
+            const proto::Position p = decode_position(line->json);
+            if (io.out_is_tty && throttle.due(p.sensor, p.stroke, p.t)) {
+                draw_cursor(p);
+            }
+        } else if (cls == "STROKE") {
+            clear_cursor();
+            io.out << format_stroke(decode_stroke(line->json)) << '\n';
+        } else if (cls == "SAMPLE") {
+            if (options.samples) {
+                clear_cursor();
+                io.out << format_sample(decode_sample(line->json)) << '\n';
+            }
+        } else if (cls == "GAP") {
+            clear_cursor();
+            io.out << format_gap(decode_gap(line->json)) << '\n';
+        } else if (cls == "ERROR") {
+            clear_cursor();
+            io.err << "zstard: error: " << decode_error(line->json).message << '\n';
+        }
+        // WATCH (the echo of our policy) and classes this client does not know: ignored.
+        io.out << std::flush;
+        return true;
+    };
+
+    const PumpEnd end = pump(*conn, io, on_line);
+    clear_cursor();
+    io.out << std::flush;
+    if (end == PumpEnd::Closed) {
+        io.err << "zstarctl: zstard closed the connection\n";
+        return 1;
+    }
+    return 0;
+}
+
+// --- status, devices ---------------------------------------------------------------------------
+
+namespace {
+
+/// Sends `request` and waits for the first line of class `cls`; prints it with `format`.
+int ask(const std::string& socket_path,
+        const char* request,
+        const char* cls,
+        bool json,
+        const std::function<std::string(const nlohmann::ordered_json&)>& format,
+        Io& io) {
+    std::optional<Connection> conn = connect_or_report(socket_path, io);
+    if (!conn) {
+        return 1;
+    }
+    try {
+        conn->send(request);
+    } catch (const std::exception& e) {
+        io.err << "zstarctl: " << e.what() << "\n";
+        return 1;
+    }
+    int rc = 1;
+    bool answered = false;
+    const auto on_line = [&](const std::string& text) {
+        const std::optional<ServerLine> line = parse_server_line(text);
+        if (!line) {
+            return true;
+        }
+        if (line->cls == "VERSION") {
+            check_version(*line, io);
+        } else if (line->cls == cls) {
+            if (json) {
+                io.out << text << '\n';
+            } else {
+                io.out << format(line->json);
+            }
+            answered = true;
+            rc = 0;
+            return false;
+        } else if (line->cls == "ERROR") {
+            io.err << "zstard: error: " << decode_error(line->json).message << '\n';
+            answered = true;
+            return false;
+        }
+        return true;
+    };
+    constexpr std::chrono::seconds kAnswerTimeout{5};
+    const PumpEnd end = pump(*conn, io, on_line, std::chrono::steady_clock::now() + kAnswerTimeout);
+    if (!answered) {
+        if (end == PumpEnd::Closed) {
+            io.err << "zstarctl: zstard closed the connection before answering\n";
+        } else if (end == PumpEnd::Deadline) {
+            io.err << "zstarctl: no " << cls << " answer from zstard within "
+                   << kAnswerTimeout.count() << " s\n";
+        }
+        return end == PumpEnd::Stopped ? 0 : 1;
+    }
+    io.out << std::flush;
+    return rc;
+}
+
+}  // namespace
+
+int run_status(const std::string& socket_path, bool json, Io& io) {
+    return ask(socket_path, "?STATUS;\n", "STATUS", json, format_status, io);
+}
+
+int run_devices(const std::string& socket_path, bool json, Io& io) {
+    return ask(socket_path, "?DEVICES;\n", "DEVICES", json, format_devices, io);
+}
+
+// --- record ------------------------------------------------------------------------------------
+
+int run_record(const std::string& socket_path, const RecordOptions& options, Io& io) {
+    std::ofstream file(options.file, std::ios::out | std::ios::trunc);
+    if (!file) {
+        io.err << "zstarctl: cannot write " << options.file << "\n";
+        return 1;
+    }
+    std::optional<Connection> conn = connect_or_report(socket_path, io);
+    if (!conn) {
+        return 1;
+    }
+    WatchFlags flags;
+    flags.samples = true;
+    flags.path = true;
+    flags.sensor = options.sensor;
+    try {
+        conn->send(watch_request(flags));
+    } catch (const std::exception& e) {
+        io.err << "zstarctl: " << e.what() << "\n";
+        return 1;
+    }
+
+    const auto start = std::chrono::steady_clock::now();
+    std::uint64_t lines = 0, samples = 0, strokes = 0;
+    auto progress = [&] {
+        const double secs =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        return "recording " + options.file + ": " + std::to_string(samples) + " samples, " +
+               std::to_string(strokes) + " strokes, " + fixed(secs, 1) + " s";
+    };
+    auto last_draw = start;
+    const auto on_line = [&](const std::string& text) {
+        file << text << '\n';
+        ++lines;
+        // Classify cheaply without parsing every sample: "class" is first on the daemon's lines,
+        // but fall back to a parse for any other layout.
+        if (text.rfind(R"({"class":"SAMPLE")", 0) == 0) {
+            ++samples;
+        } else if (const auto line = parse_server_line(text)) {
+            samples += line->cls == "SAMPLE" ? 1U : 0U;
+            strokes += line->cls == "STROKE" ? 1U : 0U;
+            if (line->cls == "ERROR") {
+                io.err << "zstard: error: " << decode_error(line->json).message << '\n';
+            }
+        }
+        return true;
+    };
+    const auto on_tick = [&] {
+        const auto now = std::chrono::steady_clock::now();
+        if (io.out_is_tty && now - last_draw >= std::chrono::milliseconds(250)) {
+            io.out << "\r" << progress() << "\x1b[K" << std::flush;
+            last_draw = now;
+        }
+    };
+    std::optional<std::chrono::steady_clock::time_point> deadline;
+    if (options.duration_s) {
+        deadline = start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                               std::chrono::duration<double>(*options.duration_s));
+    }
+    const PumpEnd end = pump(*conn, io, on_line, deadline, on_tick);
+    file.flush();
+    const bool written = static_cast<bool>(file);
+    file.close();
+    io.out << (io.out_is_tty ? "\r\x1b[K" : "") << progress() << " (" << lines << " lines)\n"
+           << std::flush;
+    if (!written) {
+        io.err << "zstarctl: error writing " << options.file << "\n";
+        return 1;
+    }
+    if (end == PumpEnd::Closed) {
+        io.err << "zstarctl: zstard closed the connection; " << options.file
+               << " holds what arrived\n";
+        return 1;
+    }
+    return 0;
+}
+
+// --- plot --------------------------------------------------------------------------------------
+
+namespace {
+
+bool wanted(const proto::Stroke& s, const std::optional<int>& sensor) {
+    return !sensor || *sensor < 0 || static_cast<int>(s.sensor) == *sensor;
+}
+
+int write_plot(const std::vector<PlotStroke>& strokes,
+               const std::string& title,
+               const std::string& out,
+               Io& io) {
+    const PlotLayout layout = compute_layout(strokes);
+    std::ofstream file(out, std::ios::out | std::ios::trunc);
+    file << render_svg(strokes, layout, title);
+    file.close();
+    if (!file) {
+        io.err << "zstarctl: cannot write " << out << "\n";
+        return 1;
+    }
+    io.out << "wrote " << out << " (" << strokes.size()
+           << (strokes.size() == 1 ? " stroke)\n" : " strokes)\n") << std::flush;
+    return 0;
+}
+
+}  // namespace
+
+int run_plot(const std::string& socket_path, const PlotOptions& options, Io& io) {
+    const auto last = static_cast<std::size_t>(std::max(1, options.last));
+    std::deque<PlotStroke> strokes;
+    auto keep = [&](const proto::Stroke& s) {
+        strokes.push_back(plot_stroke_from(s));
+        if (strokes.size() > last) {
+            strokes.pop_front();
+        }
+    };
+
+    if (!options.from.empty()) {
+        std::ifstream file(options.from);
+        if (!file) {
+            io.err << "zstarctl: cannot read " << options.from << "\n";
+            return 1;
+        }
+        std::string text;
+        while (std::getline(file, text)) {
+            const std::optional<ServerLine> line = parse_server_line(text);
+            if (line && line->cls == "STROKE") {
+                const proto::Stroke s = decode_stroke(line->json);
+                if (wanted(s, options.sensor)) {
+                    keep(s);
+                }
+            }
+        }
+        if (strokes.empty()) {
+            io.err << "zstarctl: no STROKE in " << options.from << "\n";
+            return 1;
+        }
+        const std::vector<PlotStroke> v(strokes.begin(), strokes.end());
+        return write_plot(
+            v, "Last " + std::to_string(v.size()) + " strokes of " + options.from, options.out, io);
+    }
+
+    std::optional<Connection> conn = connect_or_report(socket_path, io);
+    if (!conn) {
+        return 1;
+    }
+    WatchFlags flags;
+    flags.positions = false;
+    flags.path = true;
+    flags.sensor = options.sensor;
+    try {
+        conn->send(watch_request(flags));
+    } catch (const std::exception& e) {
+        io.err << "zstarctl: " << e.what() << "\n";
+        return 1;
+    }
+    io.out << "waiting for " << last << (last == 1 ? " stroke" : " strokes")
+           << " (Ctrl-C draws those that have arrived)\n"
+           << std::flush;
+    const auto on_line = [&](const std::string& text) {
+        const std::optional<ServerLine> line = parse_server_line(text);
+        if (!line) {
+            return true;
+        }
+        if (line->cls == "VERSION") {
+            check_version(*line, io);
+        } else if (line->cls == "STROKE") {
+            const proto::Stroke s = decode_stroke(line->json);
+            if (wanted(s, options.sensor)) {
+                keep(s);
+                io.out << "[" << strokes.size() << "/" << last << "] " << format_stroke(s) << "\n"
+                       << std::flush;
+            }
+        } else if (line->cls == "ERROR") {
+            io.err << "zstard: error: " << decode_error(line->json).message << '\n';
+        }
+        return strokes.size() < last;
+    };
+    const PumpEnd end = pump(*conn, io, on_line);
+    if (strokes.empty()) {
+        io.err << (end == PumpEnd::Closed ? "zstarctl: zstard closed the connection; "
+                                          : "zstarctl: ")
+               << "no stroke arrived, nothing to draw\n";
+        return 1;
+    }
+    const std::vector<PlotStroke> v(strokes.begin(), strokes.end());
+    const int rc =
+        write_plot(v,
+                   "Last " + std::to_string(v.size()) + (v.size() == 1 ? " stroke" : " strokes"),
+                   options.out,
+                   io);
+    if (end == PumpEnd::Closed) {
+        io.err << "zstarctl: zstard closed the connection\n";
+        return 1;
+    }
+    return rc;
+}
+
+}  // namespace zstar::ctl

@@ -1,0 +1,61 @@
+// Human-readable lines for the daemon's messages (locale-independent number formatting):
+// the live stroke cursor, the finished-stroke line, devices, samples and the status table.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "zstar/proto/messages.hpp"
+
+#include <nlohmann/json.hpp>
+
+namespace zstar::ctl {
+
+/// `value` with `decimals` digits after the point ("2.98"); "-0.00" prints as "0.00".
+std::string fixed(double value, int decimals);
+/// Always signed: "+1.23", "-0.40", "+0.00".
+std::string signed_fixed(double value, int decimals);
+
+/// "stroke 4: 2.98 cm  (dx +0.21 dy +2.97 cm)  0.58 s  confidence 0.93" — the length is
+/// `distance`, the duration release - press (the time the button was held), and reasons follow
+/// the confidence in parentheses when there are any. Sensors other than 0 get a
+/// "sensor N " prefix.
+std::string format_stroke(const proto::Stroke& stroke);
+
+/// The live cursor: "stroke 4  ●  x +1.23 cm  y -0.40 cm" (no newline; provisional position).
+std::string format_cursor(const proto::Position& position);
+
+/// "receiver /dev/ttyACM0 connected" / "receiver /dev/ttyACM0 lost (absent)".
+std::string format_device_event(const proto::Device& device);
+
+/// One compact line per sample: "s0  12.342 s  acc  +0.016  +0.032  +0.984 g  buttons 1".
+std::string format_sample(const proto::Sample& sample);
+
+/// "sensor 0: 4 samples lost by the radio (from seq 1532), interpolated".
+std::string format_gap(const proto::Gap& gap);
+
+/// A two-column table of every scalar field of a STATUS message (in the daemon's order), then
+/// a table per array of objects (per_client). Unknown fields are shown as they come.
+std::string format_status(const nlohmann::ordered_json& status);
+
+/// One block per receiver of a DEVICES message, or a line saying there is none.
+std::string format_devices(const nlohmann::ordered_json& devices);
+
+/// Limits the live cursor to about `max_hz` redraws per second of device time; a new stroke is
+/// always drawn.
+class CursorThrottle {
+public:
+    explicit CursorThrottle(double max_hz = 20.0)
+        : period_s_(1.0 / max_hz) {}
+    /// True if the position at device time `t` of `stroke` should be drawn now.
+    bool due(unsigned sensor, std::uint32_t stroke, double t) noexcept;
+
+private:
+    double period_s_;
+    bool any_ = false;
+    unsigned sensor_ = 0;
+    std::uint32_t stroke_ = 0;
+    double last_t_ = 0;
+};
+
+}  // namespace zstar::ctl

@@ -1,0 +1,187 @@
+// zstarctl: the command-line client of zstard. Parses the command line and hands over to
+// zstar_ctl_lib (commands.hpp); SIGINT sets a flag the commands poll.
+#include <csignal>
+#include <cstdlib>
+#include <iostream>
+#include <optional>
+#include <string>
+
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+
+#include "zstar/proto/messages.hpp"
+
+#include "commands.hpp"
+#include "connection.hpp"
+
+namespace {
+
+volatile std::sig_atomic_t g_stop = 0;
+
+extern "C" void on_sigint(int /*signal*/) {
+    g_stop = 1;
+}
+
+/// No SA_RESTART: a blocking read (stdin, poll) returns EINTR so the command sees the flag.
+void install_sigint() {
+    struct sigaction sa {};
+    sa.sa_handler = on_sigint;
+    sigemptyset(&sa.sa_mask);
+    sa.sa_flags = 0;
+    sigaction(SIGINT, &sa, nullptr);
+    sigaction(SIGTERM, &sa, nullptr);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    using namespace zstar::ctl;
+    CLI::App app{
+        "zstarctl: command-line client of zstard, the ZSTAR3 pen daemon.\n"
+        "Talks JSON lines over zstard's Unix socket (proto/PROTOCOL.md)."};
+    app.set_version_flag("--version",
+                         std::string("zstarctl ") + release() + " (protocol " +
+                             std::to_string(zstar::proto::kProtoMajor) + "." +
+                             std::to_string(zstar::proto::kProtoMinor) + ")");
+    app.require_subcommand(1);
+
+    std::string socket = default_socket_path();
+    auto add_socket = [&socket](CLI::App* cmd) {
+        cmd->add_option("--socket",
+                        socket,
+                        "zstard's socket (default: $ZSTARD_SOCKET, else /run/zstard/zstard.sock)")
+            ->capture_default_str();
+    };
+
+    // watch
+    WatchOptions watch;
+    CLI::App* cmd_watch = app.add_subcommand("watch", "Live strokes, cursor and receiver events");
+    cmd_watch->footer(
+        "On a terminal a cursor line follows the provisional position while the button is held;\n"
+        "each finished stroke prints its length, dx/dy, duration (button held) and confidence:\n"
+        "  stroke 4: 2.98 cm  (dx +0.21 dy +2.97 cm)  0.58 s  confidence 0.93\n"
+        "Ctrl-C ends it (exit 0); exit 1 if zstard closes the connection.\n"
+        "Example: zstarctl watch --json | jq -c 'select(.class==\"STROKE\") | .distance'");
+    add_socket(cmd_watch);
+    cmd_watch->add_flag("--samples", watch.samples, "also print every SAMPLE (in g)");
+    cmd_watch->add_flag("--json", watch.json, "pass the daemon's JSON lines through (for jq)");
+    cmd_watch->add_flag("--path", watch.path, "ask for stroke trajectories (useful with --json)");
+    cmd_watch->add_option("--sensor", watch.sensor, "only this sensor (default: all)")
+        ->check(CLI::Range(0, 15));
+    cmd_watch->add_option("--rate", watch.rate_hz, "limit SAMPLE/POSITION to HZ per second")
+        ->check(CLI::PositiveNumber);
+
+    bool status_json = false;
+    CLI::App* cmd_status = app.add_subcommand("status", "The daemon's counters as a table");
+    cmd_status->footer(
+        "Frames, samples and losses from the receiver; per-client queues and drops.");
+    add_socket(cmd_status);
+    cmd_status->add_flag("--json", status_json, "print the STATUS line as it comes");
+
+    bool devices_json = false;
+    CLI::App* cmd_devices =
+        app.add_subcommand("devices", "The receivers zstard knows, their state and sensors");
+    add_socket(cmd_devices);
+    cmd_devices->add_flag("--json", devices_json, "print the DEVICES line as it comes");
+
+    RecordOptions record;
+    CLI::App* cmd_record = app.add_subcommand("record", "Record the daemon's stream to ndjson");
+    cmd_record->footer(
+        "Every line zstard sends (samples, positions, strokes with paths) goes to FILE, one JSON\n"
+        "object per line, for `zstarctl plot --from FILE` or jq. Ctrl-C stops cleanly (exit 0).\n"
+        "Example: zstarctl record session.ndjson --duration 60");
+    add_socket(cmd_record);
+    cmd_record->add_option("FILE", record.file, "output file (ndjson)")->required();
+    cmd_record->add_option("--duration", record.duration_s, "stop after S seconds")
+        ->check(CLI::PositiveNumber);
+    cmd_record->add_option("--sensor", record.sensor, "only this sensor (default: all)")
+        ->check(CLI::Range(0, 15));
+
+    CalibrateOptions calibrate;
+    CLI::App* cmd_calibrate =
+        app.add_subcommand("calibrate", "Guided six-position (or ellipsoid) calibration");
+    cmd_calibrate->footer(
+        "The pen rests with each axis up, then down (+X, -X, +Y, -Y, +Z, -Z); press Enter when it\n"
+        "is in place. Once it is still (std-dev over 1 s below --threshold) --seconds of data are\n"
+        "averaged; if it moves, the averaging starts again. Bias, scale, misalignment and the\n"
+        "residual are printed and written to --out for zstard's [pipeline] calibration key.\n"
+        "zstard's SAMPLE acc is already corrected by its own calibration: run zstard without one,\n"
+        "or pass that file with --current to get a composed result. Answers are read line by\n"
+        "line from stdin ('q' aborts; with --ellipsoid, 'done' ends after 6 or more poses).");
+    add_socket(cmd_calibrate);
+    cmd_calibrate->add_option("--out", calibrate.out, "calibration file to write")
+        ->capture_default_str();
+    cmd_calibrate->add_option("--seconds", calibrate.seconds, "still data averaged per pose")
+        ->capture_default_str()
+        ->check(CLI::PositiveNumber);
+    cmd_calibrate->add_flag("--ellipsoid",
+                            calibrate.ellipsoid,
+                            "least-squares ellipsoid fit: 6 or more poses, 'done' ends (9 or "
+                            "more fit the cross-axis terms too)");
+    cmd_calibrate->add_option("--sensor", calibrate.sensor, "sensor to calibrate")
+        ->capture_default_str()
+        ->check(CLI::Range(0, 15));
+    cmd_calibrate
+        ->add_option("--threshold",
+                     calibrate.threshold_g,
+                     "still: per-axis std-dev over 1 s below this many g")
+        ->capture_default_str()
+        ->check(CLI::PositiveNumber);
+    cmd_calibrate
+        ->add_option("--current",
+                     calibrate.current,
+                     "the calibration file zstard applies now (the result is composed with it)")
+        ->check(CLI::ExistingFile);
+
+    PlotOptions plot;
+    CLI::App* cmd_plot = app.add_subcommand("plot", "SVG figure of the last N stroke trajectories");
+    cmd_plot->footer(
+        "P_x against P_y in cm, every stroke from a common origin, equal aspect, ticks, a scale\n"
+        "bar and a legend with each stroke's length. Live it waits for N strokes (Ctrl-C draws\n"
+        "those that have arrived); --from reads a `zstarctl record` file at once.\n"
+        "Example: zstarctl plot --from session.ndjson --last 20 --out session.svg");
+    add_socket(cmd_plot);
+    cmd_plot->add_option("--out", plot.out, "SVG file to write")->capture_default_str();
+    cmd_plot->add_option("--last", plot.last, "number of strokes")
+        ->capture_default_str()
+        ->check(CLI::Range(1, 1000));
+    cmd_plot->add_option("--from", plot.from, "a recording from `zstarctl record` (ndjson)")
+        ->check(CLI::ExistingFile);
+    cmd_plot->add_option("--sensor", plot.sensor, "only this sensor (default: all)")
+        ->check(CLI::Range(0, 15));
+
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        const int rc = app.exit(e);
+        return rc == 0 ? 0 : 2;
+    }
+
+    install_sigint();
+    Io io{std::cin, std::cout, std::cerr};
+    io.out_is_tty = ::isatty(STDOUT_FILENO) == 1;
+    io.stop_requested = [] {
+        return g_stop != 0;
+    };
+
+    if (cmd_watch->parsed()) {
+        return run_watch(socket, watch, io);
+    }
+    if (cmd_status->parsed()) {
+        return run_status(socket, status_json, io);
+    }
+    if (cmd_devices->parsed()) {
+        return run_devices(socket, devices_json, io);
+    }
+    if (cmd_record->parsed()) {
+        return run_record(socket, record, io);
+    }
+    if (cmd_calibrate->parsed()) {
+        return run_calibrate(socket, calibrate, io);
+    }
+    if (cmd_plot->parsed()) {
+        return run_plot(socket, plot, io);
+    }
+    return EXIT_FAILURE;
+}

@@ -1,0 +1,101 @@
+// Command line of zstard (CLI11).
+#include "cli.hpp"
+
+#include <cstdlib>
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+
+#include "config.hpp"
+#include "logging.hpp"
+
+namespace zstar::daemon {
+
+std::string default_socket_path() {
+    const char* runtime = std::getenv("RUNTIME_DIRECTORY");
+    if (runtime != nullptr && *runtime != '\0') {
+        std::string dir(runtime);
+        dir = dir.substr(0, dir.find(':'));  // systemd may list several directories
+        return dir + "/zstard.sock";
+    }
+    return "/run/zstard/zstard.sock";
+}
+
+std::optional<DaemonSettings> parse_command_line(int argc, char** argv, int& exit_code) {
+    DaemonSettings s;
+    std::string device;
+    std::string socket;
+    std::string config;
+    std::string record;
+    std::string log_level;
+    bool simulate = false;
+    CLI::App app{
+        "zstard: acquisition daemon for the ZSTAR3 wireless accelerometer (surgical pointer).\n"
+        "Reads the receiver, measures each stroke (button held) and publishes samples, live\n"
+        "positions and strokes as JSON lines on a Unix socket (see `zstarctl watch`).",
+        "zstard"};
+    app.set_version_flag("-V,--version", std::string("zstard ") + s.service.release);
+    app.add_option(
+        "-d,--device",
+        device,
+        "Receiver tty (prefer /dev/serial/by-id/... or the udev link /dev/zstar3), or 'auto' "
+        "for USB discovery (default: auto)");
+    app.add_option("-s,--socket",
+                   socket,
+                   "Client socket path (default: $RUNTIME_DIRECTORY/zstard.sock, else "
+                   "/run/zstard/zstard.sock; ignored under socket activation)");
+    app.add_option("-c,--config",
+                   config,
+                   "Configuration file (see CONFIG.md): [daemon], [receiver], [pipeline] ...")
+        ->check(CLI::ExistingFile);
+    app.add_option("--record",
+                   record,
+                   "Tee the receiver's raw bytes (both directions) into this capture file");
+    app.add_flag("--simulate",
+                 simulate,
+                 "Use the built-in fake receiver with simulated strokes (no hardware)");
+    app.add_option("--seed", s.service.simulate.seed, "Simulator seed (--simulate)");
+    app.add_option("--preset",
+                   s.service.simulate.preset,
+                   "Simulated strokes: replica (3 cm) or full (1-10 cm)")
+        ->check(CLI::IsMember({"replica", "full"}));
+    app.add_option("--sensors", s.service.simulate.sensors, "Simulated sensor boards")
+        ->check(CLI::Range(1, 16));
+    app.add_option("--log-level", log_level, "trace, debug, info (default), warn, error or off");
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        exit_code = app.exit(e);
+        if (e.get_exit_code() == 0) {
+            return std::nullopt;  // --help or --version
+        }
+        throw;
+    }
+    s.service.clients.socket_path = default_socket_path();
+    if (!config.empty()) {
+        const ConfigFile file = ConfigFile::load(config);
+        apply_pipeline_config(file, s.service.pipeline);
+        apply_daemon_config(file, s.service, s.log_level);
+    }
+    if (!device.empty()) {
+        s.service.device = device;
+    }
+    if (!socket.empty()) {
+        s.service.clients.socket_path = socket;
+    }
+    if (!record.empty()) {
+        s.service.receiver.record_path = record;
+    }
+    if (!log_level.empty()) {
+        s.log_level = log_level;
+    }
+    if (!is_log_level(s.log_level)) {
+        throw ConfigError("log level '" + s.log_level +
+                          "' is not trace, debug, info, warn, error or off");
+    }
+    s.service.simulate.enabled = simulate;
+    s.service.receiver.record_metadata["tool"] = "zstard";
+    return s;
+}
+
+}  // namespace zstar::daemon

@@ -1,0 +1,749 @@
+// Client server: Unix stream socket, one session per client, bounded queues, fan-out.
+//
+// Everything runs on one executor (single thread), so there are no locks. Handlers outlive
+// neither their session (they hold a shared_ptr to it) nor the server (sessions hold a raw
+// pointer to the server that ~Impl clears; server-level handlers check a weak token).
+//
+// SIGPIPE: Asio sends on stream sockets with sendmsg(..., MSG_NOSIGNAL) on Linux
+// (boost/asio/detail/impl/socket_ops.ipp, socket_ops::send), so writing to a client that has
+// gone away gives EPIPE, never the signal, even if the process does not ignore SIGPIPE.
+#include "client_server.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cerrno>
+#include <cmath>
+#include <deque>
+#include <limits>
+#include <stdexcept>
+#include <system_error>
+#include <utility>
+
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+#include <spdlog/sinks/null_sink.h>
+
+#include "zstar/proto/codec.hpp"
+#include "zstar/proto/requests.hpp"
+
+namespace zstar::daemon {
+namespace {
+
+namespace asio = boost::asio;
+using Protocol = asio::local::stream_protocol;
+using Clock = std::chrono::steady_clock;
+
+/// Lines gathered into one write.
+constexpr std::size_t kMaxGather = 64;
+/// How long a closing client gets to take its last lines (farewell, final ERROR).
+constexpr std::chrono::milliseconds kFlushTimeout{250};
+/// Pause before accepting again after an accept error (EMFILE...), so it does not spin.
+constexpr std::chrono::milliseconds kAcceptRetry{100};
+/// Slack on the rate limit, seconds of device time: samples 1/120 s apart are never split by
+/// rounding (a rate of 10 Hz keeps every 12th sample at 120 Hz).
+constexpr double kRateEpsilon = 1e-4;
+/// A client still inside one overlong request line after this many bytes is disconnected
+/// (the line itself was answered with ERROR once, at the 4 KiB cap).
+constexpr std::uint64_t kMaxOverlongBytes = 64 * 1024;
+/// Rate-limit slots: sensors 0..15, plus one for messages about no particular sensor.
+constexpr std::size_t kSensorSlots = 17;
+
+std::size_t slot_of(int sensor) noexcept {
+    return sensor >= 0 && sensor < 16 ? static_cast<std::size_t>(sensor) : kSensorSlots - 1;
+}
+
+std::shared_ptr<const std::string> encode_shared(const proto::Message& m) {
+    return std::make_shared<const std::string>(proto::encode(m));
+}
+
+/// At most one log line per interval; the rest are counted and summarised in the next one.
+class LogLimiter {
+public:
+    explicit LogLimiter(std::chrono::milliseconds interval)
+        : interval_(interval) {}
+    /// True if a line may be logged now; `suppressed` is how many were skipped before it.
+    bool allow(std::uint64_t& suppressed) {
+        const auto now = Clock::now();
+        if (logged_ && now - last_ < interval_) {
+            ++suppressed_;
+            return false;
+        }
+        last_ = now;
+        logged_ = true;
+        suppressed = std::exchange(suppressed_, 0);
+        return true;
+    }
+
+private:
+    std::chrono::milliseconds interval_;
+    Clock::time_point last_{};
+    bool logged_ = false;
+    std::uint64_t suppressed_ = 0;
+};
+
+}  // namespace
+
+struct ClientServer::Impl {
+    class Session;
+
+    Impl(asio::any_io_executor ex,
+         ClientServerOptions opts,
+         RequestHandler& h,
+         std::shared_ptr<spdlog::logger> log)
+        : executor(std::move(ex))
+        , options(std::move(opts))
+        , handler(h)
+        , logger(log ? std::move(log)
+                     : std::make_shared<spdlog::logger>(
+                           "proto-server", std::make_shared<spdlog::sinks::null_sink_mt>()))
+        , acceptor(executor)
+        , accept_timer(executor)
+        , path(options.socket_path) {}
+
+    ~Impl();
+
+    void bind_socket();
+    void accept();
+    void on_accept(const boost::system::error_code& ec, Protocol::socket socket);
+    void refuse(Protocol::socket socket);
+    void publish(const OutboundMessage& m) noexcept;
+    void reap();
+    void unlink_socket() noexcept;
+    [[nodiscard]] std::size_t live_clients() const noexcept;
+    [[nodiscard]] std::vector<proto::ClientStatus> client_status() const;
+
+    asio::any_io_executor executor;
+    ClientServerOptions options;
+    RequestHandler& handler;
+    std::shared_ptr<spdlog::logger> logger;
+    Protocol::acceptor acceptor;
+    asio::steady_timer accept_timer;
+    std::string path;
+    bool bound_here = false;  ///< we created the socket file (unlinked on stop)
+    bool stopped = false;
+    bool in_publish = false;
+    std::uint64_t next_id = 1;
+    std::vector<std::shared_ptr<Session>> sessions;
+    ClientServerStats stats;
+    LogLimiter refuse_log{std::chrono::seconds(1)};
+    LogLimiter accept_log{std::chrono::seconds(1)};
+    LogLimiter fault_log{std::chrono::seconds(1)};
+    /// Server-level handlers hold a weak_ptr to this and do nothing once it has expired.
+    std::shared_ptr<int> life = std::make_shared<int>(0);
+};
+
+class ClientServer::Impl::Session : public std::enable_shared_from_this<Session> {
+public:
+    Session(Impl& server, Protocol::socket socket, std::uint64_t id)
+        : server_(&server)
+        , socket_(std::move(socket))
+        , timer_(server.executor)
+        , id_(id) {
+        last_t_[0].fill(std::numeric_limits<double>::quiet_NaN());
+        last_t_[1].fill(std::numeric_limits<double>::quiet_NaN());
+    }
+
+    void start() {
+        boost::system::error_code ec;
+        if (server_->options.send_buffer_bytes > 0) {
+            socket_.set_option(
+                asio::socket_base::send_buffer_size(server_->options.send_buffer_bytes), ec);
+        }
+        enqueue_reply(proto::Message{server_->handler.version()});
+        if (server_->options.idle_timeout.count() > 0) {
+            timer_.expires_after(server_->options.idle_timeout);
+            timer_.async_wait([self = shared_from_this()](const boost::system::error_code& e) {
+                if (!e && self->server_ != nullptr && !self->closed_ && !self->watched_) {
+                    self->server_->logger->debug("client {}: idle timeout (no WATCH)", self->id_);
+                    self->close_now();
+                }
+            });
+        }
+        read();
+    }
+
+    /// Fan-out entry: decides whether this client gets `m`, and queues it.
+    void offer(const OutboundMessage& m) {
+        if (closed_ || closing_) {
+            return;
+        }
+        const bool sensor_ok = watch_.sensor < 0 || m.sensor < 0 || m.sensor == watch_.sensor;
+        bool wanted = false;
+        switch (m.kind) {
+            case MessageKind::Sample:
+                wanted = watch_.enable && watch_.samples && sensor_ok;
+                break;
+            case MessageKind::Position:
+                wanted = watch_.enable && watch_.positions && sensor_ok;
+                break;
+            case MessageKind::StrokeStart:
+            case MessageKind::Stroke:
+                wanted = watch_.enable && watch_.strokes && sensor_ok;
+                break;
+            case MessageKind::Gap:
+                wanted = watch_.enable && sensor_ok;
+                break;
+            case MessageKind::Device:
+                wanted = true;
+                break;
+        }
+        if (!wanted) {
+            return;
+        }
+        const bool lossy = m.kind == MessageKind::Sample || m.kind == MessageKind::Position;
+        if (lossy) {
+            double& last = last_t_[m.kind == MessageKind::Sample ? 0 : 1][slot_of(m.sensor)];
+            if (watch_.rate > 0 && !std::isnan(last) && m.t >= last &&
+                m.t - last < 1.0 / watch_.rate - kRateEpsilon) {
+                ++skipped_;
+                return;
+            }
+            if (queued_bytes_ >= server_->options.soft_queue_bytes) {
+                ++dropped_;  // the oldest queued data stays: lines are never cut or reordered
+                return;
+            }
+            last = m.t;
+        }
+        const auto& line = m.kind == MessageKind::Stroke && !watch_.path && m.line_without_path
+                               ? m.line_without_path
+                               : m.line;
+        if (line) {
+            enqueue(line);
+        }
+    }
+
+    /// Queues a whole line, or disconnects if it would take the queue past the hard cap.
+    void enqueue(const std::shared_ptr<const std::string>& line) {
+        if (closed_) {
+            return;
+        }
+        if (queued_bytes_ + line->size() > server_->options.max_queue_bytes) {
+            overflow(line->size());
+            return;
+        }
+        queued_bytes_ += line->size();
+        queue_.push_back(line);
+        ++sent_;
+        write();
+    }
+
+    /// Queues the farewell line and closes once it is written (or after kFlushTimeout).
+    void farewell(const std::shared_ptr<const std::string>& line) {
+        if (closed_) {
+            return;
+        }
+        if (line && queued_bytes_ + line->size() <= server_->options.max_queue_bytes) {
+            queued_bytes_ += line->size();
+            queue_.push_back(line);
+            write();
+        }
+        close_after_flush();
+    }
+
+    /// Closes at once: socket, timer; the session leaves the server on the next reap.
+    void close_now() {
+        if (closed_) {
+            return;
+        }
+        closed_ = true;
+        boost::system::error_code ec;
+        socket_.shutdown(Protocol::socket::shutdown_both, ec);
+        socket_.close(ec);
+        timer_.cancel();
+        queue_.clear();
+        queued_bytes_ = 0;
+        if (server_ != nullptr) {
+            server_->logger->debug("client {} closed ({} sent, {} dropped, {} bad requests)",
+                                   id_,
+                                   sent_,
+                                   dropped_,
+                                   bad_requests_);
+            if (!server_->in_publish) {
+                server_->reap();
+            }
+        }
+    }
+
+    void detach() noexcept {
+        server_ = nullptr;
+        closed_ = true;
+        boost::system::error_code ec;
+        socket_.close(ec);
+        timer_.cancel();
+    }
+
+    [[nodiscard]] bool closed() const noexcept { return closed_; }
+    [[nodiscard]] proto::ClientStatus status() const {
+        return {id_, sent_, dropped_, skipped_, queued_bytes_};
+    }
+
+private:
+    void overflow(std::size_t line_bytes) {
+        ++server_->stats.disconnected_overflow;
+        server_->logger->warn(
+            "client {} disconnected: overflow ({} bytes queued, {} more would pass the {} byte "
+            "limit; {} lines dropped before)",
+            id_,
+            queued_bytes_,
+            line_bytes,
+            server_->options.max_queue_bytes,
+            dropped_);
+        close_now();
+    }
+
+    void close_after_flush() {
+        if (closed_) {
+            return;
+        }
+        closing_ = true;
+        if (!writing_ && queue_.empty()) {
+            finish_close();
+            return;
+        }
+        timer_.expires_after(kFlushTimeout);
+        timer_.async_wait([self = shared_from_this()](const boost::system::error_code& e) {
+            if (!e) {
+                self->close_now();
+            }
+        });
+    }
+
+    void finish_close() {
+        boost::system::error_code ec;
+        socket_.shutdown(Protocol::socket::shutdown_send, ec);
+        close_now();
+    }
+
+    void read() {
+        socket_.async_read_some(
+            asio::buffer(rx_),
+            [self = shared_from_this()](const boost::system::error_code& ec, std::size_t n) {
+                self->on_read(ec, n);
+            });
+    }
+
+    void on_read(const boost::system::error_code& ec, std::size_t n) {
+        if (closed_ || server_ == nullptr) {
+            return;
+        }
+        if (ec) {
+            // EOF: the client may have half-closed after its last request (socat, nc -N), so
+            // its replies are still sent; a write error closes at once anyway.
+            if (ec != asio::error::eof) {
+                server_->logger->debug("client {}: read: {}", id_, ec.message());
+            }
+            close_after_flush();
+            return;
+        }
+        decoder_.feed(std::span<const char>(rx_.data(), n));
+        while (!closed_ && !closing_) {
+            auto item = decoder_.next();
+            if (!item) {
+                break;
+            }
+            if (item->status == proto::LineDecoder::Status::Overlong) {
+                bad_request("request longer than " + std::to_string(proto::kMaxRequestBytes) +
+                            " bytes");
+                continue;
+            }
+            if (item->line.find_first_not_of(" \t\r") == std::string::npos) {
+                continue;  // blank lines are ignored
+            }
+            try {
+                handle(proto::parse_request(item->line));
+            } catch (const std::exception& e) {
+                // A failing RequestHandler must not unwind io_context::run().
+                server_->logger->error("client {}: request failed: {}", id_, e.what());
+                enqueue_reply(proto::Message{proto::Error{"internal error"}});
+            }
+        }
+        if (!closed_ && !closing_ && decoder_.skipping() > kMaxOverlongBytes) {
+            ++server_->stats.disconnected_bad;
+            server_->logger->info(
+                "client {} disconnected: request line over {} bytes", id_, kMaxOverlongBytes);
+            enqueue_reply(proto::Message{proto::Error{"request too long, closing"}});
+            close_after_flush();
+        }
+        if (!closed_ && !closing_) {
+            read();
+        }
+    }
+
+    void handle(const proto::Request& request) {
+        Impl& s = *server_;
+        if (const auto* w = std::get_if<proto::WatchRequest>(&request)) {
+            apply(*w);
+            enqueue_reply(proto::Message{watch_});
+        } else if (std::holds_alternative<proto::DevicesRequest>(request)) {
+            enqueue_reply(proto::Message{s.handler.devices()});
+        } else if (std::holds_alternative<proto::StatusRequest>(request)) {
+            proto::Status status = s.handler.status();
+            status.clients = s.live_clients();
+            status.clients_dropped = s.stats.disconnected_overflow + s.stats.disconnected_bad;
+            status.per_client = s.client_status();
+            enqueue_reply(proto::Message{std::move(status)});
+        } else if (std::holds_alternative<proto::PollRequest>(request)) {
+            enqueue_reply(proto::Message{s.handler.poll()});
+        } else if (std::holds_alternative<proto::VersionRequest>(request)) {
+            enqueue_reply(proto::Message{s.handler.version()});
+        } else {
+            bad_request(std::get<proto::BadRequest>(request).reason);
+        }
+    }
+
+    void apply(const proto::WatchRequest& w) {
+        watch_.enable = w.enable.value_or(watch_.enable);
+        watch_.samples = w.samples.value_or(watch_.samples);
+        watch_.positions = w.positions.value_or(watch_.positions);
+        watch_.strokes = w.strokes.value_or(watch_.strokes);
+        watch_.sensor = w.sensor.value_or(watch_.sensor);
+        watch_.path = w.path.value_or(watch_.path);
+        if (w.rate && *w.rate != watch_.rate) {
+            watch_.rate = *w.rate;
+            last_t_[0].fill(std::numeric_limits<double>::quiet_NaN());
+            last_t_[1].fill(std::numeric_limits<double>::quiet_NaN());
+        }
+        if (watch_.enable && !watched_) {
+            watched_ = true;
+            timer_.cancel();  // the idle timeout no longer applies
+        }
+    }
+
+    void bad_request(const std::string& reason) {
+        Impl& s = *server_;
+        ++s.stats.bad_requests;
+        ++bad_requests_;
+        if (bad_requests_ == 1) {
+            std::uint64_t suppressed = 0;
+            if (s.fault_log.allow(suppressed)) {
+                s.logger->info("client {}: bad request: {} ({} similar messages suppressed)",
+                               id_,
+                               reason,
+                               suppressed);
+            }
+        }
+        enqueue_reply(proto::Message{proto::Error{reason}});
+        if (bad_requests_ >= s.options.max_bad_requests) {
+            ++s.stats.disconnected_bad;
+            s.logger->info("client {} disconnected: {} bad requests", id_, bad_requests_);
+            enqueue_reply(proto::Message{proto::Error{"too many bad requests, closing"}});
+            close_after_flush();
+        }
+    }
+
+    void enqueue_reply(const proto::Message& m) { enqueue(encode_shared(m)); }
+
+    void write() {
+        if (writing_ || queue_.empty() || closed_) {
+            return;
+        }
+        const std::size_t n = std::min(queue_.size(), kMaxGather);
+        buffers_.clear();
+        for (std::size_t i = 0; i < n; ++i) {
+            buffers_.emplace_back(queue_[i]->data(), queue_[i]->size());
+        }
+        in_flight_ = n;
+        writing_ = true;
+        asio::async_write(socket_,
+                          buffers_,
+                          [self = shared_from_this()](const boost::system::error_code& ec,
+                                                      std::size_t) { self->on_write(ec); });
+    }
+
+    void on_write(const boost::system::error_code& ec) {
+        writing_ = false;
+        if (closed_ || server_ == nullptr) {
+            return;
+        }
+        if (ec) {
+            server_->logger->debug("client {}: write: {}", id_, ec.message());
+            close_now();
+            return;
+        }
+        for (std::size_t i = 0; i < in_flight_; ++i) {
+            queued_bytes_ -= queue_.front()->size();
+            queue_.pop_front();
+        }
+        in_flight_ = 0;
+        if (queue_.empty() && closing_) {
+            finish_close();
+            return;
+        }
+        write();
+    }
+
+    Impl* server_;
+    Protocol::socket socket_;
+    asio::steady_timer timer_;  ///< idle timeout, then the flush timeout when closing
+    std::uint64_t id_;
+    proto::Watch watch_;
+    bool watched_ = false;  ///< WATCH enable:true was seen once
+    proto::LineDecoder decoder_{proto::kMaxRequestBytes};
+    std::array<char, 4096> rx_{};
+    std::deque<std::shared_ptr<const std::string>> queue_;  ///< not yet fully written
+    std::vector<asio::const_buffer> buffers_;               ///< the write in flight
+    std::size_t in_flight_ = 0;                             ///< lines of queue_ in that write
+    std::size_t queued_bytes_ = 0;
+    bool writing_ = false;
+    bool closing_ = false;  ///< no more reads or messages; closes when the queue is written
+    bool closed_ = false;
+    /// Device time of the last SAMPLE [0] / POSITION [1] sent, per sensor (rate limit).
+    std::array<std::array<double, kSensorSlots>, 2> last_t_{};
+    std::uint64_t sent_ = 0;
+    std::uint64_t dropped_ = 0;
+    std::uint64_t skipped_ = 0;
+    unsigned bad_requests_ = 0;
+};
+
+ClientServer::Impl::~Impl() {
+    for (auto& s : sessions) {
+        s->detach();
+    }
+    sessions.clear();
+    boost::system::error_code ec;
+    acceptor.close(ec);
+    accept_timer.cancel();
+    unlink_socket();
+}
+
+void ClientServer::Impl::unlink_socket() noexcept {
+    if (bound_here) {
+        bound_here = false;
+        ::unlink(path.c_str());
+    }
+}
+
+void ClientServer::Impl::bind_socket() {
+    const auto fail = [this](int err, const char* what) {
+        throw std::system_error(
+            err, std::generic_category(), std::string(what) + " client socket " + path);
+    };
+    sockaddr_un addr{};
+    if (path.empty() || path.size() >= sizeof(addr.sun_path)) {
+        fail(ENAMETOOLONG, "cannot use");
+    }
+    struct stat st {};
+    if (::lstat(path.c_str(), &st) == 0) {
+        if (!S_ISSOCK(st.st_mode)) {
+            fail(EEXIST, "refusing to replace (not a socket)");
+        }
+        // A socket that accepts connections belongs to a running daemon: leave it alone.
+        const int probe = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+        if (probe >= 0) {
+            addr.sun_family = AF_UNIX;
+            std::copy(path.begin(), path.end(), addr.sun_path);
+            // NOLINTNEXTLINE(cppcoreguidelines-pro-type-reinterpret-cast): the sockets API
+            const int rc = ::connect(probe, reinterpret_cast<const sockaddr*>(&addr), sizeof(addr));
+            ::close(probe);
+            if (rc == 0) {
+                fail(EADDRINUSE, "another server is listening on");
+            }
+        }
+        if (::unlink(path.c_str()) != 0 && errno != ENOENT) {
+            fail(errno, "cannot remove stale");
+        }
+    }
+    boost::system::error_code ec;
+    acceptor.open(Protocol(), ec);
+    if (!ec) {
+        acceptor.bind(Protocol::endpoint(path), ec);
+    }
+    if (ec) {
+        acceptor.close();
+        fail(ec.value(), "cannot bind");
+    }
+    bound_here = true;
+    if (::chmod(path.c_str(), options.socket_mode) != 0) {
+        const int err = errno;
+        acceptor.close(ec);
+        unlink_socket();
+        fail(err, "cannot chmod");
+    }
+    acceptor.listen(asio::socket_base::max_listen_connections, ec);
+    if (ec) {
+        acceptor.close();
+        unlink_socket();
+        fail(ec.value(), "cannot listen on");
+    }
+}
+
+void ClientServer::Impl::accept() {
+    if (stopped) {
+        return;
+    }
+    acceptor.async_accept([this, token = std::weak_ptr<int>(life)](
+                              const boost::system::error_code& ec, Protocol::socket socket) {
+        if (!token.expired()) {
+            on_accept(ec, std::move(socket));
+        }
+    });
+}
+
+void ClientServer::Impl::on_accept(const boost::system::error_code& ec, Protocol::socket socket) {
+    if (stopped || ec == asio::error::operation_aborted) {
+        return;
+    }
+    if (ec) {
+        // EMFILE/ENFILE/ENOBUFS: try again shortly instead of spinning on the error.
+        std::uint64_t suppressed = 0;
+        if (accept_log.allow(suppressed)) {
+            logger->warn(
+                "accept on {}: {} ({} similar errors suppressed)", path, ec.message(), suppressed);
+        }
+        accept_timer.expires_after(kAcceptRetry);
+        accept_timer.async_wait(
+            [this, token = std::weak_ptr<int>(life)](const boost::system::error_code& e) {
+                if (!e && !token.expired()) {
+                    accept();
+                }
+            });
+        return;
+    }
+    if (live_clients() >= options.max_clients) {
+        refuse(std::move(socket));
+    } else {
+        ++stats.accepted;
+        const std::uint64_t id = next_id++;
+        auto session = std::make_shared<Session>(*this, std::move(socket), id);
+        sessions.push_back(session);
+        logger->debug("client {} connected ({} clients)", id, live_clients());
+        session->start();
+    }
+    accept();
+}
+
+void ClientServer::Impl::refuse(Protocol::socket socket) {
+    ++stats.refused;
+    std::uint64_t suppressed = 0;
+    if (refuse_log.allow(suppressed)) {
+        logger->warn("client refused: {} clients connected (limit; {} more refusals suppressed)",
+                     live_clients(),
+                     suppressed);
+    }
+    static const auto kLine = encode_shared(proto::Message{proto::Error{"too many clients"}});
+    // The line is far below any socket buffer, so one non-blocking send takes it whole.
+    auto s = std::make_shared<Protocol::socket>(std::move(socket));
+    asio::async_write(
+        *s, asio::buffer(*kLine), [s, line = kLine](const boost::system::error_code&, std::size_t) {
+            boost::system::error_code ec;
+            s->shutdown(Protocol::socket::shutdown_both, ec);
+            s->close(ec);
+        });
+}
+
+void ClientServer::Impl::publish(const OutboundMessage& m) noexcept {
+    if (stopped || !m.line) {
+        return;
+    }
+    ++stats.messages_published;
+    in_publish = true;
+    try {
+        for (auto& s : sessions) {
+            s->offer(m);
+        }
+    } catch (const std::exception& e) {
+        // Only std::bad_alloc can get here; the device path must not unwind.
+        logger->error("publish: {}", e.what());
+    }
+    in_publish = false;
+    reap();
+}
+
+void ClientServer::Impl::reap() {
+    std::erase_if(sessions, [](const auto& s) { return s->closed(); });
+}
+
+std::size_t ClientServer::Impl::live_clients() const noexcept {
+    return static_cast<std::size_t>(std::count_if(
+        sessions.begin(), sessions.end(), [](const auto& s) { return !s->closed(); }));
+}
+
+std::vector<proto::ClientStatus> ClientServer::Impl::client_status() const {
+    std::vector<proto::ClientStatus> out;
+    out.reserve(sessions.size());
+    for (const auto& s : sessions) {
+        if (!s->closed()) {
+            out.push_back(s->status());
+        }
+    }
+    return out;
+}
+
+ClientServer::ClientServer(asio::any_io_executor executor,
+                           ClientServerOptions options,
+                           RequestHandler& handler,
+                           std::shared_ptr<spdlog::logger> logger)
+    : impl_(std::make_unique<Impl>(
+          std::move(executor), std::move(options), handler, std::move(logger))) {
+    if (impl_->options.max_queue_bytes < impl_->options.soft_queue_bytes) {
+        throw std::invalid_argument("client server: max_queue_bytes is below soft_queue_bytes");
+    }
+}
+
+ClientServer::~ClientServer() = default;
+
+void ClientServer::start() {
+    Impl& s = *impl_;
+    if (s.options.listen_fd >= 0) {
+        boost::system::error_code ec;
+        s.acceptor.assign(Protocol(), s.options.listen_fd, ec);
+        if (ec) {
+            throw std::system_error(
+                ec.value(),
+                std::generic_category(),
+                "cannot adopt inherited client socket fd " + std::to_string(s.options.listen_fd));
+        }
+        const auto endpoint = s.acceptor.local_endpoint(ec);
+        if (!ec && s.path.empty()) {
+            s.path = endpoint.path();
+        }
+    } else {
+        s.bind_socket();
+    }
+    s.stopped = false;
+    s.logger->info("listening on {} (at most {} clients)", s.path, s.options.max_clients);
+    s.accept();
+}
+
+void ClientServer::stop(const std::shared_ptr<const std::string>& farewell) {
+    Impl& s = *impl_;
+    if (s.stopped) {
+        return;
+    }
+    s.stopped = true;
+    boost::system::error_code ec;
+    s.acceptor.close(ec);
+    s.accept_timer.cancel();
+    s.unlink_socket();
+    s.in_publish = true;  // no reaping while iterating
+    for (auto& session : s.sessions) {
+        session->farewell(farewell);
+    }
+    s.in_publish = false;
+    s.reap();
+}
+
+void ClientServer::publish(const OutboundMessage& message) noexcept {
+    impl_->publish(message);
+}
+
+std::size_t ClientServer::client_count() const noexcept {
+    return impl_->live_clients();
+}
+
+std::vector<proto::ClientStatus> ClientServer::client_status() const {
+    return impl_->client_status();
+}
+
+const ClientServerStats& ClientServer::stats() const noexcept {
+    return impl_->stats;
+}
+
+const std::string& ClientServer::socket_path() const noexcept {
+    return impl_->path;
+}
+
+}  // namespace zstar::daemon

@@ -1,0 +1,107 @@
+// The client side of the daemon: a Unix stream socket (bound here or inherited from systemd),
+// one session per client with its own WATCH policy and a bounded outbound queue, fan-out of
+// messages serialised once. Nothing a client does can block the device path or other clients.
+#pragma once
+
+#include <chrono>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <sys/types.h>
+
+#include <spdlog/logger.h>
+
+#include "zstar/driver/asio.hpp"
+#include "zstar/proto/messages.hpp"
+
+namespace zstar::daemon {
+
+/// How the fan-out treats a message.
+enum class MessageKind : std::uint8_t {
+    Sample,       ///< only to clients watching samples; rate-limited; dropped when a queue is full
+    Position,     ///< only to clients watching positions; rate-limited; dropped when full
+    StrokeStart,  ///< to clients watching strokes; never dropped (overflow disconnects)
+    Stroke,       ///< to clients watching strokes; never dropped
+    Gap,          ///< to watching clients; never dropped
+    Device,       ///< to every client, watching or not; never dropped
+};
+
+/// A message serialised once and shared by every client it goes to.
+struct OutboundMessage {
+    std::shared_ptr<const std::string> line;  ///< one JSON line, '\n' included
+    /// The same message without the trajectory, for clients that asked for no paths (STROKE
+    /// only; null otherwise).
+    std::shared_ptr<const std::string> line_without_path;
+    MessageKind kind = MessageKind::Device;
+    int sensor = -1;  ///< -1: not about one sensor
+    double t = 0;     ///< device seconds (rate limiting of SAMPLE/POSITION)
+};
+
+struct ClientServerOptions {
+    std::string socket_path;        ///< bound (stale socket unlinked first) unless listen_fd >= 0
+    int listen_fd = -1;             ///< an inherited listening socket (socket activation)
+    mode_t socket_mode = 0660;      ///< for a socket bound here
+    std::size_t max_clients = 256;  ///< more are refused with an ERROR line
+    /// Per-client queue: SAMPLE/POSITION are dropped (counted) once this many bytes wait;
+    /// any message that would take the queue past max_queue_bytes disconnects the client.
+    std::size_t soft_queue_bytes = 64 * 1024;
+    std::size_t max_queue_bytes = 1024 * 1024;
+    unsigned max_bad_requests = 5;  ///< malformed/oversized/unknown requests before a disconnect
+    std::chrono::seconds idle_timeout{0};  ///< close clients that never send WATCH (0: never)
+    int send_buffer_bytes = 32 * 1024;     ///< SO_SNDBUF per client (bounds kernel memory)
+};
+
+/// What the server asks the rest of the daemon to answer requests. Called on the executor.
+class RequestHandler {
+public:
+    virtual ~RequestHandler() = default;
+    virtual proto::Version version() = 0;
+    virtual proto::Devices devices() = 0;
+    /// Device-side counters; the server adds its own (clients, per-client drops).
+    virtual proto::Status status() = 0;
+    virtual proto::Poll poll() = 0;
+};
+
+struct ClientServerStats {
+    std::uint64_t accepted = 0;
+    std::uint64_t refused = 0;  ///< over max_clients
+    std::uint64_t disconnected_overflow = 0;
+    std::uint64_t disconnected_bad = 0;  ///< too many bad requests
+    std::uint64_t bad_requests = 0;
+    std::uint64_t messages_published = 0;
+};
+
+/// Single-threaded: every method runs on `executor` (or before io_context::run()).
+class ClientServer {
+public:
+    ClientServer(boost::asio::any_io_executor executor,
+                 ClientServerOptions options,
+                 RequestHandler& handler,
+                 std::shared_ptr<spdlog::logger> logger = nullptr);
+    ~ClientServer();
+    ClientServer(const ClientServer&) = delete;
+    ClientServer& operator=(const ClientServer&) = delete;
+
+    /// Binds/listens (or adopts listen_fd) and starts accepting. Throws std::system_error naming
+    /// the socket path on failure (setup).
+    void start();
+    /// Closes the listener and every client (after queuing `farewell`, if given).
+    void stop(const std::shared_ptr<const std::string>& farewell = nullptr);
+
+    /// Queues `message` for every client whose policy wants it. Never blocks, never throws.
+    void publish(const OutboundMessage& message) noexcept;
+
+    [[nodiscard]] std::size_t client_count() const noexcept;
+    [[nodiscard]] std::vector<proto::ClientStatus> client_status() const;
+    [[nodiscard]] const ClientServerStats& stats() const noexcept;
+    [[nodiscard]] const std::string& socket_path() const noexcept;
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace zstar::daemon

@@ -1,0 +1,19 @@
+// spdlog set-up for the daemon: one logger per component on stderr; under systemd (JOURNAL_STREAM)
+// without timestamps, since journald adds its own.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include <spdlog/logger.h>
+
+namespace zstar::daemon {
+
+/// Creates (or returns) the named logger writing to stderr at `level` ("trace" ... "off";
+/// SPDLOG_LEVEL in the environment overrides). Throws std::invalid_argument for a bad level.
+std::shared_ptr<spdlog::logger> make_logger(const std::string& name, const std::string& level);
+
+/// Validates a level name.
+bool is_log_level(const std::string& level);
+
+}  // namespace zstar::daemon

@@ -1,0 +1,71 @@
+// zstard: parse flags and configuration, set up logging, run the Service on one event loop.
+#include <csignal>
+#include <cstdlib>
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+
+#include "cli.hpp"
+#include "config.hpp"
+#include "logging.hpp"
+#include "sd_notify.hpp"
+#include "service.hpp"
+
+int main(int argc, char** argv) {
+    using namespace zstar::daemon;
+    constexpr int kExitConfig = 78;  // EX_CONFIG: systemd does not restart-loop on it
+    int exit_code = 0;
+    std::optional<DaemonSettings> settings;
+    try {
+        settings = parse_command_line(argc, argv, exit_code);
+        if (!settings) {
+            return exit_code;
+        }
+    } catch (const CLI::ParseError&) {
+        return exit_code;  // CLI11 printed the message
+    } catch (const std::exception& e) {
+        std::cerr << "zstard: " << e.what() << "\n";
+        return kExitConfig;
+    }
+    // A client that disconnects mid-write must never kill the daemon.
+    std::signal(SIGPIPE, SIG_IGN);
+    try {
+        const ServiceLoggers loggers{make_logger("daemon", settings->log_level),
+                                     make_logger("driver", settings->log_level),
+                                     make_logger("clients", settings->log_level)};
+        // Socket activation: systemd hands over the listening socket ("clients"). Read before
+        // any thread starts (getenv/unsetenv).
+        const auto fds = listen_fds();
+        for (const ListenFd& fd : fds) {
+            if (fd.name.empty() || fd.name == "clients") {
+                settings->service.clients.listen_fd = fd.fd;
+                break;
+            }
+        }
+        if (!fds.empty() && settings->service.clients.listen_fd < 0) {
+            std::cerr << "zstard: socket activation passed " << fds.size()
+                      << " socket(s) but none named 'clients' (FileDescriptorName=clients)\n";
+            return kExitConfig;
+        }
+        boost::asio::io_context io;
+        Notifier notifier;
+        Service service(io, settings->service, notifier, loggers);
+        boost::asio::signal_set signals(io, SIGINT, SIGTERM);
+        signals.async_wait([&](const boost::system::error_code& ec, int signal) {
+            if (!ec) {
+                loggers.daemon->info("signal {}: stopping", signal);
+                service.stop();
+                io.stop();
+            }
+        });
+        service.start();
+        io.run();
+        return EXIT_SUCCESS;
+    } catch (const ConfigError& e) {
+        std::cerr << "zstard: " << e.what() << "\n";
+        return kExitConfig;
+    } catch (const std::exception& e) {
+        std::cerr << "zstard: " << e.what() << "\n";
+        return EXIT_FAILURE;
+    }
+}

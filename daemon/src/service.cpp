@@ -1,0 +1,350 @@
+// Service: wiring of receiver, pipeline and clients; DEVICE events, POLL/STATUS answers, watchdog.
+#include "service.hpp"
+
+#include <ctime>
+#include <filesystem>
+
+#include "zstar/driver/usb_locator.hpp"
+#include "zstar/fake/pty_stick.hpp"
+#include "zstar/fake/sources.hpp"
+#include "zstar/proto/codec.hpp"
+
+namespace zstar::daemon {
+namespace {
+
+std::shared_ptr<const std::string> shared_line(const proto::Message& m) {
+    return std::make_shared<const std::string>(proto::encode(m));
+}
+
+bool is_active(driver::LinkState s) {
+    return s == driver::LinkState::Streaming || s == driver::LinkState::Polling ||
+           s == driver::LinkState::Stale;
+}
+
+}  // namespace
+
+std::string iso8601_now() {
+    const auto now = std::chrono::system_clock::now();
+    const std::time_t secs = std::chrono::system_clock::to_time_t(now);
+    const auto ms =
+        std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() %
+        1000;
+    std::tm tm{};
+    gmtime_r(&secs, &tm);
+    char buf[40];
+    const std::size_t n = std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%S", &tm);
+    std::snprintf(buf + n, sizeof buf - n, ".%03dZ", static_cast<int>(ms));
+    return buf;
+}
+
+Service::Service(boost::asio::io_context& io,
+                 ServiceOptions options,
+                 Notifier& notifier,
+                 ServiceLoggers loggers)
+    : io_(io)
+    , options_(std::move(options))
+    , notifier_(notifier)
+    , log_(std::move(loggers))
+    , pipeline_(options_.pipeline)
+    , watchdog_timer_(io) {
+    RequestHandler& handler = *this;  // the bases are private: convert here, inside the class
+    clients_ =
+        std::make_unique<ClientServer>(io.get_executor(), options_.clients, handler, log_.clients);
+}
+
+Service::~Service() = default;
+
+std::string Service::device_path() const {
+    if (fake_) {
+        return fake_->device_path();
+    }
+    if (receiver_ && !receiver_->port().empty()) {
+        return receiver_->port();
+    }
+    return options_.device;
+}
+
+void Service::start() {
+    std::unique_ptr<driver::DeviceLocator> locator;
+    if (options_.simulate.enabled) {
+        sim::SimConfig sim;
+        sim.seed = options_.simulate.seed;
+        sim.preset = options_.simulate.preset == "full" ? sim::Preset::Full : sim::Preset::Replica;
+        fake::PtyStickOptions fo;
+        fo.stick.sensors = options_.simulate.sensors;
+        fo.pacing = fake::Pacing::RealTime;
+        fake_ = std::make_unique<fake::PtyStick>(fo, fake::simulated_source(sim));
+        fake_->start();
+        log_.daemon->info("simulated receiver on {} (seed {}, preset {}, {} sensor(s))",
+                          fake_->device_path(),
+                          options_.simulate.seed,
+                          options_.simulate.preset,
+                          options_.simulate.sensors);
+        locator = std::make_unique<driver::PathLocator>(fake_->device_path());
+    } else if (options_.device == "auto") {
+        driver::UsbMatch match;
+        match.product_ids = options_.usb_product_ids;
+        match.serial = options_.usb_serial;
+        auto usb = std::make_unique<driver::UsbLocator>(match);
+        usb_ = usb.get();
+        locator = std::move(usb);
+    } else {
+        locator = std::make_unique<driver::PathLocator>(options_.device);
+    }
+    driver::ReceiverListener& listener = *this;
+    receiver_ = std::make_unique<driver::Receiver>(
+        io_.get_executor(), std::move(locator), options_.receiver, listener, log_.driver);
+    if (usb_ != nullptr) {
+        std::error_code ec;
+        // Hot-plug arrivals only wake the receiver to rescan; the callback runs on libusb's thread.
+        if (!usb_->enable_hotplug([this] { boost::asio::post(io_, [this] { receiver_->wake(); }); },
+                                  ec)) {
+            log_.daemon->info("USB hot-plug notification unavailable{}; rescanning with back-off",
+                              ec ? " (" + ec.message() + ")" : "");
+        }
+    }
+    if (options_.clients.listen_fd < 0) {
+        // Outside systemd nobody made the socket's directory (/run/zstard): make it, 0755.
+        const auto dir = std::filesystem::path(options_.clients.socket_path).parent_path();
+        std::error_code ec;
+        if (!dir.empty() && !std::filesystem::exists(dir, ec)) {
+            std::filesystem::create_directories(dir, ec);
+            std::filesystem::permissions(dir, std::filesystem::perms(0755), ec);
+        }
+    }
+    clients_->start();
+    receiver_->start();
+    log_.daemon->info("zstard {} listening on {}", options_.release, clients_->socket_path());
+    notifier_.ready("waiting for the receiver");
+    arm_watchdog();
+}
+
+void Service::stop() {
+    if (stopping_) {
+        return;
+    }
+    stopping_ = true;
+    notifier_.stopping();
+    watchdog_timer_.cancel();
+    if (receiver_) {
+        receiver_->stop();
+    }
+    pipeline_.flush(*this);  // strokes still waiting for rest go out, with lowered confidence
+    proto::Device farewell = device_message();
+    farewell.activated = false;
+    farewell.state = "stopped";
+    clients_->stop(shared_line(farewell));
+    if (fake_) {
+        fake_->stop();
+    }
+    log_.daemon->info("stopped");
+}
+
+void Service::arm_watchdog() {
+    const auto interval = notifier_.watchdog_interval();
+    if (!interval || stopping_) {
+        return;
+    }
+    // Ping at half the interval, and only when the loop runs (this timer fired) and the device
+    // pipeline is not stuck: samples advanced, or the link is not supposed to deliver any.
+    watchdog_timer_.expires_after(
+        std::chrono::duration_cast<std::chrono::steady_clock::duration>(*interval / 2));
+    watchdog_timer_.async_wait([this](const boost::system::error_code& ec) {
+        if (ec || stopping_) {
+            return;
+        }
+        const std::uint64_t samples = pipeline_.stats().samples;
+        const bool streaming = receiver_ && receiver_->state() == driver::LinkState::Streaming;
+        if (!streaming || samples != samples_at_last_ping_) {
+            notifier_.watchdog();
+        } else {
+            log_.daemon->warn("watchdog not pinged: streaming but no sample processed");
+        }
+        samples_at_last_ping_ = samples;
+        arm_watchdog();
+    });
+}
+
+// --- receiver events
+// ------------------------------------------------------------------------------
+
+void Service::on_state(driver::LinkState state, std::string_view reason) {
+    notifier_.status(std::string("receiver ") + std::string(driver::to_string(state)));
+    if (state == driver::LinkState::Streaming && connected_ && !announced_streaming_) {
+        announced_streaming_ = true;
+        publish_device();
+    }
+    static_cast<void>(reason);
+}
+
+void Service::on_sensor(const driver::SensorInfo& info) {
+    log_.daemon->info("sensor {}: K 0 g [{} {} {}], 1 g [{} {} {}]{}",
+                      info.index,
+                      info.calibration.zero_g[0],
+                      info.calibration.zero_g[1],
+                      info.calibration.zero_g[2],
+                      info.calibration.one_g[0],
+                      info.calibration.one_g[1],
+                      info.calibration.one_g[2],
+                      info.calibration.from_device ? "" : " (default)");
+}
+
+void Service::on_sample(const driver::Sample& sample) {
+    auto& epoch = epochs_[sample.sensor & 15U];
+    if (epoch != sample.epoch) {
+        if (epoch != 0) {
+            pipeline_.reset_sensor(sample.sensor);  // the device clock restarted with the link
+        }
+        epoch = sample.epoch;
+    }
+    pipeline_.push(to_core(sample), *this);
+}
+
+void Service::on_gap(const driver::Gap& gap) {
+    pipeline_.gap(to_core(gap), *this);
+}
+
+void Service::on_connected(const std::string& path) {
+    connected_ = true;
+    announced_streaming_ = false;
+    log_.daemon->info("receiver connected on {}", path);
+    publish_device();
+}
+
+void Service::on_disconnected(const std::error_code& ec, std::string_view reason) {
+    connected_ = false;
+    announced_streaming_ = false;
+    pipeline_.flush(*this);  // a stroke cut by the unplug still gets a (low-confidence) result
+    log_.daemon->warn("receiver lost: {} ({})", reason, ec.message());
+    publish_device();
+}
+
+// --- pipeline events
+// -------------------------------------------------------------------------------
+
+void Service::on_event(const core::Event& event) {
+    static const EventSelection kAll{true, true, true, true, true, true};
+    if (const auto* s = std::get_if<core::SampleOut>(&event)) {
+        auto message = std::get<proto::Sample>(*to_proto(event, kAll));
+        last_sample_[s->sensor & 15U] = message;
+        if (clients_->client_count() == 0) {
+            return;  // nobody to serialise for
+        }
+        clients_->publish(
+            OutboundMessage{shared_line(message), nullptr, MessageKind::Sample, s->sensor, s->t_s});
+        return;
+    }
+    if (const auto* p = std::get_if<core::PositionUpdate>(&event)) {
+        auto message = std::get<proto::Position>(*to_proto(event, kAll));
+        last_position_[p->sensor & 15U] = message;
+        if (clients_->client_count() == 0) {
+            return;
+        }
+        clients_->publish(OutboundMessage{
+            shared_line(message), nullptr, MessageKind::Position, p->sensor, p->t_s});
+        return;
+    }
+    if (const auto* st = std::get_if<core::StrokeStarted>(&event)) {
+        clients_->publish(OutboundMessage{shared_line(*to_proto(event, kAll)),
+                                          nullptr,
+                                          MessageKind::StrokeStart,
+                                          st->sensor,
+                                          st->t_s});
+        return;
+    }
+    if (const auto* g = std::get_if<core::GapFilled>(&event)) {
+        clients_->publish(OutboundMessage{
+            shared_line(*to_proto(event, kAll)), nullptr, MessageKind::Gap, g->sensor, 0});
+        return;
+    }
+    const auto& result = std::get<core::StrokeEnded>(event).result;
+    ++strokes_;
+    auto stroke = std::get<proto::Stroke>(*to_proto(event, kAll));
+    stroke.time = iso8601_now();
+    auto with_path = shared_line(stroke);
+    stroke.path.reset();
+    auto without_path = shared_line(stroke);
+    clients_->publish(OutboundMessage{std::move(with_path),
+                                      std::move(without_path),
+                                      MessageKind::Stroke,
+                                      result.sensor,
+                                      result.t_end});
+}
+
+// --- requests
+// --------------------------------------------------------------------------------------
+
+proto::Version Service::version() {
+    return proto::Version{options_.release, proto::kProtoMajor, proto::kProtoMinor};
+}
+
+proto::Device Service::device_message() const {
+    proto::Device d;
+    d.path = device_path();
+    d.state = receiver_ ? std::string(driver::to_string(receiver_->state())) : "stopped";
+    d.activated = connected_ && receiver_ && is_active(receiver_->state());
+    d.mode16 = options_.receiver.protocol.mode16;
+    if (receiver_ && connected_) {
+        const auto mask = receiver_->protocol().streaming_mask();
+        for (unsigned i = 0; i < 16; ++i) {
+            if (((mask >> i) & 1U) != 0) {
+                d.sensors.push_back(i);
+            }
+        }
+    }
+    if (usb_ != nullptr && !usb_->last_found().tty.empty()) {
+        const auto& u = usb_->last_found();
+        d.vendor_id = u.vendor_id;
+        d.product_id = u.product_id;
+        if (!u.serial.empty()) {
+            d.serial = u.serial;
+        }
+        d.usb_port = u.port_path;
+    }
+    return d;
+}
+
+void Service::publish_device() {
+    clients_->publish(
+        OutboundMessage{shared_line(device_message()), nullptr, MessageKind::Device, -1, 0});
+}
+
+proto::Devices Service::devices() {
+    return proto::Devices{{device_message()}};
+}
+
+proto::Status Service::status() {
+    proto::Status s;
+    if (receiver_) {
+        const auto& d = receiver_->protocol().decoder_stats();
+        const auto& f = receiver_->framer_stats();
+        s.frames = d.frames;
+        s.samples = d.samples;
+        s.lost_frames = d.lost_frames;
+        s.lost_samples = d.lost_samples;
+        s.parse_errors = f.invalid_frames + f.truncated_frames;
+        s.bytes_discarded = f.bytes_discarded;
+        s.reconnects = receiver_->stats().disconnects;
+    }
+    s.strokes = strokes_;
+    return s;
+}
+
+proto::Poll Service::poll() {
+    proto::Poll p;
+    p.time =
+        std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+    for (const auto& s : last_sample_) {
+        if (s) {
+            p.samples.push_back(*s);
+        }
+    }
+    for (const auto& pos : last_position_) {
+        if (pos) {
+            p.positions.push_back(*pos);
+        }
+    }
+    return p;
+}
+
+}  // namespace zstar::daemon

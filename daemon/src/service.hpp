@@ -1,0 +1,126 @@
+// The daemon's core object: receiver (driver) -> pipeline (core) -> fan-out to clients (proto),
+// one Asio event loop, systemd notification and the watchdog.
+#pragma once
+
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <spdlog/logger.h>
+
+#include "zstar/core/pipeline.hpp"
+#include "zstar/driver/asio.hpp"
+#include "zstar/driver/receiver.hpp"
+#include "zstar/driver/usb_locator.hpp"
+
+#include "adapters.hpp"
+#include "client_server.hpp"
+#include "sd_notify.hpp"
+
+namespace zstar::fake {
+class PtyStick;
+}
+
+namespace zstar::daemon {
+
+/// The built-in fake receiver (`--simulate`): simulated strokes on an internal pty.
+struct SimulateOptions {
+    bool enabled = false;
+    std::uint64_t seed = 1;
+    std::string preset = "replica";  ///< replica or full
+    unsigned sensors = 1;
+};
+
+struct ServiceOptions {
+    std::string device = "auto";  ///< a tty path, or "auto" (USB discovery)
+    std::vector<std::uint16_t> usb_product_ids{0x0120};
+    std::string usb_serial;
+    driver::ReceiverOptions receiver;  ///< protocol choices, back-off, --record
+    core::PipelineConfig pipeline;
+    ClientServerOptions clients;
+    SimulateOptions simulate;
+    std::string release = "0.1.0";
+};
+
+struct ServiceLoggers {
+    std::shared_ptr<spdlog::logger> daemon;
+    std::shared_ptr<spdlog::logger> driver;
+    std::shared_ptr<spdlog::logger> clients;
+};
+
+/// Single-threaded: constructed, started and stopped on the io_context's thread.
+class Service final : private driver::ReceiverListener,
+                      private core::EventSink,
+                      private RequestHandler {
+public:
+    Service(boost::asio::io_context& io,
+            ServiceOptions options,
+            Notifier& notifier,
+            ServiceLoggers loggers);
+    ~Service() override;
+    Service(const Service&) = delete;
+    Service& operator=(const Service&) = delete;
+
+    /// Starts the fake receiver (if simulating), the client socket and the receiver, then
+    /// tells systemd READY=1. Throws std::system_error / std::invalid_argument on setup errors.
+    void start();
+    /// STOPPING=1, a farewell to the clients, then everything closes; `done` runs when the
+    /// clients' queues are flushed (or after a short bound).
+    void stop();
+
+    [[nodiscard]] const ClientServer& clients() const noexcept { return *clients_; }
+    [[nodiscard]] const driver::Receiver& receiver() const noexcept { return *receiver_; }
+    [[nodiscard]] const core::Pipeline& pipeline() const noexcept { return pipeline_; }
+    [[nodiscard]] std::uint64_t strokes() const noexcept { return strokes_; }
+    /// Path of the device actually used (the internal pty when simulating).
+    [[nodiscard]] std::string device_path() const;
+
+private:
+    // driver::ReceiverListener
+    void on_state(driver::LinkState state, std::string_view reason) override;
+    void on_sensor(const driver::SensorInfo& info) override;
+    void on_sample(const driver::Sample& sample) override;
+    void on_gap(const driver::Gap& gap) override;
+    void on_connected(const std::string& path) override;
+    void on_disconnected(const std::error_code& ec, std::string_view reason) override;
+    // core::EventSink
+    void on_event(const core::Event& event) override;
+    // RequestHandler
+    proto::Version version() override;
+    proto::Devices devices() override;
+    proto::Status status() override;
+    proto::Poll poll() override;
+
+    proto::Device device_message() const;
+    void publish_device();
+    void arm_watchdog();
+
+    boost::asio::io_context& io_;
+    ServiceOptions options_;
+    Notifier& notifier_;
+    ServiceLoggers log_;
+    std::unique_ptr<fake::PtyStick> fake_;
+    core::Pipeline pipeline_;
+    std::unique_ptr<ClientServer> clients_;
+    std::unique_ptr<driver::Receiver> receiver_;
+    driver::UsbLocator* usb_ = nullptr;  ///< owned by the receiver's locator, when auto
+    boost::asio::steady_timer watchdog_timer_;
+
+    std::array<std::uint32_t, 16> epochs_{};
+    std::array<std::optional<proto::Sample>, 16> last_sample_{};
+    std::array<std::optional<proto::Position>, 16> last_position_{};
+    std::uint64_t strokes_ = 0;
+    std::uint64_t samples_at_last_ping_ = 0;
+    bool connected_ = false;
+    bool announced_streaming_ = false;
+    bool stopping_ = false;
+};
+
+/// ISO 8601 UTC with milliseconds, e.g. "2026-12-12T12:00:00.123Z".
+std::string iso8601_now();
+
+}  // namespace zstar::daemon

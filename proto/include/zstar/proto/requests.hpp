@@ -1,0 +1,78 @@
+// Client requests of protocol v1 (`?NAME;` or `?NAME={json};`, one per line) and the sans-I/O
+// line decoder that splits a client's byte stream into bounded lines.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <deque>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <variant>
+#include <vector>
+
+namespace zstar::proto {
+
+/// Longest request line accepted, newline excluded (PROTOCOL.md).
+inline constexpr std::size_t kMaxRequestBytes = 4096;
+
+/// ?WATCH={...}; — a client's subscription policy. Absent fields keep their current value;
+/// unknown fields are ignored (forward compatibility).
+struct WatchRequest {
+    std::optional<bool> enable;
+    std::optional<bool> samples;
+    std::optional<bool> positions;
+    std::optional<bool> strokes;
+    std::optional<int> sensor;   ///< -1 = all sensors
+    std::optional<double> rate;  ///< Hz limit for SAMPLE/POSITION; 0 = every sample
+    std::optional<bool> path;    ///< include trajectories in STROKE
+};
+struct DevicesRequest {};
+struct StatusRequest {};
+struct PollRequest {};
+struct VersionRequest {};
+
+/// A line that is not a valid request: `reason` is what the ERROR message says.
+struct BadRequest {
+    std::string reason;
+};
+
+using Request = std::
+    variant<WatchRequest, DevicesRequest, StatusRequest, PollRequest, VersionRequest, BadRequest>;
+
+/// Parses one line (without its newline). Never throws: malformed JSON, unknown names, wrong
+/// types and out-of-range values give BadRequest with a message naming the problem (the
+/// client's text is quoted at most 32 bytes, printable ASCII only). A bare `?WATCH;` means
+/// `?WATCH={"enable":true};`. Surrounding whitespace is ignored; a JSON body must be an object.
+Request parse_request(std::string_view line);
+
+/// Splits a byte stream into lines. A line longer than kMaxRequestBytes is reported once as
+/// Overlong and its bytes are skipped up to the next newline. Bounded memory, no exceptions.
+class LineDecoder {
+public:
+    enum class Status { Line, Overlong };
+    struct Item {
+        Status status = Status::Line;
+        std::string line;  ///< for Line: the text without '\n' (a trailing '\r' is removed)
+    };
+
+    explicit LineDecoder(std::size_t max_line = kMaxRequestBytes)
+        : max_line_(max_line) {}
+    void feed(std::span<const char> bytes);
+    [[nodiscard]] std::optional<Item> next();
+    [[nodiscard]] std::size_t buffered() const noexcept { return buffer_.size() - head_; }
+    /// Bytes dropped so far from the overlong line still being received (0 when none).
+    [[nodiscard]] std::uint64_t skipping() const noexcept { return skipped_; }
+
+private:
+    std::size_t max_line_;
+    std::string buffer_;
+    std::size_t head_ = 0;
+    bool skipping_ = false;       ///< inside an overlong line, dropping bytes until '\n'
+    std::size_t line_start_ = 0;  ///< where the incomplete line starts in buffer_
+    std::uint64_t skipped_ = 0;
+    std::deque<std::size_t> overlong_at_;  ///< offsets (line boundaries) of Overlong reports
+};
+
+}  // namespace zstar::proto

@@ -1,0 +1,236 @@
+// The zstard binary: flags, configuration errors, --simulate end to end, SIGTERM, socket
+// activation through systemd-socket-activate, socket permissions, and ../shared/sim/zfake.py.
+#include <csignal>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+
+#include "socket_client.hpp"
+#include "test_util.hpp"
+
+#include <nlohmann/json.hpp>
+
+extern char** environ;
+
+namespace zstar {
+namespace {
+
+using namespace std::chrono_literals;
+using nlohmann::json;
+
+/// A child process; SIGTERM then SIGKILL on destruction if still running.
+class Process {
+public:
+    explicit Process(std::vector<std::string> argv, const std::string& output = "/dev/null") {
+        posix_spawn_file_actions_t actions;
+        posix_spawn_file_actions_init(&actions);
+        posix_spawn_file_actions_addopen(
+            &actions, 1, output.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        posix_spawn_file_actions_adddup2(&actions, 1, 2);
+        std::vector<char*> args;
+        for (auto& a : argv) {
+            args.push_back(a.data());
+        }
+        args.push_back(nullptr);
+        if (::posix_spawnp(&pid_, args[0], &actions, nullptr, args.data(), environ) != 0) {
+            pid_ = -1;
+        }
+        posix_spawn_file_actions_destroy(&actions);
+    }
+    ~Process() {
+        if (pid_ > 0 && !exited_) {
+            ::kill(pid_, SIGKILL);
+            int status = 0;
+            ::waitpid(pid_, &status, 0);
+        }
+    }
+    Process(const Process&) = delete;
+    Process& operator=(const Process&) = delete;
+    [[nodiscard]] bool started() const { return pid_ > 0; }
+    void signal(int sig) const { ::kill(pid_, sig); }
+    /// Exit code (or 128 + signal) if the process ends within `timeout`.
+    std::optional<int> wait(std::chrono::milliseconds timeout) {
+        int status = 0;
+        const bool done =
+            test::wait_until([&] { return ::waitpid(pid_, &status, WNOHANG) == pid_; }, timeout);
+        if (!done) {
+            return std::nullopt;
+        }
+        exited_ = true;
+        return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    }
+
+private:
+    pid_t pid_ = -1;
+    bool exited_ = false;
+};
+
+std::string slurp(const std::string& path) {
+    std::ifstream in(path);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+}
+
+bool have(const std::string& program) {
+    return std::system(("command -v " + program + " >/dev/null 2>&1").c_str()) == 0;
+}
+
+class ZstardProcessTest : public ::testing::Test {
+protected:
+    void SetUp() override {
+        // The socket directory must be reachable by the other users of the permission test.
+        std::filesystem::permissions(dir_.path(), std::filesystem::perms(0755));
+        socket_ = dir_.file("zstard.sock");
+        log_ = dir_.file("zstard.log");
+    }
+    test::TempDir dir_;
+    std::string socket_;
+    std::string log_;
+};
+
+TEST_F(ZstardProcessTest, HelpAndVersion) {
+    Process help({ZSTARD_EXE, "--help"}, log_);
+    EXPECT_EQ(help.wait(5s), 0);
+    const std::string text = slurp(log_);
+    EXPECT_NE(text.find("--simulate"), std::string::npos);
+    EXPECT_NE(text.find("--device"), std::string::npos);
+    Process version({ZSTARD_EXE, "--version"}, log_);
+    EXPECT_EQ(version.wait(5s), 0);
+    EXPECT_NE(slurp(log_).find("zstard"), std::string::npos);
+}
+
+TEST_F(ZstardProcessTest, ConfigurationErrorsExitWithExConfigAndNameTheLine) {
+    const std::string conf = dir_.file("bad.conf");
+    std::ofstream(conf) << "[daemon]\nsocket = " << socket_ << "\n[pipeline]\nmethod = best\n";
+    Process p({ZSTARD_EXE, "--config", conf}, log_);
+    EXPECT_EQ(p.wait(5s), 78);
+    EXPECT_NE(slurp(log_).find("bad.conf:4: pipeline.method"), std::string::npos) << slurp(log_);
+    Process q({ZSTARD_EXE, "--no-such-flag"}, log_);
+    const auto code = q.wait(5s);
+    ASSERT_TRUE(code.has_value());
+    EXPECT_NE(*code, 0);
+}
+
+TEST_F(ZstardProcessTest, SimulatesStrokesAndStopsGracefullyOnSigterm) {
+    Process daemon({ZSTARD_EXE, "--simulate", "--socket", socket_, "--log-level", "debug"}, log_);
+    ASSERT_TRUE(test::wait_until([&] { return std::filesystem::exists(socket_); }, 5s))
+        << slurp(log_);
+    test::SocketClient client(socket_);
+    ASSERT_TRUE(client.connected()) << client.error().message();
+    ASSERT_EQ(test::json_class(client.read_line(2s).value_or("")), "VERSION");
+    client.send(R"(?WATCH={"enable":true};)");
+    auto stroke = client.read_class("STROKE", 15s);
+    ASSERT_TRUE(stroke.has_value()) << slurp(log_);
+    const auto j = json::parse(*stroke);
+    EXPECT_GT(j["distance"].get<double>(), 0.01);  // the replica preset draws 3 cm strokes
+    EXPECT_LT(j["distance"].get<double>(), 0.05);
+    const auto t0 = std::chrono::steady_clock::now();
+    daemon.signal(SIGTERM);
+    EXPECT_EQ(daemon.wait(2s), 0);
+    EXPECT_LT(std::chrono::steady_clock::now() - t0, 1000ms);
+    // Clients are told before the socket closes.
+    bool told = false;
+    while (auto line = client.read_line(1s)) {
+        if (test::json_class(*line) == "DEVICE" && json::parse(*line)["state"] == "stopped") {
+            told = true;
+        }
+    }
+    EXPECT_TRUE(told);
+    EXPECT_FALSE(std::filesystem::exists(socket_)) << "socket left behind";
+}
+
+TEST_F(ZstardProcessTest, SocketActivation) {
+    if (!have("systemd-socket-activate")) {
+        GTEST_SKIP() << "systemd-socket-activate is not installed";
+    }
+    Process activator({"systemd-socket-activate",
+                       "-l",
+                       socket_,
+                       "--fdname=clients",
+                       ZSTARD_EXE,
+                       "--simulate",
+                       "--socket",
+                       dir_.file("unused.sock")},
+                      log_);
+    ASSERT_TRUE(test::wait_until([&] { return std::filesystem::exists(socket_); }, 5s));
+    // The first connection starts zstard, which takes over the listening socket.
+    test::SocketClient client(socket_);
+    ASSERT_TRUE(client.connected()) << client.error().message();
+    auto banner = client.read_line(5s);
+    ASSERT_TRUE(banner.has_value()) << slurp(log_);
+    EXPECT_EQ(test::json_class(*banner), "VERSION");
+    EXPECT_FALSE(std::filesystem::exists(dir_.file("unused.sock")));
+    activator.signal(SIGTERM);
+    EXPECT_TRUE(activator.wait(3s).has_value());
+}
+
+TEST_F(ZstardProcessTest, SocketPermissionsKeepOutUsersOutsideTheGroup) {
+    // /usr/bin/python3: an interpreter every user may run (not one under root's home).
+    if (::geteuid() != 0 || !have("setpriv") || !std::filesystem::exists("/usr/bin/python3")) {
+        GTEST_SKIP() << "needs root, setpriv and /usr/bin/python3";
+    }
+    Process daemon({ZSTARD_EXE, "--simulate", "--socket", socket_}, log_);
+    ASSERT_TRUE(test::wait_until([&] { return std::filesystem::exists(socket_); }, 5s));
+    struct stat st {};
+    ASSERT_EQ(::stat(socket_.c_str(), &st), 0);
+    EXPECT_EQ(st.st_mode & 0777, 0660U);
+    // Exit 0: connected and got the banner; 13: EACCES on connect; anything else: a broken test.
+    const std::string connect =
+        "/usr/bin/python3 -c \"import socket,sys\ns=socket.socket(socket.AF_UNIX)\ntry:\n "
+        "s.connect('" +
+        socket_ +
+        "')\nexcept PermissionError:\n sys.exit(13)\nsys.exit(0 if s.recv(64).startswith(b'{') "
+        "else 2)\"";
+    // nobody, without the socket's group: refused (EACCES).
+    const int outsider =
+        std::system(("setpriv --reuid=65534 --regid=65534 --clear-groups " + connect).c_str());
+    EXPECT_EQ(WEXITSTATUS(outsider), 13);
+    // nobody, with the socket's group as a supplementary group: allowed.
+    const int member =
+        std::system(("setpriv --reuid=65534 --regid=65534 --groups=" + std::to_string(st.st_gid) +
+                     " " + connect)
+                        .c_str());
+    EXPECT_EQ(WEXITSTATUS(member), 0);
+    // root: allowed.
+    EXPECT_EQ(WEXITSTATUS(std::system(connect.c_str())), 0);
+}
+
+TEST_F(ZstardProcessTest, DrivenByTheIndependentFakeStick) {
+    const std::string shared = test::shared_dir();
+    const std::string zfake = shared + "/sim/zfake.py";
+    const std::string raw = shared + "/datasets/replica/replica-001.raw";
+    const std::string python =
+        std::filesystem::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3";
+    if (shared.empty() || !std::filesystem::exists(zfake) ||
+        std::system((python + " -c 'import numpy' >/dev/null 2>&1").c_str()) != 0) {
+        GTEST_SKIP() << "../shared/sim/zfake.py or python3-numpy is not available";
+    }
+    const std::string link = dir_.file("zfake");
+    Process daemon({ZSTARD_EXE, "--device", link, "--socket", socket_}, log_);
+    ASSERT_TRUE(test::wait_until([&] { return std::filesystem::exists(socket_); }, 5s));
+    test::SocketClient client(socket_);
+    ASSERT_TRUE(client.connected());
+    client.send(R"(?WATCH={"enable":true,"path":false};)");
+    Process fake({python, zfake, "--link", link, "--raw", raw}, dir_.file("zfake.log"));
+    int strokes = 0;
+    while (strokes < 25) {
+        auto line = client.read_class("STROKE", 20s);
+        ASSERT_TRUE(line.has_value()) << strokes << " strokes\n" << slurp(log_);
+        const auto j = json::parse(*line);
+        EXPECT_FALSE(j.contains("path"));
+        EXPECT_NEAR(j["distance"].get<double>(), 0.03, 0.012);  // replica strokes are ~3 cm
+        ++strokes;
+    }
+}
+
+}  // namespace
+}  // namespace zstar

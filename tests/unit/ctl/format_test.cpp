@@ -1,0 +1,109 @@
+// The human lines of zstarctl watch, and tolerant decoding of the daemon's lines.
+#include "format.hpp"
+
+#include <gtest/gtest.h>
+
+#include "decode.hpp"
+
+namespace zstar::ctl {
+namespace {
+
+TEST(FormatTest, NumbersAreSignedAndNeverNegativeZero) {
+    EXPECT_EQ(fixed(2.985, 2), "2.98");  // binary 2.98499..., to_chars rounds exactly
+    EXPECT_EQ(fixed(-0.001, 2), "0.00");
+    EXPECT_EQ(signed_fixed(-0.001, 2), "+0.00");
+    EXPECT_EQ(signed_fixed(1.234, 2), "+1.23");
+    EXPECT_EQ(signed_fixed(-0.4, 2), "-0.40");
+}
+
+TEST(FormatTest, StrokeLineLikeTheProtocolExample) {
+    const auto line = parse_server_line(
+        R"({"class":"STROKE","sensor":0,"stroke":4,"t_start":14.91,"t_end":15.72,"press":15.02,)"
+        R"("release":15.60,"displacement":[0.0021,0.0297,-0.0004],"distance":0.02977,)"
+        R"("confidence":0.93,"reasons":[],"path":[[14.91,0,0,0],[14.9183,0,0,0.00001]]})");
+    ASSERT_TRUE(line);
+    EXPECT_EQ(line->cls, "STROKE");
+    const proto::Stroke s = decode_stroke(line->json);
+    EXPECT_EQ(format_stroke(s),
+              "stroke 4: 2.98 cm  (dx +0.21 dy +2.97 cm)  0.58 s  confidence 0.93");
+    ASSERT_TRUE(s.path);
+    EXPECT_EQ(s.path->size(), 2U);
+}
+
+TEST(FormatTest, StrokeLineListsReasonsAndOtherSensors) {
+    proto::Stroke s;
+    s.sensor = 2;
+    s.stroke = 11;
+    s.press = 1.0;
+    s.release = 1.5;
+    s.displacement = {-0.01, 0.0, 0.0};
+    s.distance = 0.01;
+    s.confidence = 0.61;
+    s.reasons = {"low_signal", "lost_frames"};
+    EXPECT_EQ(format_stroke(s),
+              "sensor 2 stroke 11: 1.00 cm  (dx -1.00 dy +0.00 cm)  0.50 s  confidence 0.61 "
+              "(low_signal, lost_frames)");
+}
+
+TEST(FormatTest, CursorShowsProvisionalPositionInCm) {
+    const auto line = parse_server_line(
+        R"({"class":"POSITION","sensor":0,"stroke":4,"t":15.2,"position":[0.0123,-0.0040,-0.0003],"provisional":true})");
+    ASSERT_TRUE(line);
+    EXPECT_EQ(format_cursor(decode_position(line->json)),
+              "stroke 4  \u25CF  x +1.23 cm  y -0.40 cm");
+}
+
+TEST(FormatTest, CursorThrottleKeepsAbout20HzAndDrawsNewStrokes) {
+    CursorThrottle throttle(20.0);
+    int drawn = 0;
+    for (int i = 0; i < 120; ++i) {  // one second of POSITION at 120 Hz
+        drawn += throttle.due(0, 1, i / 120.0) ? 1 : 0;
+    }
+    EXPECT_GE(drawn, 19);
+    EXPECT_LE(drawn, 24);
+    EXPECT_TRUE(throttle.due(0, 2, 1.0));  // a new stroke draws at once
+}
+
+TEST(FormatTest, DeviceEvents) {
+    const auto up = parse_server_line(
+        R"({"class":"DEVICE","path":"/dev/ttyACM0","activated":true,"state":"streaming","vendor_id":"15a2","sensors":[0]})");
+    ASSERT_TRUE(up);
+    const proto::Device d = decode_device(up->json);
+    EXPECT_EQ(d.vendor_id, std::optional<std::uint16_t>(0x15a2));
+    EXPECT_EQ(format_device_event(d), "receiver /dev/ttyACM0 connected, sensors 0");
+    const auto down = parse_server_line(
+        R"({"class":"DEVICE","path":"/dev/ttyACM0","activated":false,"state":"absent"})");
+    ASSERT_TRUE(down);
+    EXPECT_EQ(format_device_event(decode_device(down->json)),
+              "receiver /dev/ttyACM0 lost (absent)");
+}
+
+TEST(FormatTest, DecodingIgnoresUnknownFieldsAndBadTypes) {
+    EXPECT_FALSE(parse_server_line("not json"));
+    EXPECT_FALSE(parse_server_line("[1,2]"));
+    const auto line = parse_server_line(
+        R"({"class":"SAMPLE","sensor":"zero","t":1.5,"acc":[1,"x",9.80665],"buttons":1,"new":[1]})");
+    ASSERT_TRUE(line);
+    const proto::Sample s = decode_sample(line->json);
+    EXPECT_EQ(s.sensor, 0U);
+    EXPECT_DOUBLE_EQ(s.t, 1.5);
+    EXPECT_DOUBLE_EQ(s.acc[1], 0.0);
+    EXPECT_EQ(format_sample(s), "s0  1.500 s  acc  +0.102  +0.000  +1.000 g  buttons 1");
+}
+
+TEST(FormatTest, StatusTableKeepsTheDaemonsOrder) {
+    const auto line = parse_server_line(
+        R"({"class":"STATUS","frames":1200,"samples":4800,"lost_frames":3,"per_client":)"
+        R"([{"id":1,"sent":99,"dropped":0}]})");
+    ASSERT_TRUE(line);
+    const std::string table = format_status(line->json);
+    EXPECT_LT(table.find("frames"), table.find("samples"));
+    EXPECT_LT(table.find("samples"), table.find("lost frames"));
+    EXPECT_NE(table.find("4800"), std::string::npos);
+    EXPECT_NE(table.find("per client"), std::string::npos);
+    EXPECT_NE(table.find("dropped"), std::string::npos);
+    EXPECT_NE(table.find("99"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace zstar::ctl
