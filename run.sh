@@ -48,8 +48,11 @@ configure_build() {
 }
 
 fuzz_smoke() {
-    # The frame parser under libFuzzer (clang), replaying the seed corpus then fuzzing briefly.
-    CXX=clang++ configure_build "$BUILD_DIR-fuzz" -DZSTAR_FUZZ=ON -DZSTAR_BUILD_TESTS=ON
+    # The frame parser and the request parser under libFuzzer (clang): seed corpus, then a short run.
+    # Only the fuzz targets are built with clang; the rest of the tree is tested by the gcc build.
+    CXX=clang++ cmake -S . -B "$BUILD_DIR-fuzz" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+        -DZSTAR_FUZZ=ON -DZSTAR_BUILD_TESTS=ON >/dev/null
+    cmake --build "$BUILD_DIR-fuzz" -j "$JOBS" --target zstar_framer_fuzz zstar_requests_fuzz
     ctest --test-dir "$BUILD_DIR-fuzz" -L fuzz --output-on-failure
 }
 
