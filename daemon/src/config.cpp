@@ -1,13 +1,16 @@
 // Configuration file parsing and the pipeline's keys.
 #include "config.hpp"
 
+#include <algorithm>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <functional>
+#include <initializer_list>
 #include <sstream>
+#include <string_view>
 #include <type_traits>
 
 #include "service.hpp"
@@ -86,6 +89,85 @@ core::IntegratorKind to_integrator(const ConfigFile& f,
         f, &e, key, "'" + e.value + "' is not one of running_sum, trapezoid, simpson13, simpson38");
 }
 
+using Setter = std::function<void(const std::string&, const ConfigFile::Entry&)>;
+
+/// Setters for one kind of value each; the range check names the key and the limits.
+Setter real_setter(const ConfigFile& file, double& field, double min, double max) {
+    return [&file, &field, min, max](const std::string& key, const ConfigFile::Entry& e) {
+        const double v = to_double(file, key, e);
+        if (v < min || v > max) {
+            fail(file,
+                 &e,
+                 key,
+                 "must be between " + std::to_string(min) + " and " + std::to_string(max));
+        }
+        field = v;
+    };
+}
+
+template <typename Int>
+Setter integer_setter(const ConfigFile& file, Int& field, long min, long max) {
+    return [&file, &field, min, max](const std::string& key, const ConfigFile::Entry& e) {
+        const long v = to_long(file, key, e);
+        if (v < min || v > max) {
+            fail(file,
+                 &e,
+                 key,
+                 "must be between " + std::to_string(min) + " and " + std::to_string(max));
+        }
+        field = static_cast<Int>(v);
+    };
+}
+
+Setter millis_setter(const ConfigFile& file, std::chrono::milliseconds& field, long min, long max) {
+    return [&file, &field, min, max](const std::string& key, const ConfigFile::Entry& e) {
+        const long v = to_long(file, key, e);
+        if (v < min || v > max) {
+            fail(file,
+                 &e,
+                 key,
+                 "must be between " + std::to_string(min) + " and " + std::to_string(max) + " ms");
+        }
+        field = std::chrono::milliseconds(v);
+    };
+}
+
+Setter bool_setter(const ConfigFile& file, bool& field) {
+    return [&file, &field](const std::string& key, const ConfigFile::Entry& e) {
+        field = to_bool(file, key, e);
+    };
+}
+
+Setter text_setter(std::string& field) {
+    return [&field](const std::string&, const ConfigFile::Entry& e) {
+        field = e.value;
+    };
+}
+
+/// Runs the setter of every key in `sections`; a key there without a setter is an error.
+void apply_sections(
+    const ConfigFile& file,
+    std::initializer_list<std::string_view> sections,
+    const std::map<std::string, Setter>& setters,
+    const std::function<bool(const std::string&, const ConfigFile::Entry&)>& special = {}) {
+    for (const auto& [key, entry] : file.entries) {
+        const auto dot = key.find('.');
+        const std::string_view section =
+            dot == std::string::npos ? std::string_view{} : std::string_view(key).substr(0, dot);
+        if (std::find(sections.begin(), sections.end(), section) == sections.end()) {
+            continue;  // another part of the daemon's
+        }
+        if (special && special(key, entry)) {
+            continue;
+        }
+        const auto it = setters.find(key);
+        if (it == setters.end()) {
+            fail(file, &entry, key, "unknown key");
+        }
+        it->second(key, entry);
+    }
+}
+
 }  // namespace
 
 ConfigFile ConfigFile::parse(const std::string& text, const std::string& path) {
@@ -142,35 +224,14 @@ ConfigFile ConfigFile::load(const std::string& path) {
 }
 
 void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
-    using Setter = std::function<void(const std::string&, const ConfigFile::Entry&)>;
-    auto number = [&](double& field, double min, double max) -> Setter {
-        return [&file, &field, min, max](const std::string& key, const ConfigFile::Entry& e) {
-            const double v = to_double(file, key, e);
-            if (v < min || v > max) {
-                fail(file,
-                     &e,
-                     key,
-                     "must be between " + std::to_string(min) + " and " + std::to_string(max));
-            }
-            field = v;
-        };
+    auto number = [&file](double& field, double min, double max) {
+        return real_setter(file, field, min, max);
     };
-    auto count = [&](unsigned& field, long min, long max) -> Setter {
-        return [&file, &field, min, max](const std::string& key, const ConfigFile::Entry& e) {
-            const long v = to_long(file, key, e);
-            if (v < min || v > max) {
-                fail(file,
-                     &e,
-                     key,
-                     "must be between " + std::to_string(min) + " and " + std::to_string(max));
-            }
-            field = static_cast<unsigned>(v);
-        };
+    auto count = [&file](unsigned& field, long min, long max) {
+        return integer_setter(file, field, min, max);
     };
-    auto flag = [&](bool& field) -> Setter {
-        return [&file, &field](const std::string& key, const ConfigFile::Entry& e) {
-            field = to_bool(file, key, e);
-        };
+    auto flag = [&file](bool& field) {
+        return bool_setter(file, field);
     };
     auto& d = c.default_method;
     const std::map<std::string, Setter> setters = {
@@ -257,34 +318,27 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
         {"default.passes", count(d.passes, 1, 10)},
         {"default.scale_trim", flag(d.scale_trim)},
     };
-    for (const auto& [key, entry] : file.entries) {
-        const auto dot = key.find('.');
-        const std::string section = dot == std::string::npos ? "" : key.substr(0, dot);
-        if (key.rfind("pipeline.calibration.sensor", 0) == 0) {
-            const std::string n = key.substr(std::string("pipeline.calibration.sensor").size());
-            const ConfigFile::Entry index_entry{n, entry.line};
-            const long i = to_long(file, key, index_entry);
-            if (i < 0 || i > 15) {
-                fail(file, &entry, key, "sensor index must be 0..15");
-            }
-            try {
-                c.per_sensor_calibration[static_cast<std::size_t>(i)] =
-                    core::load_calibration(entry.value);
-            } catch (const std::exception& ex) {
-                fail(file, &entry, key, ex.what());
-            }
-            c.has_sensor_calibration[static_cast<std::size_t>(i)] = true;
-            continue;
+    // calibration.sensorN: one key per sensor, handled before the fixed keys.
+    auto per_sensor = [&](const std::string& key, const ConfigFile::Entry& entry) {
+        if (key.rfind("pipeline.calibration.sensor", 0) != 0) {
+            return false;
         }
-        if (section != "pipeline" && section != "default" && section != "thesis") {
-            continue;  // other sections belong to the daemon
+        const ConfigFile::Entry index_entry{
+            key.substr(std::string("pipeline.calibration.sensor").size()), entry.line};
+        const long i = to_long(file, key, index_entry);
+        if (i < 0 || i > 15) {
+            fail(file, &entry, key, "sensor index must be 0..15");
         }
-        const auto it = setters.find(key);
-        if (it == setters.end()) {
-            fail(file, &entry, key, "unknown key");
+        try {
+            c.per_sensor_calibration[static_cast<std::size_t>(i)] =
+                core::load_calibration(entry.value);
+        } catch (const std::exception& ex) {
+            fail(file, &entry, key, ex.what());
         }
-        it->second(key, entry);
-    }
+        c.has_sensor_calibration[static_cast<std::size_t>(i)] = true;
+        return true;
+    };
+    apply_sections(file, {"pipeline", "default", "thesis"}, setters, per_sensor);
     // Let the pipeline validate the combination (throws std::invalid_argument).
     try {
         static_cast<void>(core::Pipeline(c));
@@ -294,41 +348,17 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
 }
 
 void apply_daemon_config(const ConfigFile& file, ServiceOptions& o, std::string& log_level) {
-    using Setter = std::function<void(const std::string&, const ConfigFile::Entry&)>;
-    auto text = [](std::string& field) -> Setter {
-        return [&field](const std::string&, const ConfigFile::Entry& e) {
-            field = e.value;
-        };
+    auto text = [](std::string& field) {
+        return text_setter(field);
     };
-    auto integer = [&file](auto& field, long min, long max) -> Setter {
-        return [&file, &field, min, max](const std::string& key, const ConfigFile::Entry& e) {
-            const long v = to_long(file, key, e);
-            if (v < min || v > max) {
-                fail(file,
-                     &e,
-                     key,
-                     "must be between " + std::to_string(min) + " and " + std::to_string(max));
-            }
-            field = static_cast<std::remove_reference_t<decltype(field)>>(v);
-        };
+    auto integer = [&file](auto& field, long min, long max) {
+        return integer_setter(file, field, min, max);
     };
-    auto millis = [&file](std::chrono::milliseconds& field, long min, long max) -> Setter {
-        return [&file, &field, min, max](const std::string& key, const ConfigFile::Entry& e) {
-            const long v = to_long(file, key, e);
-            if (v < min || v > max) {
-                fail(file,
-                     &e,
-                     key,
-                     "must be between " + std::to_string(min) + " and " + std::to_string(max) +
-                         " ms");
-            }
-            field = std::chrono::milliseconds(v);
-        };
+    auto millis = [&file](std::chrono::milliseconds& field, long min, long max) {
+        return millis_setter(file, field, min, max);
     };
-    auto flag = [&file](bool& field) -> Setter {
-        return [&file, &field](const std::string& key, const ConfigFile::Entry& e) {
-            field = to_bool(file, key, e);
-        };
+    auto flag = [&file](bool& field) {
+        return bool_setter(file, field);
     };
     auto& r = o.receiver;
     auto& p = r.protocol;
@@ -386,14 +416,7 @@ void apply_daemon_config(const ConfigFile& file, ServiceOptions& o, std::string&
              }
              p.button_bits = bits;
          }},
-        {"receiver.default_counts_per_g",
-         [&](const std::string& key, const ConfigFile::Entry& e) {
-             const double v = to_double(file, key, e);
-             if (v < 1 || v > 1e6) {
-                 fail(file, &e, key, "must be between 1 and 1e6");
-             }
-             p.default_counts_per_g = v;
-         }},
+        {"receiver.default_counts_per_g", real_setter(file, p.default_counts_per_g, 1, 1e6)},
         {"receiver.read_identification", flag(p.read_identification)},
         {"receiver.polling_fallback", flag(p.polling_fallback)},
         {"receiver.reply_timeout_ms", millis(p.reply_timeout, 10, 10000)},
@@ -403,18 +426,7 @@ void apply_daemon_config(const ConfigFile& file, ServiceOptions& o, std::string&
         {"receiver.backoff_initial_ms", millis(r.backoff_initial, 10, 60000)},
         {"receiver.backoff_max_ms", millis(r.backoff_max, 10, 600000)},
     };
-    for (const auto& [key, entry] : file.entries) {
-        const auto dot = key.find('.');
-        const std::string section = dot == std::string::npos ? "" : key.substr(0, dot);
-        if (section != "daemon" && section != "receiver") {
-            continue;
-        }
-        const auto it = setters.find(key);
-        if (it == setters.end()) {
-            fail(file, &entry, key, "unknown key");
-        }
-        it->second(key, entry);
-    }
+    apply_sections(file, {"daemon", "receiver"}, setters);
     o.clients.idle_timeout = std::chrono::seconds(idle_s);
 }
 

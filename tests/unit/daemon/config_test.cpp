@@ -1,6 +1,8 @@
 // Configuration parsing: sections, comments, every pipeline key, and errors that name the line.
 #include "config.hpp"
 
+#include "service.hpp"
+
 #include <fstream>
 
 #include <gtest/gtest.h>
@@ -77,6 +79,45 @@ TEST(ConfigTest, LoadsCalibrationFiles) {
     EXPECT_TRUE(c.has_sensor_calibration[3]);
     EXPECT_DOUBLE_EQ(c.per_sensor_calibration[3].matrix(0, 1), 0.01);
     expect_error("[pipeline]\ncalibration = /nonexistent.cal\n", "pipeline.calibration");
+}
+
+TEST(ConfigTest, AppliesDaemonAndReceiverKeys) {
+    const auto f = ConfigFile::parse(
+        "[daemon]\ndevice = /dev/zstar3\nsocket = /tmp/z.sock\nlog_level = debug\nmax_clients = 10\n"
+        "usb_product_ids = 0x0120, 0x0038\nidle_timeout_s = 60\n"
+        "[receiver]\nmode16 = true\nindex_encoding = ascii\nbutton_bits = 2 1 0\nreply_timeout_ms = 500\n"
+        "backoff_max_ms = 1000\ndefault_counts_per_g = 64\n[pipeline]\nmethod = thesis\n",
+        "d.ini");
+    ServiceOptions o;
+    std::string level;
+    apply_daemon_config(f, o, level);
+    EXPECT_EQ(o.device, "/dev/zstar3");
+    EXPECT_EQ(o.clients.socket_path, "/tmp/z.sock");
+    EXPECT_EQ(level, "debug");
+    EXPECT_EQ(o.clients.max_clients, 10U);
+    EXPECT_EQ(o.usb_product_ids, (std::vector<std::uint16_t>{0x0120, 0x0038}));
+    EXPECT_EQ(o.clients.idle_timeout, std::chrono::seconds(60));
+    EXPECT_TRUE(o.receiver.protocol.mode16);
+    EXPECT_EQ(o.receiver.protocol.index_encoding, driver::IndexEncoding::Ascii);
+    EXPECT_EQ(o.receiver.protocol.button_bits, (std::array<std::uint8_t, 3>{2, 1, 0}));
+    EXPECT_EQ(o.receiver.protocol.reply_timeout, std::chrono::milliseconds(500));
+    EXPECT_EQ(o.receiver.backoff_max, std::chrono::milliseconds(1000));
+    EXPECT_DOUBLE_EQ(o.receiver.protocol.default_counts_per_g, 64.0);
+    auto bad = [](const std::string& text, const std::string& fragment) {
+        ServiceOptions opts;
+        std::string lvl;
+        try {
+            apply_daemon_config(ConfigFile::parse(text, "d.ini"), opts, lvl);
+            ADD_FAILURE() << "no error for " << text;
+        } catch (const ConfigError& e) {
+            EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+        }
+    };
+    bad("[daemon]\nsockt = x\n", "d.ini:2: daemon.sockt: unknown key");
+    bad("[daemon]\nusb_product_ids = 0x10000\n", "not a USB product ID");
+    bad("[receiver]\nbutton_bits = 1 2\n", "three bit numbers");
+    bad("[receiver]\nindex_encoding = hex\n", "raw or ascii");
+    bad("[daemon]\nmax_clients = 0\n", "between 1 and 65536");
 }
 
 }  // namespace
