@@ -140,6 +140,7 @@ void Receiver::attempt_open() {
         return;
     }
     last_open_error_.clear();
+    stale_reported_ = false;
     ++stats_.opens;
     port_ = path;
     stream_ = std::move(stream);
@@ -295,7 +296,15 @@ void Receiver::on_state(LinkState state, std::string_view reason) {
         backoff_ = options_.backoff_initial;  // the device works: next loss retries quickly
     }
     if (state != state_) {
-        log_->info("receiver {}: {} ({})", port_, to_string(state), reason);
+        // Stale/streaming flips with every burst of radio loss: state them once, then at debug.
+        const bool flip = state == LinkState::Stale ||
+                          (state == LinkState::Streaming && state_ == LinkState::Stale);
+        if (flip && stale_reported_) {
+            log_->debug("receiver {}: {} ({})", port_, to_string(state), reason);
+        } else {
+            log_->info("receiver {}: {} ({})", port_, to_string(state), reason);
+        }
+        stale_reported_ = stale_reported_ || state == LinkState::Stale;
     }
     set_link_state(state, reason);
 }

@@ -131,6 +131,7 @@ private:
     LinkState state_ = LinkState::Stopped;
     std::string port_;
     std::error_code last_open_error_;
+    bool stale_reported_ = false;  ///< the first stale of a connection was logged at info
     ReceiverStats stats_;
 };
 
