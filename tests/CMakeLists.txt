@@ -41,6 +41,7 @@ zstar_add_test_suite(zstar_core_tests unit
   unit/core/integrator_test.cpp
   unit/core/pipeline_test.cpp
   unit/core/thesis_method_test.cpp
+  unit/core/zvc_test.cpp
 )
 target_link_libraries(zstar_core_tests PRIVATE zstar::core)
 
@@ -104,7 +105,7 @@ zstar_add_test_suite(zstar_replay_tests replay
   replay/golden_test.cpp
   replay/datasets_test.cpp
 )
-target_link_libraries(zstar_replay_tests PRIVATE zstar::fake)
+target_link_libraries(zstar_replay_tests PRIVATE zstar::fake zstar::daemon_lib)
 
 # USB discovery runs inside a umockdev test bed (an emulated sysfs + usbfs), via its LD_PRELOAD
 # wrapper; it is skipped with a message when umockdev is not installed.

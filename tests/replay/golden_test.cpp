@@ -8,10 +8,15 @@
 
 #include <gtest/gtest.h>
 
+#include "zstar/core/pipeline.hpp"
 #include "zstar/driver/capture.hpp"
 #include "zstar/driver/capture_decoder.hpp"
+#include "zstar/proto/codec.hpp"
 
+#include "adapters.hpp"
 #include "test_util.hpp"
+
+#include <nlohmann/json.hpp>
 
 namespace zstar {
 namespace {
@@ -200,6 +205,104 @@ TEST_P(GoldenReplayTest, ChunkingDoesNotChangeTheResult) {
         }
     }
     EXPECT_EQ(a.text(), b.text());
+}
+
+/// STROKE_START/STROKE/GAP lines of both methods (no paths), as zstar-replay --no-path prints.
+std::string stroke_lines(const driver::Capture& capture, bool mode16) {
+    std::string out;
+    for (const core::Method method : {core::Method::Default, core::Method::Thesis}) {
+        out += std::string("# method ") + std::string(core::to_string(method)) + "\n";
+        struct Printer final : core::EventSink {
+            std::string* out = nullptr;
+            daemon::EventSelection selection;
+            void on_event(const core::Event& e) override {
+                if (auto m = daemon::to_proto(e, selection)) {
+                    *out += proto::encode(*m);
+                }
+            }
+        } printer;
+        printer.out = &out;
+        printer.selection.path = false;
+        struct Feed final : driver::SampleSink {
+            core::Pipeline* pipeline = nullptr;
+            core::EventSink* sink = nullptr;
+            void on_sample(const driver::Sample& s) override {
+                pipeline->push(daemon::to_core(s), *sink);
+            }
+            void on_gap(const driver::Gap&) override {}
+        } feed;
+        core::PipelineConfig pc;
+        pc.method = method;
+        pc.emit_samples = false;
+        pc.emit_path = false;
+        core::Pipeline pipeline(pc);
+        feed.pipeline = &pipeline;
+        feed.sink = &printer;
+        driver::ReceiverConfig rc;
+        rc.mode16 = mode16;
+        driver::CaptureDecoder decoder(rc);
+        decoder.decode(capture, feed);
+        pipeline.flush(printer);
+    }
+    return out;
+}
+
+/// Numbers within 1e-9 (absolute or relative), everything else exactly.
+void expect_json_near(const nlohmann::json& got,
+                      const nlohmann::json& want,
+                      const std::string& where) {
+    if (got.is_number() && want.is_number()) {
+        const double g = got.get<double>();
+        const double w = want.get<double>();
+        EXPECT_LE(std::abs(g - w), 1e-9 * std::max(1.0, std::abs(w))) << where;
+        return;
+    }
+    ASSERT_EQ(got.type(), want.type()) << where;
+    if (got.is_object()) {
+        ASSERT_EQ(got.size(), want.size()) << where;
+        for (const auto& [key, value] : want.items()) {
+            ASSERT_TRUE(got.contains(key)) << where << "." << key;
+            expect_json_near(got[key], value, where + "." + key);
+        }
+    } else if (got.is_array()) {
+        ASSERT_EQ(got.size(), want.size()) << where;
+        for (std::size_t i = 0; i < got.size(); ++i) {
+            expect_json_near(got[i], want[i], where + "[" + std::to_string(i) + "]");
+        }
+    } else {
+        EXPECT_EQ(got, want) << where;
+    }
+}
+
+// The pipeline's results on every capture (gpsd's .chk): both methods, strokes compared with a
+// fixed tolerance; ZSTAR_UPDATE_GOLDEN=1 rewrites <name>.strokes.golden.
+TEST_P(GoldenReplayTest, StrokesMatchGolden) {
+    const Entry& e = GetParam();
+    const std::string dir = test::test_data_dir() + "/captures/";
+    const std::string text = stroke_lines(driver::Capture::load(dir + e.file), e.mode16);
+    const std::string golden = dir + e.file.substr(0, e.file.rfind('.')) + ".strokes.golden";
+    if (std::getenv("ZSTAR_UPDATE_GOLDEN") != nullptr) {
+        std::ofstream(golden, std::ios::binary) << text;
+        GTEST_SKIP() << "rewrote " << golden;
+    }
+    std::ifstream in(golden, std::ios::binary);
+    ASSERT_TRUE(in) << golden << " is missing: run with ZSTAR_UPDATE_GOLDEN=1";
+    std::istringstream got(text);
+    std::string want_line;
+    std::string got_line;
+    int row = 0;
+    while (std::getline(in, want_line)) {
+        ++row;
+        ASSERT_TRUE(static_cast<bool>(std::getline(got, got_line))) << "missing row " << row;
+        if (want_line.rfind('#', 0) == 0) {
+            EXPECT_EQ(got_line, want_line);
+            continue;
+        }
+        expect_json_near(nlohmann::json::parse(got_line),
+                         nlohmann::json::parse(want_line),
+                         "row " + std::to_string(row));
+    }
+    EXPECT_FALSE(static_cast<bool>(std::getline(got, got_line))) << "extra rows";
 }
 
 INSTANTIATE_TEST_SUITE_P(Captures,
