@@ -402,6 +402,8 @@ void apply_daemon_config(const ConfigFile& file, ServiceOptions& o, std::string&
              }
          }},
         {"receiver.mask_msb_first", flag(p.mask_msb_first)},
+        {"receiver.sample_msb_first", flag(p.sample_msb_first)},
+        {"receiver.strict_manage_byte", flag(p.strict_manage_byte)},
         {"receiver.sensor_mask", integer(p.sensor_mask, 1, 0xFFFF)},
         {"receiver.button_bits",
          [&](const std::string& key, const ConfigFile::Entry& e) {

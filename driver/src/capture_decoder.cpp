@@ -5,6 +5,7 @@
 #include <variant>
 
 #include "zstar/driver/commands.hpp"
+#include "zstar/driver/protocol.hpp"
 
 namespace zstar::driver {
 namespace {
@@ -32,6 +33,7 @@ std::size_t parameter_bytes(std::uint8_t letter) {
 
 CaptureDecoder::CaptureDecoder(const ReceiverConfig& config)
     : config_(config)
+    , framer_(framer_config(config))
     , decoder_(config) {}
 
 void CaptureDecoder::decode(const Capture& capture, SampleSink& sink) {

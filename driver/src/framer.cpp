@@ -122,7 +122,7 @@ bool manage_matches(std::uint8_t manage, const BurstLayout& layout) noexcept {
 }
 
 /// Decodes a burst frame whose length and alphabet have been checked.
-BurstFrame decode_burst(const std::uint8_t* p, const BurstLayout& layout) noexcept {
+BurstFrame decode_burst(const std::uint8_t* p, const BurstLayout& layout, bool msb_first) noexcept {
     BurstFrame frame;
     frame.ticks = read_hex(p + 1, 6);
     frame.manage = read_hex8(p + 7);
@@ -134,7 +134,11 @@ BurstFrame decode_burst(const std::uint8_t* p, const BurstLayout& layout) noexce
         BurstSample& sample = frame.samples[s];
         for (auto& count : sample.counts) {
             if (layout.mode16) {
-                count = static_cast<std::int16_t>(static_cast<std::uint16_t>(read_hex(p + pos, 4)));
+                auto word = static_cast<std::uint16_t>(read_hex(p + pos, 4));
+                if (!msb_first) {
+                    word = static_cast<std::uint16_t>((word >> 8U) | (word << 8U));
+                }
+                count = static_cast<std::int16_t>(word);
                 pos += 4;
             } else {
                 count = static_cast<std::int8_t>(read_hex8(p + pos));
@@ -371,7 +375,7 @@ Framer::Step Framer::scan_burst(std::optional<Frame>& out) noexcept {
             discard(length);
             return Step::Consumed;
         }
-        out.emplace(decode_burst(p, *layout));
+        out.emplace(decode_burst(p, *layout, config_.sample_msb_first));
         ++stats_.burst_frames;
         skipping_ = false;
         advance(length);

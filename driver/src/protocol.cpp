@@ -16,6 +16,13 @@ std::int16_t be16(const Reply& r, std::size_t at) {
 
 }  // namespace
 
+FramerConfig framer_config(const ReceiverConfig& config) noexcept {
+    FramerConfig f;
+    f.sample_msb_first = config.sample_msb_first;
+    f.strict_manage_byte = config.strict_manage_byte;
+    return f;
+}
+
 std::string_view to_string(LinkState state) noexcept {
     switch (state) {
         case LinkState::Absent:
@@ -43,6 +50,7 @@ std::string_view to_string(LinkState state) noexcept {
 ReceiverProtocol::ReceiverProtocol(ReceiverConfig config, ProtocolListener& listener)
     : config_(std::move(config))
     , listener_(listener)
+    , framer_(framer_config(config_))
     , decoder_(config_) {}
 
 void ReceiverProtocol::start(Clock::time_point now) {

@@ -80,6 +80,20 @@ std::string slurp(const std::string& path) {
     return s.str();
 }
 
+/// Waits until zstard accepts connections (the socket file appears at bind(), a moment before
+/// listen()), then returns a connected client.
+std::unique_ptr<test::SocketClient> connect_when_ready(const std::string& path,
+                                                       std::chrono::milliseconds timeout) {
+    std::unique_ptr<test::SocketClient> client;
+    test::wait_until(
+        [&] {
+            client = std::make_unique<test::SocketClient>(path);
+            return client->connected();
+        },
+        timeout);
+    return client;
+}
+
 bool have(const std::string& program) {
     return std::system(("command -v " + program + " >/dev/null 2>&1").c_str()) == 0;
 }
@@ -122,10 +136,9 @@ TEST_F(ZstardProcessTest, ConfigurationErrorsExitWithExConfigAndNameTheLine) {
 
 TEST_F(ZstardProcessTest, SimulatesStrokesAndStopsGracefullyOnSigterm) {
     Process daemon({ZSTARD_EXE, "--simulate", "--socket", socket_, "--log-level", "debug"}, log_);
-    ASSERT_TRUE(test::wait_until([&] { return std::filesystem::exists(socket_); }, 5s))
-        << slurp(log_);
-    test::SocketClient client(socket_);
-    ASSERT_TRUE(client.connected()) << client.error().message();
+    auto connection = connect_when_ready(socket_, 5s);
+    ASSERT_TRUE(connection->connected()) << connection->error().message() << "\n" << slurp(log_);
+    test::SocketClient& client = *connection;
     ASSERT_EQ(test::json_class(client.read_line(2s).value_or("")), "VERSION");
     client.send(R"(?WATCH={"enable":true};)");
     auto stroke = client.read_class("STROKE", 15s);
@@ -179,7 +192,7 @@ TEST_F(ZstardProcessTest, SocketPermissionsKeepOutUsersOutsideTheGroup) {
         GTEST_SKIP() << "needs root, setpriv and /usr/bin/python3";
     }
     Process daemon({ZSTARD_EXE, "--simulate", "--socket", socket_}, log_);
-    ASSERT_TRUE(test::wait_until([&] { return std::filesystem::exists(socket_); }, 5s));
+    ASSERT_TRUE(connect_when_ready(socket_, 5s)->connected()) << slurp(log_);
     struct stat st {};
     ASSERT_EQ(::stat(socket_.c_str(), &st), 0);
     EXPECT_EQ(st.st_mode & 0777, 0660U);
@@ -216,9 +229,9 @@ TEST_F(ZstardProcessTest, DrivenByTheIndependentFakeStick) {
     }
     const std::string link = dir_.file("zfake");
     Process daemon({ZSTARD_EXE, "--device", link, "--socket", socket_}, log_);
-    ASSERT_TRUE(test::wait_until([&] { return std::filesystem::exists(socket_); }, 5s));
-    test::SocketClient client(socket_);
-    ASSERT_TRUE(client.connected());
+    auto connection = connect_when_ready(socket_, 5s);
+    ASSERT_TRUE(connection->connected()) << slurp(log_);
+    test::SocketClient& client = *connection;
     client.send(R"(?WATCH={"enable":true,"path":false};)");
     Process fake({python, zfake, "--link", link, "--raw", raw}, dir_.file("zfake.log"));
     int strokes = 0;

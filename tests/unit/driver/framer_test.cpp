@@ -1222,3 +1222,33 @@ TEST(FramerTest, CancelReplyWithoutTextReturnsNothing) {
 
 }  // namespace
 }  // namespace zstar::driver
+
+namespace zstar::driver {
+namespace {
+
+TEST(FramerByteOrderTest, SixteenBitSamplesCanBeReadLeastSignificantByteFirst) {
+    // One 16-bit 30 Hz frame: x = 0x0140, y = 0xFF00, z = 0x3F00 as written on the wire.
+    const std::string frame = "[100000200140FF003F000100]";
+    for (const bool msb_first : {true, false}) {
+        FramerConfig config;
+        config.sample_msb_first = msb_first;
+        Framer framer(config);
+        framer.feed(std::span<const std::uint8_t>(
+            reinterpret_cast<const std::uint8_t*>(frame.data()), frame.size()));
+        const auto out = framer.next();
+        ASSERT_TRUE(out.has_value());
+        const auto& burst = std::get<BurstFrame>(*out);
+        ASSERT_TRUE(burst.mode16);
+        if (msb_first) {
+            EXPECT_EQ(burst.samples[0].counts[0], 0x0140);
+            EXPECT_EQ(burst.samples[0].counts[2], 0x3F00);
+        } else {
+            EXPECT_EQ(burst.samples[0].counts[0], 0x4001);
+            EXPECT_EQ(burst.samples[0].counts[1], 0x00FF);
+            EXPECT_EQ(burst.samples[0].counts[2], 0x003F);
+        }
+    }
+}
+
+}  // namespace
+}  // namespace zstar::driver

@@ -15,6 +15,9 @@ struct FramerConfig {
     /// Reject burst frames whose manage byte contradicts the layout found from the length
     /// (16-bit bit 5, rate bits 7-6 vs sample count). Off: trust the length alone.
     bool strict_manage_byte = true;
+    /// Byte order of 16-bit samples in burst frames (undocumented; the manual's example reads
+    /// most significant byte first).
+    bool sample_msb_first = true;
     /// Longest `{...}` answer skipped as one unit (delimiters included).
     std::size_t max_async_bytes = 32;
     /// Bytes kept while waiting for a frame to complete; older bytes are discarded (counted).

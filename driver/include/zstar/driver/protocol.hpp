@@ -36,6 +36,9 @@ enum class LinkState : std::uint8_t {
 };
 [[nodiscard]] std::string_view to_string(LinkState state) noexcept;
 
+/// The framer settings that the receiver configuration carries.
+[[nodiscard]] FramerConfig framer_config(const ReceiverConfig& config) noexcept;
+
 struct SensorInfo {
     std::uint8_t index = 0;
     std::array<std::uint8_t, 5> identification{};  ///< `W` reply, codes undocumented

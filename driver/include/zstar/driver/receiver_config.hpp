@@ -21,6 +21,8 @@ struct ReceiverConfig {
     std::string r_replies = "zZ";  ///< accepted replies to `r` (the manuals disagree)
     IndexEncoding index_encoding = IndexEncoding::Raw;
     bool mask_msb_first = true;          ///< byte order of the 16-bit masks of `X`, `x`, `n`
+    bool sample_msb_first = true;        ///< byte order of 16-bit samples in burst frames
+    bool strict_manage_byte = true;      ///< reject frames whose manage byte contradicts the length
     std::uint16_t sensor_mask = 0xFFFF;  ///< sensors to stream, intersected with the connected ones
     /// Bit of the frame status byte `ss` (and of `v`'s `s`) that holds buttons 1..3.
     std::array<std::uint8_t, 3> button_bits{0, 1, 2};
