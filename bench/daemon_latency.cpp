@@ -143,57 +143,85 @@ private:
     std::thread thread_;
 };
 
-/// A client that watches samples and notes when each frame's last sample arrived.
-class Client {
+/// Clients watching samples, all served by one thread polling their sockets (as many client
+/// processes would be by the kernel, without 100 threads competing for 2 cores). Notes when each
+/// frame's last sample arrived at each client.
+class ClientGroup {
 public:
-    Client(const std::string& socket, unsigned sensors, std::size_t max_periods)
-        : received_(sensors) {
-        for (auto& r : received_) {
-            r.assign(max_periods, 0.0);
+    ClientGroup(const std::string& socket,
+                unsigned clients,
+                unsigned sensors,
+                std::size_t max_periods) {
+        for (unsigned c = 0; c < clients; ++c) {
+            Conn conn;
+            conn.received.assign(sensors, std::vector<double>(max_periods, 0.0));
+            conn.counts.assign(sensors, 0);
+            conn.fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
+            sockaddr_un a{};
+            a.sun_family = AF_UNIX;
+            std::strncpy(a.sun_path, socket.c_str(), sizeof a.sun_path - 1);
+            if (::connect(conn.fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+                std::perror("connect");
+                std::exit(1);
+            }
+            const std::string watch =
+                "?WATCH={\"enable\":true,\"samples\":true,\"positions\":false};\n";
+            static_cast<void>(::write(conn.fd, watch.data(), watch.size()));
+            conns_.push_back(std::move(conn));
         }
-        counts_.assign(sensors, 0);
-        fd_ = ::socket(AF_UNIX, SOCK_STREAM, 0);
-        sockaddr_un a{};
-        a.sun_family = AF_UNIX;
-        std::strncpy(a.sun_path, socket.c_str(), sizeof a.sun_path - 1);
-        if (::connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
-            std::perror("connect");
-            std::exit(1);
-        }
-        const std::string watch =
-            "?WATCH={\"enable\":true,\"samples\":true,\"positions\":false};\n";
-        static_cast<void>(::write(fd_, watch.data(), watch.size()));
         thread_ = std::thread([this] { run(); });
     }
-    ~Client() {
+    ~ClientGroup() {
         stop_ = true;
-        ::shutdown(fd_, SHUT_RDWR);
         thread_.join();
-        ::close(fd_);
-    }
-    [[nodiscard]] const std::vector<std::vector<double>>& received() const { return received_; }
-
-private:
-    void run() {
-        std::string buffer;
-        char chunk[65536];
-        while (!stop_) {
-            const ssize_t n = ::recv(fd_, chunk, sizeof chunk, 0);
-            if (n <= 0) {
-                return;
-            }
-            const double t = now_s();
-            buffer.append(chunk, static_cast<std::size_t>(n));
-            std::size_t start = 0;
-            for (std::size_t nl = buffer.find('\n'); nl != std::string::npos;
-                 nl = buffer.find('\n', start)) {
-                on_line(std::string_view(buffer).substr(start, nl - start), t);
-                start = nl + 1;
-            }
-            buffer.erase(0, start);
+        for (auto& c : conns_) {
+            ::close(c.fd);
         }
     }
-    void on_line(std::string_view line, double t) {
+    [[nodiscard]] std::size_t size() const { return conns_.size(); }
+    [[nodiscard]] const std::vector<std::vector<double>>& received(std::size_t c) const {
+        return conns_[c].received;
+    }
+
+private:
+    struct Conn {
+        int fd = -1;
+        std::string buffer;
+        std::vector<std::vector<double>> received;
+        std::vector<std::size_t> counts;
+    };
+    void run() {
+        std::vector<pollfd> fds;
+        for (const auto& c : conns_) {
+            fds.push_back(pollfd{c.fd, POLLIN, 0});
+        }
+        char chunk[65536];
+        while (!stop_) {
+            if (::poll(fds.data(), fds.size(), 50) <= 0) {
+                continue;
+            }
+            for (std::size_t i = 0; i < fds.size(); ++i) {
+                if ((fds[i].revents & POLLIN) == 0) {
+                    continue;
+                }
+                const ssize_t n = ::recv(fds[i].fd, chunk, sizeof chunk, MSG_DONTWAIT);
+                if (n <= 0) {
+                    continue;
+                }
+                const double t = now_s();
+                Conn& c = conns_[i];
+                c.buffer.append(chunk, static_cast<std::size_t>(n));
+                std::size_t start = 0;
+                for (std::size_t nl = c.buffer.find('\n'); nl != std::string::npos;
+                     nl = c.buffer.find('\n', start)) {
+                    on_line(c, std::string_view(c.buffer).substr(start, nl - start), t);
+                    start = nl + 1;
+                }
+                c.buffer.erase(0, start);
+            }
+        }
+    }
+    static void on_line(Conn& c, std::string_view line, double t) {
         if (line.find("\"class\":\"SAMPLE\"") == std::string_view::npos) {
             return;
         }
@@ -201,18 +229,16 @@ private:
         if (at == std::string_view::npos) {
             return;
         }
-        const unsigned sensor = static_cast<unsigned>(std::atoi(line.data() + at + 9));
-        if (sensor >= counts_.size()) {
+        const auto sensor = static_cast<unsigned>(std::atoi(line.data() + at + 9));
+        if (sensor >= c.counts.size()) {
             return;
         }
-        const std::size_t k = counts_[sensor]++;
-        if (k % 4 == 3 && k / 4 < received_[sensor].size()) {
-            received_[sensor][k / 4] = t;  // the frame's last sample: the whole frame is in
+        const std::size_t k = c.counts[sensor]++;
+        if (k % 4 == 3 && k / 4 < c.received[sensor].size()) {
+            c.received[sensor][k / 4] = t;  // the frame's last sample: the whole frame is in
         }
     }
-    int fd_ = -1;
-    std::vector<std::vector<double>> received_;
-    std::vector<std::size_t> counts_;
+    std::vector<Conn> conns_;
     std::atomic<bool> stop_{false};
     std::thread thread_;
 };
@@ -317,22 +343,19 @@ int main(int argc, char** argv) {
         for (const unsigned nclients : {1U, 100U}) {
             BenchStick stick(sensors, periods);
             const pid_t pid = spawn_daemon(zstard, stick.path(), socket);
-            std::vector<std::unique_ptr<Client>> clients;
-            for (unsigned c = 0; c < nclients; ++c) {
-                clients.push_back(std::make_unique<Client>(socket, sensors, periods));
-            }
+            auto clients = std::make_unique<ClientGroup>(socket, nclients, sensors, periods);
             stick.start();
             std::this_thread::sleep_for(std::chrono::duration<double>(seconds + 1.5));
             stick.stop();
             std::this_thread::sleep_for(200ms);
             Result r;
             const std::size_t used = stick.periods();
-            for (const auto& c : clients) {
+            for (std::size_t c = 0; c < clients->size(); ++c) {
                 for (unsigned s = 0; s < sensors; ++s) {
                     // Skip the first second (start-up) and the last periods (may be in flight).
                     for (std::size_t k = 30; k + 3 < used; ++k) {
                         const double w = stick.written()[s][k];
-                        const double rcv = c->received()[s][k];
+                        const double rcv = clients->received(c)[s][k];
                         if (w > 0 && rcv > 0) {
                             r.latencies_ms.push_back((rcv - w) * 1e3);
                         } else {
@@ -341,7 +364,7 @@ int main(int argc, char** argv) {
                     }
                 }
             }
-            clients.clear();
+            clients.reset();
             ::kill(pid, SIGTERM);
             int status = 0;
             ::waitpid(pid, &status, 0);
@@ -358,10 +381,7 @@ int main(int argc, char** argv) {
     {
         BenchStick stick(1, periods);
         const pid_t pid = spawn_daemon(zstard, stick.path(), socket);
-        std::vector<std::unique_ptr<Client>> clients;
-        for (int c = 0; c < 10; ++c) {
-            clients.push_back(std::make_unique<Client>(socket, 1, periods));
-        }
+        auto clients = std::make_unique<ClientGroup>(socket, 10, 1, periods);
         stick.start();
         std::this_thread::sleep_for(1s);
         const ProcStats a = proc_stats(pid);
@@ -376,7 +396,7 @@ int main(int argc, char** argv) {
             static_cast<double>(b.rss_kib) / 1024.0,
             static_cast<double>(b.hwm_kib) / 1024.0);
         stick.stop();
-        clients.clear();
+        clients.reset();
         ::kill(pid, SIGTERM);
         int status = 0;
         ::waitpid(pid, &status, 0);

@@ -227,7 +227,20 @@ public:
         queued_bytes_ += line->size();
         queue_.push_back(line);
         ++sent_;
-        write();
+        schedule_write();
+    }
+
+    /// Starts the write once the current handler is done, so that everything it publishes (the
+    /// samples of all the frames one device read carried) leaves in one writev per client.
+    void schedule_write() {
+        if (writing_ || write_scheduled_ || closed_) {
+            return;
+        }
+        write_scheduled_ = true;
+        asio::post(socket_.get_executor(), [self = shared_from_this()] {
+            self->write_scheduled_ = false;
+            self->write();
+        });
     }
 
     /// Queues the farewell line and closes once it is written (or after kFlushTimeout).
@@ -475,6 +488,7 @@ private:
         write();
     }
 
+    bool write_scheduled_ = false;
     Impl* server_;
     Protocol::socket socket_;
     asio::steady_timer timer_;  ///< idle timeout, then the flush timeout when closing
