@@ -51,12 +51,17 @@ int main(int argc, char** argv) {
         Notifier notifier;
         Service service(io, settings->service, notifier, loggers);
         boost::asio::signal_set signals(io, SIGINT, SIGTERM);
+        boost::asio::steady_timer stop_bound(io);
         signals.async_wait([&](const boost::system::error_code& ec, int signal) {
-            if (!ec) {
-                loggers.daemon->info("signal {}: stopping", signal);
-                service.stop();
-                io.stop();
+            if (ec) {
+                return;
             }
+            loggers.daemon->info("signal {}: stopping", signal);
+            service.stop();
+            // Clients get their last lines while the loop runs on; 300 ms bounds the wait so a
+            // client that does not read cannot delay the exit.
+            stop_bound.expires_after(std::chrono::milliseconds(300));
+            stop_bound.async_wait([&](const boost::system::error_code&) { io.stop(); });
         });
         service.start();
         io.run();
