@@ -339,7 +339,8 @@ TEST(DefaultMethodTest, SaturationLostFramesAndTimeLimitAreFlagged) {
     EXPECT_NE(lost.reasons & kLostFrames, 0U);
     EXPECT_LT(lost.confidence, clean.confidence);
 
-    StrokeInput in = input_of(synthesise(StrokeSpec{}));
+    const Synth fresh = synthesise(StrokeSpec{});  // the input views its samples: keep them alive
+    StrokeInput in = input_of(fresh);
     in.by_time_limit = true;
     SolverScratch scratch;
     const StrokeResult limited = solve_default(in, DefaultMethodConfig{}, scratch);
