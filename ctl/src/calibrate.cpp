@@ -312,19 +312,13 @@ int run_calibrate(const std::string& socket_path, const CalibrateOptions& option
             return 1;
         }
     }
-    std::optional<Connection> conn = connect_or_report(socket_path, io);
-    if (!conn) {
-        return 1;
-    }
     WatchFlags flags;
     flags.samples = true;
     flags.positions = false;
     flags.strokes = false;
     flags.sensor = options.sensor;
-    try {
-        conn->send(watch_request(flags));
-    } catch (const std::exception& e) {
-        io.err << "zstarctl: " << e.what() << "\n";
+    std::optional<Connection> conn = connect_and_watch(socket_path, flags, io);
+    if (!conn) {
         return 1;
     }
     SampleFeed feed(std::move(*conn), static_cast<unsigned>(options.sensor));

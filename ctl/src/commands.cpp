@@ -33,6 +33,22 @@ std::optional<Connection> connect_or_report(const std::string& socket_path, Io& 
     }
 }
 
+std::optional<Connection> connect_and_watch(const std::string& socket_path,
+                                            const WatchFlags& flags,
+                                            Io& io) {
+    std::optional<Connection> conn = connect_or_report(socket_path, io);
+    if (!conn) {
+        return std::nullopt;
+    }
+    try {
+        conn->send(watch_request(flags));
+    } catch (const std::exception& e) {
+        io.err << "zstarctl: " << e.what() << "\n";
+        return std::nullopt;
+    }
+    return conn;
+}
+
 std::string watch_request(const WatchFlags& flags) {
     nlohmann::ordered_json j = {{"enable", true},
                                 {"samples", flags.samples},
@@ -99,19 +115,13 @@ PumpEnd pump(Connection& conn,
 // --- watch -------------------------------------------------------------------------------------
 
 int run_watch(const std::string& socket_path, const WatchOptions& options, Io& io) {
-    std::optional<Connection> conn = connect_or_report(socket_path, io);
-    if (!conn) {
-        return 1;
-    }
     WatchFlags flags;
     flags.samples = options.samples;
     flags.path = options.path;
     flags.sensor = options.sensor;
     flags.rate_hz = options.rate_hz;
-    try {
-        conn->send(watch_request(flags));
-    } catch (const std::exception& e) {
-        io.err << "zstarctl: " << e.what() << "\n";
+    std::optional<Connection> conn = connect_and_watch(socket_path, flags, io);
+    if (!conn) {
         return 1;
     }
 
@@ -274,18 +284,12 @@ int run_record(const std::string& socket_path, const RecordOptions& options, Io&
         io.err << "zstarctl: cannot write " << options.file << "\n";
         return 1;
     }
-    std::optional<Connection> conn = connect_or_report(socket_path, io);
-    if (!conn) {
-        return 1;
-    }
     WatchFlags flags;
     flags.samples = true;
     flags.path = true;
     flags.sensor = options.sensor;
-    try {
-        conn->send(watch_request(flags));
-    } catch (const std::exception& e) {
-        io.err << "zstarctl: " << e.what() << "\n";
+    std::optional<Connection> conn = connect_and_watch(socket_path, flags, io);
+    if (!conn) {
         return 1;
     }
 
@@ -406,18 +410,12 @@ int run_plot(const std::string& socket_path, const PlotOptions& options, Io& io)
             v, "Last " + std::to_string(v.size()) + " strokes of " + options.from, options.out, io);
     }
 
-    std::optional<Connection> conn = connect_or_report(socket_path, io);
-    if (!conn) {
-        return 1;
-    }
     WatchFlags flags;
     flags.positions = false;
     flags.path = true;
     flags.sensor = options.sensor;
-    try {
-        conn->send(watch_request(flags));
-    } catch (const std::exception& e) {
-        io.err << "zstarctl: " << e.what() << "\n";
+    std::optional<Connection> conn = connect_and_watch(socket_path, flags, io);
+    if (!conn) {
         return 1;
     }
     io.out << "waiting for " << last << (last == 1 ? " stroke" : " strokes")

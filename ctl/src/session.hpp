@@ -25,6 +25,11 @@ struct WatchFlags {
     std::optional<int> sensor;
     std::optional<double> rate_hz;
 };
+
+/// connect_or_report(), then the ?WATCH request for `flags`; nullopt after printing why.
+std::optional<Connection> connect_and_watch(const std::string& socket_path,
+                                            const WatchFlags& flags,
+                                            Io& io);
 /// "?WATCH={"enable":true,...};\n"
 std::string watch_request(const WatchFlags& flags);
 
