@@ -57,20 +57,6 @@ struct CountingEvents final : core::EventSink {
     }
 };
 
-struct Feeder final : driver::SampleSink {
-    core::Pipeline& pipeline;
-    core::EventSink& sink;
-    std::uint64_t samples = 0;
-    Feeder(core::Pipeline& p, core::EventSink& s)
-        : pipeline(p)
-        , sink(s) {}
-    void on_sample(const driver::Sample& s) override {
-        ++samples;
-        pipeline.push(daemon::to_core(s), sink);
-    }
-    void on_gap(const driver::Gap&) override {}
-};
-
 double seconds_since(Clock::time_point t0) {
     return std::chrono::duration<double>(Clock::now() - t0).count();
 }
@@ -128,7 +114,7 @@ int main(int argc, char** argv) {
             pc.emit_path = false;
             core::Pipeline pipeline(pc);
             CountingEvents events;
-            Feeder feeder(pipeline, events);
+            daemon::PipelineFeeder feeder(pipeline, events);
             driver::CaptureDecoder decoder(driver::ReceiverConfig{});
             const auto t0 = Clock::now();
             decoder.decode(capture, feeder);

@@ -97,4 +97,15 @@ std::optional<proto::Message> to_proto(const core::Event& event, const EventSele
     return m;
 }
 
+void PipelineFeeder::on_sample(const driver::Sample& sample) {
+    auto& epoch = epochs_[sample.sensor & 15U];
+    if (epoch != sample.epoch) {
+        if (epoch != 0) {
+            pipeline_.reset_sensor(sample.sensor);
+        }
+        epoch = sample.epoch;
+    }
+    pipeline_.push(to_core(sample), sink_);
+}
+
 }  // namespace zstar::daemon

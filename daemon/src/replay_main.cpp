@@ -40,30 +40,6 @@ private:
     std::uint64_t strokes_ = 0;
 };
 
-/// Driver samples into the pipeline; a new epoch (reconnect in a capture) restarts the sensor.
-class Feeder final : public driver::SampleSink {
-public:
-    Feeder(core::Pipeline& pipeline, core::EventSink& sink)
-        : pipeline_(pipeline)
-        , sink_(sink) {}
-    void on_sample(const driver::Sample& s) override {
-        auto& epoch = epochs_[s.sensor & 15U];
-        if (epoch != s.epoch) {
-            if (epoch != 0) {
-                pipeline_.reset_sensor(s.sensor);
-            }
-            epoch = s.epoch;
-        }
-        pipeline_.push(daemon::to_core(s), sink_);
-    }
-    void on_gap(const driver::Gap& g) override { pipeline_.gap(daemon::to_core(g), sink_); }
-
-private:
-    core::Pipeline& pipeline_;
-    core::EventSink& sink_;
-    std::array<std::uint32_t, 16> epochs_{};
-};
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -141,7 +117,7 @@ int main(int argc, char** argv) {
         driver::CaptureDecoder decoder(receiver);
         core::Pipeline pipeline(config);
         LinePrinter printer(selection);
-        Feeder feeder(pipeline, printer);
+        daemon::PipelineFeeder feeder(pipeline, printer);
         decoder.decode(capture, feeder);
         pipeline.flush(printer);
         if (stats) {

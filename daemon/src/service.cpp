@@ -46,6 +46,7 @@ Service::Service(boost::asio::io_context& io,
     , notifier_(notifier)
     , log_(std::move(loggers))
     , pipeline_(options_.pipeline)
+    , feeder_(pipeline_, static_cast<core::EventSink&>(*this))
     , watchdog_timer_(io) {
     RequestHandler& handler = *this;  // the bases are private: convert here, inside the class
     clients_ =
@@ -190,18 +191,11 @@ void Service::on_sensor(const driver::SensorInfo& info) {
 }
 
 void Service::on_sample(const driver::Sample& sample) {
-    auto& epoch = epochs_[sample.sensor & 15U];
-    if (epoch != sample.epoch) {
-        if (epoch != 0) {
-            pipeline_.reset_sensor(sample.sensor);  // the device clock restarted with the link
-        }
-        epoch = sample.epoch;
-    }
-    pipeline_.push(to_core(sample), *this);
+    feeder_.on_sample(sample);
 }
 
 void Service::on_gap(const driver::Gap& gap) {
-    pipeline_.gap(to_core(gap), *this);
+    feeder_.on_gap(gap);
 }
 
 void Service::on_connected(const std::string& path) {

@@ -105,12 +105,12 @@ private:
     ServiceLoggers log_;
     std::unique_ptr<fake::PtyStick> fake_;
     core::Pipeline pipeline_;
+    PipelineFeeder feeder_;  ///< driver samples into pipeline_, events back to this
     std::unique_ptr<ClientServer> clients_;
     std::unique_ptr<driver::Receiver> receiver_;
     driver::UsbLocator* usb_ = nullptr;  ///< owned by the receiver's locator, when auto
     boost::asio::steady_timer watchdog_timer_;
 
-    std::array<std::uint32_t, 16> epochs_{};
     std::array<std::optional<proto::Sample>, 16> last_sample_{};
     std::array<std::optional<proto::Position>, 16> last_position_{};
     std::uint64_t strokes_ = 0;

@@ -56,15 +56,8 @@ std::vector<json> offline_strokes(const std::vector<std::uint8_t>& bytes) {
             }
         }
     } collect;
-    struct Feed final : driver::SampleSink {
-        core::Pipeline pipeline{core::PipelineConfig{}};
-        core::EventSink* sink = nullptr;
-        void on_sample(const driver::Sample& s) override {
-            pipeline.push(daemon::to_core(s), *sink);
-        }
-        void on_gap(const driver::Gap&) override {}
-    } feed;
-    feed.sink = &collect;
+    core::Pipeline pipeline{core::PipelineConfig{}};
+    daemon::PipelineFeeder feed(pipeline, collect);
     driver::CaptureDecoder decoder(driver::ReceiverConfig{});
     decoder.assume_streaming();
     decoder.on_device_bytes(bytes, feed);

@@ -223,21 +223,12 @@ std::string stroke_lines(const driver::Capture& capture, bool mode16) {
         } printer;
         printer.out = &out;
         printer.selection.path = false;
-        struct Feed final : driver::SampleSink {
-            core::Pipeline* pipeline = nullptr;
-            core::EventSink* sink = nullptr;
-            void on_sample(const driver::Sample& s) override {
-                pipeline->push(daemon::to_core(s), *sink);
-            }
-            void on_gap(const driver::Gap&) override {}
-        } feed;
         core::PipelineConfig pc;
         pc.method = method;
         pc.emit_samples = false;
         pc.emit_path = false;
         core::Pipeline pipeline(pc);
-        feed.pipeline = &pipeline;
-        feed.sink = &printer;
+        daemon::PipelineFeeder feed(pipeline, printer);
         driver::ReceiverConfig rc;
         rc.mode16 = mode16;
         driver::CaptureDecoder decoder(rc);
