@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -15,6 +16,7 @@
 
 #include <fcntl.h>
 #include <poll.h>
+#include <sys/epoll.h>
 #include <pty.h>
 #include <signal.h>
 #include <spawn.h>
@@ -143,9 +145,9 @@ private:
     std::thread thread_;
 };
 
-/// Clients watching samples, all served by one thread polling their sockets (as many client
-/// processes would be by the kernel, without 100 threads competing for 2 cores). Notes when each
-/// frame's last sample arrived at each client.
+/// Clients watching samples, all served by one thread waiting on their sockets with epoll (as
+/// many client processes would be by the kernel, without 100 threads competing for 2 cores).
+/// Notes when each frame's last sample arrived at each client.
 class ClientGroup {
 public:
     ClientGroup(const std::string& socket,
@@ -191,35 +193,44 @@ private:
         std::vector<std::size_t> counts;
     };
     void run() {
-        std::vector<pollfd> fds;
-        for (const auto& c : conns_) {
-            fds.push_back(pollfd{c.fd, POLLIN, 0});
+        // epoll, not poll: a wake-up costs the ready sockets only, not a scan of all of them.
+        const int ep = ::epoll_create1(EPOLL_CLOEXEC);
+        for (std::size_t i = 0; i < conns_.size(); ++i) {
+            epoll_event ev{};
+            ev.events = EPOLLIN;
+            ev.data.u64 = i;
+            ::epoll_ctl(ep, EPOLL_CTL_ADD, conns_[i].fd, &ev);
         }
-        char chunk[65536];
+        std::vector<epoll_event> ready(conns_.size());
+        std::vector<double> stamps(conns_.size());
+        std::vector<char> chunk(65536);
         while (!stop_) {
-            if (::poll(fds.data(), fds.size(), 50) <= 0) {
-                continue;
-            }
-            for (std::size_t i = 0; i < fds.size(); ++i) {
-                if ((fds[i].revents & POLLIN) == 0) {
-                    continue;
-                }
-                const ssize_t n = ::recv(fds[i].fd, chunk, sizeof chunk, MSG_DONTWAIT);
-                if (n <= 0) {
-                    continue;
-                }
-                const double t = now_s();
+            const int k = ::epoll_wait(ep, ready.data(), static_cast<int>(ready.size()), 50);
+            // Take in every ready socket first, then parse: one client's parsing must not delay
+            // the next one's arrival time (separate client processes would not wait for each
+            // other).
+            for (int r = 0; r < k; ++r) {
+                const std::size_t i = ready[static_cast<std::size_t>(r)].data.u64;
                 Conn& c = conns_[i];
-                c.buffer.append(chunk, static_cast<std::size_t>(n));
+                const ssize_t n = ::recv(c.fd, chunk.data(), chunk.size(), MSG_DONTWAIT);
+                stamps[i] = now_s();
+                if (n > 0) {
+                    c.buffer.append(chunk.data(), static_cast<std::size_t>(n));
+                }
+            }
+            for (int r = 0; r < k; ++r) {
+                const std::size_t i = ready[static_cast<std::size_t>(r)].data.u64;
+                Conn& c = conns_[i];
                 std::size_t start = 0;
                 for (std::size_t nl = c.buffer.find('\n'); nl != std::string::npos;
                      nl = c.buffer.find('\n', start)) {
-                    on_line(c, std::string_view(c.buffer).substr(start, nl - start), t);
+                    on_line(c, std::string_view(c.buffer).substr(start, nl - start), stamps[i]);
                     start = nl + 1;
                 }
                 c.buffer.erase(0, start);
             }
         }
+        ::close(ep);
     }
     static void on_line(Conn& c, std::string_view line, double t) {
         if (line.find("\"class\":\"SAMPLE\"") == std::string_view::npos) {
@@ -249,22 +260,25 @@ struct ProcStats {
     long hwm_kib = 0;
 };
 
-ProcStats proc_stats(pid_t pid) {
-    ProcStats s;
-    std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
-    std::string text((std::istreambuf_iterator<char>(stat)), std::istreambuf_iterator<char>());
-    std::istringstream fields(text.substr(text.rfind(')') + 2));
-    std::string f;
-    long utime = 0;
-    long stime = 0;
-    for (int i = 3; i <= 15 && fields >> f; ++i) {
-        if (i == 14) {
-            utime = std::stol(f);
-        } else if (i == 15) {
-            stime = std::stol(f);
+/// CPU time of every thread of `pid`, from schedstat (nanoseconds; /proc/PID/stat counts in
+/// 10 ms ticks, too coarse for a daemon that uses a few ms per second).
+double cpu_seconds(pid_t pid) {
+    const std::filesystem::path tasks = "/proc/" + std::to_string(pid) + "/task";
+    std::error_code ec;
+    double total = 0;
+    for (const auto& task : std::filesystem::directory_iterator(tasks, ec)) {
+        std::ifstream in(task.path() / "schedstat");
+        unsigned long long on_cpu_ns = 0;
+        if (in >> on_cpu_ns) {
+            total += static_cast<double>(on_cpu_ns) * 1e-9;
         }
     }
-    s.cpu_s = static_cast<double>(utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
+    return total;
+}
+
+ProcStats proc_stats(pid_t pid) {
+    ProcStats s;
+    s.cpu_s = cpu_seconds(pid);
     std::ifstream status("/proc/" + std::to_string(pid) + "/status");
     std::string line;
     while (std::getline(status, line)) {
@@ -319,6 +333,14 @@ int main(int argc, char** argv) {
                    zstard,
                    "Path of the zstard binary (default: daemon/zstard, from the build dir)");
     app.add_option("--seconds", seconds, "Real-time seconds per scenario");
+    std::vector<unsigned> sensor_counts{1, 16};
+    std::vector<unsigned> client_counts{1, 100};
+    bool skip_cpu = false;
+    app.add_option("--sensors", sensor_counts, "Sensor counts to measure latency with")
+        ->check(CLI::Range(1, 16));
+    app.add_option("--clients", client_counts, "Client counts to measure latency with")
+        ->check(CLI::Range(1, 1000));
+    app.add_flag("--no-cpu", skip_cpu, "Skip the CPU and memory scenario");
     CLI11_PARSE(app, argc, argv);
     if (::access(zstard.c_str(), X_OK) != 0) {
         std::fprintf(
@@ -339,8 +361,8 @@ int main(int argc, char** argv) {
                 "p99 ms",
                 "max ms",
                 "missing");
-    for (const unsigned sensors : {1U, 16U}) {
-        for (const unsigned nclients : {1U, 100U}) {
+    for (const unsigned sensors : sensor_counts) {
+        for (const unsigned nclients : client_counts) {
             BenchStick stick(sensors, periods);
             const pid_t pid = spawn_daemon(zstard, stick.path(), socket);
             auto clients = std::make_unique<ClientGroup>(socket, nclients, sensors, periods);
@@ -378,7 +400,7 @@ int main(int argc, char** argv) {
         }
     }
     // CPU and memory at 1 sensor, 10 clients, over `seconds` of real-time streaming.
-    {
+    if (!skip_cpu) {
         BenchStick stick(1, periods);
         const pid_t pid = spawn_daemon(zstard, stick.path(), socket);
         auto clients = std::make_unique<ClientGroup>(socket, 10, 1, periods);

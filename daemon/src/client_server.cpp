@@ -4,7 +4,7 @@
 // neither their session (they hold a shared_ptr to it) nor the server (sessions hold a raw
 // pointer to the server that ~Impl clears; server-level handlers check a weak token).
 //
-// SIGPIPE: Asio sends on stream sockets with sendmsg(..., MSG_NOSIGNAL) on Linux
+// SIGPIPE: sessions send with sendmsg(..., MSG_NOSIGNAL), and so does Asio for the refusal line
 // (boost/asio/detail/impl/socket_ops.ipp, socket_ops::send), so writing to a client that has
 // gone away gives EPIPE, never the signal, even if the process does not ignore SIGPIPE.
 #include "client_server.hpp"
@@ -21,6 +21,7 @@
 
 #include <sys/socket.h>
 #include <sys/stat.h>
+#include <sys/uio.h>
 #include <sys/un.h>
 #include <unistd.h>
 
@@ -37,7 +38,7 @@ using Protocol = asio::local::stream_protocol;
 using Clock = std::chrono::steady_clock;
 
 /// Lines gathered into one write.
-constexpr std::size_t kMaxGather = 64;
+constexpr std::size_t kMaxGather = 128;
 /// How long a closing client gets to take its last lines (farewell, final ERROR).
 constexpr std::chrono::milliseconds kFlushTimeout{250};
 /// Pause before accepting again after an accept error (EMFILE...), so it does not spin.
@@ -110,6 +111,8 @@ struct ClientServer::Impl {
     void on_accept(const boost::system::error_code& ec, Protocol::socket socket);
     void refuse(Protocol::socket socket);
     void publish(const OutboundMessage& m) noexcept;
+    void schedule_flush(std::shared_ptr<Session> session);
+    void flush() noexcept;
     void reap();
     void unlink_socket() noexcept;
     [[nodiscard]] std::size_t live_clients() const noexcept;
@@ -124,9 +127,13 @@ struct ClientServer::Impl {
     std::string path;
     bool bound_here = false;  ///< we created the socket file (unlinked on stop)
     bool stopped = false;
-    bool in_publish = false;
+    bool iterating_sessions = false;  ///< sessions must not be reaped (erased) meanwhile
     std::uint64_t next_id = 1;
     std::vector<std::shared_ptr<Session>> sessions;
+    /// Sessions with lines queued since the last flush; one posted flush writes them all.
+    std::vector<std::shared_ptr<Session>> to_flush;
+    std::vector<std::shared_ptr<Session>> flushing;  ///< to_flush being written (keeps capacity)
+    bool flush_posted = false;
     ClientServerStats stats;
     LogLimiter refuse_log{std::chrono::seconds(1)};
     LogLimiter accept_log{std::chrono::seconds(1)};
@@ -231,16 +238,19 @@ public:
     }
 
     /// Starts the write once the current handler is done, so that everything it publishes (the
-    /// samples of all the frames one device read carried) leaves in one writev per client.
+    /// samples of all the frames one device read carried) leaves in one sendmsg per client.
     void schedule_write() {
         if (writing_ || write_scheduled_ || closed_) {
             return;
         }
         write_scheduled_ = true;
-        asio::post(socket_.get_executor(), [self = shared_from_this()] {
-            self->write_scheduled_ = false;
-            self->write();
-        });
+        server_->schedule_flush(shared_from_this());
+    }
+
+    /// The server's flush: writes what was queued since schedule_write().
+    void flush() {
+        write_scheduled_ = false;
+        write();
     }
 
     /// Queues the farewell line and closes once it is written (or after kFlushTimeout).
@@ -274,7 +284,7 @@ public:
                                    sent_,
                                    dropped_,
                                    bad_requests_);
-            if (!server_->in_publish) {
+            if (!server_->iterating_sessions) {
                 server_->reap();
             }
         }
@@ -449,43 +459,82 @@ private:
 
     void enqueue_reply(const proto::Message& m) { enqueue(encode_shared(m)); }
 
+    /// Sends what the queue holds, straight from the loop: one sendmsg gathers up to
+    /// kMaxGather lines (Asio's async_write would split them into 16-buffer calls and post a
+    /// completion for each). Only when the socket is full does it wait for POLLOUT.
     void write() {
-        if (writing_ || queue_.empty() || closed_) {
+        if (writing_ || closed_) {
             return;
         }
-        const std::size_t n = std::min(queue_.size(), kMaxGather);
-        buffers_.clear();
-        for (std::size_t i = 0; i < n; ++i) {
-            buffers_.emplace_back(queue_[i]->data(), queue_[i]->size());
+        const int fd = socket_.native_handle();
+        while (!queue_.empty()) {
+            std::array<iovec, kMaxGather> iov{};
+            const std::size_t n = std::min(queue_.size(), kMaxGather);
+            for (std::size_t i = 0; i < n; ++i) {
+                const std::string& line = *queue_[i];
+                const std::size_t skip = i == 0 ? front_written_ : 0;
+                // NOLINTNEXTLINE(cppcoreguidelines-pro-type-const-cast): iovec is not const
+                iov[i].iov_base = const_cast<char*>(line.data() + skip);
+                iov[i].iov_len = line.size() - skip;
+            }
+            msghdr msg{};
+            msg.msg_iov = iov.data();
+            msg.msg_iovlen = n;
+            // MSG_NOSIGNAL: a client that went away gives EPIPE, never SIGPIPE.
+            const ssize_t sent = ::sendmsg(fd, &msg, MSG_DONTWAIT | MSG_NOSIGNAL);
+            if (sent < 0) {
+                const int err = errno;
+                if (err == EINTR) {
+                    continue;
+                }
+                if (err == EAGAIN) {  // == EWOULDBLOCK on Linux
+                    wait_writable();
+                    return;
+                }
+                server_->logger->debug(
+                    "client {}: write: {}", id_, std::generic_category().message(err));
+                close_now();
+                return;
+            }
+            consume(static_cast<std::size_t>(sent));
         }
-        in_flight_ = n;
-        writing_ = true;
-        asio::async_write(socket_,
-                          buffers_,
-                          [self = shared_from_this()](const boost::system::error_code& ec,
-                                                      std::size_t) { self->on_write(ec); });
+        if (closing_) {
+            finish_close();
+        }
     }
 
-    void on_write(const boost::system::error_code& ec) {
-        writing_ = false;
-        if (closed_ || server_ == nullptr) {
-            return;
-        }
-        if (ec) {
-            server_->logger->debug("client {}: write: {}", id_, ec.message());
-            close_now();
-            return;
-        }
-        for (std::size_t i = 0; i < in_flight_; ++i) {
+    /// Drops the lines a send took whole, and remembers how far into the next one it got:
+    /// the rest of a line always goes out before anything else, so no client sees a cut line.
+    void consume(std::size_t bytes) {
+        while (bytes > 0 && !queue_.empty()) {
+            const std::size_t left = queue_.front()->size() - front_written_;
+            if (bytes < left) {
+                front_written_ += bytes;
+                return;
+            }
+            bytes -= left;
             queued_bytes_ -= queue_.front()->size();
             queue_.pop_front();
+            front_written_ = 0;
         }
-        in_flight_ = 0;
-        if (queue_.empty() && closing_) {
-            finish_close();
-            return;
-        }
-        write();
+    }
+
+    void wait_writable() {
+        writing_ = true;
+        socket_.async_wait(Protocol::socket::wait_write,
+                           [self = shared_from_this()](const boost::system::error_code& ec) {
+                               self->writing_ = false;
+                               if (self->closed_ || self->server_ == nullptr) {
+                                   return;
+                               }
+                               if (ec) {
+                                   self->server_->logger->debug(
+                                       "client {}: write: {}", self->id_, ec.message());
+                                   self->close_now();
+                                   return;
+                               }
+                               self->write();
+                           });
     }
 
     bool write_scheduled_ = false;
@@ -498,10 +547,9 @@ private:
     proto::LineDecoder decoder_{proto::kMaxRequestBytes};
     std::array<char, 4096> rx_{};
     std::deque<std::shared_ptr<const std::string>> queue_;  ///< not yet fully written
-    std::vector<asio::const_buffer> buffers_;               ///< the write in flight
-    std::size_t in_flight_ = 0;                             ///< lines of queue_ in that write
+    std::size_t front_written_ = 0;  ///< bytes of queue_.front() already sent
     std::size_t queued_bytes_ = 0;
-    bool writing_ = false;
+    bool writing_ = false;  ///< waiting for the socket to take more
     bool closing_ = false;  ///< no more reads or messages; closes when the queue is written
     bool closed_ = false;
     /// Device time of the last SAMPLE [0] / POSITION [1] sent, per sensor (rate limit).
@@ -653,7 +701,7 @@ void ClientServer::Impl::publish(const OutboundMessage& m) noexcept {
         return;
     }
     ++stats.messages_published;
-    in_publish = true;
+    iterating_sessions = true;
     try {
         for (auto& s : sessions) {
             s->offer(m);
@@ -662,7 +710,38 @@ void ClientServer::Impl::publish(const OutboundMessage& m) noexcept {
         // Only std::bad_alloc can get here; the device path must not unwind.
         logger->error("publish: {}", e.what());
     }
-    in_publish = false;
+    iterating_sessions = false;
+    reap();
+}
+
+void ClientServer::Impl::schedule_flush(std::shared_ptr<Session> session) {
+    to_flush.push_back(std::move(session));
+    if (flush_posted) {
+        return;
+    }
+    flush_posted = true;
+    asio::post(executor, [this, token = std::weak_ptr<int>(life)] {
+        if (!token.expired()) {
+            flush();
+        }
+    });
+}
+
+void ClientServer::Impl::flush() noexcept {
+    flush_posted = false;
+    flushing.swap(to_flush);
+    iterating_sessions = true;  // no reaping while iterating
+    for (auto& session : flushing) {
+        try {
+            session->flush();
+        } catch (const std::exception& e) {
+            // Only a failing log sink could throw here; it must not unwind io_context::run(),
+            // nor keep the other clients from their lines.
+            logger->error("flush: {}", e.what());
+        }
+    }
+    iterating_sessions = false;
+    flushing.clear();
     reap();
 }
 
@@ -732,11 +811,11 @@ void ClientServer::stop(const std::shared_ptr<const std::string>& farewell) {
     s.acceptor.close(ec);
     s.accept_timer.cancel();
     s.unlink_socket();
-    s.in_publish = true;  // no reaping while iterating
+    s.iterating_sessions = true;  // no reaping while iterating
     for (auto& session : s.sessions) {
         session->farewell(farewell);
     }
-    s.in_publish = false;
+    s.iterating_sessions = false;
     s.reap();
 }
 

@@ -494,6 +494,51 @@ TEST_F(ClientServerTest, NonReaderLosesSamplesBeforeBeingDisconnected) {
     EXPECT_EQ(stuck->bad_lines(), 0U);
 }
 
+// A client that pauses: the socket fills, sends go out in pieces that end mid-line, and the
+// rest of each line must go first when the client reads again, so it gets every stroke whole
+// and in order. Samples past the soft bound are dropped, and counted.
+TEST_F(ClientServerTest, PausedReaderGetsEveryLineWholeAndInOrder) {
+    options_.send_buffer_bytes = 4096;
+    start();
+    auto paused = connect(/*reading=*/false, /*receive_buffer=*/4096);
+    paused->send("?WATCH={\"enable\":true,\"samples\":true};\n");
+    ASSERT_TRUE(run([&] {
+        return server_->client_status().size() == 1 && server_->client_status()[0].sent >= 2;
+    }));
+    constexpr std::uint32_t kStrokes = 40;
+    std::size_t bytes = 0;
+    for (std::uint32_t n = 1; n <= kStrokes; ++n) {
+        const OutboundMessage stroke = stroke_msg(0, n, 60);
+        bytes += stroke.line->size();
+        server_->publish(stroke);
+        server_->publish(sample_msg(0, n / 120.0));
+    }
+    ASSERT_GT(bytes, 100U * 1024U);  // far more than both socket buffers hold
+    // Let the server write until the socket is full: a piece of some line is then in flight.
+    for (int i = 0; i < 20; ++i) {
+        io_.poll();
+    }
+    ASSERT_EQ(server_->client_status().size(), 1U);
+    EXPECT_GT(server_->client_status()[0].queued_bytes, 64U * 1024U);
+    paused->start_reading();
+    ASSERT_TRUE(run([&] { return paused->count("STROKE") == kStrokes; }));
+    sync({paused.get()});
+    EXPECT_EQ(paused->bad_lines(), 0U);
+    EXPECT_EQ(paused->pending_bytes(), 0U);
+    std::uint32_t expected = 1;
+    for (const auto& line : paused->lines()) {
+        if (line["class"] == "STROKE") {
+            EXPECT_EQ(line["stroke"], expected);
+            EXPECT_EQ(line["path"].size(), 60U);
+            ++expected;
+        }
+    }
+    const auto status = server_->client_status();
+    EXPECT_EQ(status[0].queued_bytes, 0U);
+    EXPECT_GT(status[0].dropped, 0U);
+    EXPECT_EQ(paused->count("SAMPLE") + status[0].dropped, kStrokes);
+}
+
 TEST_F(ClientServerTest, MalformedAndOversizedRequests) {
     options_.max_bad_requests = 4;
     start();
