@@ -51,6 +51,7 @@ SampleSource simulated_source(const sim::SimConfig& config,
         if (it == state->simulators.end()) {
             sim::SimConfig per_sensor = state->config;
             per_sensor.seed = state->config.seed + sensor;
+            per_sensor.truth_kept = 0;  // nothing reads it through a source; it would only grow
             it = state->simulators.emplace(sensor, sim::StrokeSimulator(per_sensor)).first;
         }
         const sim::SimSample s = it->second.next();

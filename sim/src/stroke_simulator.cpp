@@ -473,9 +473,15 @@ Cycle make_cycle(Engine& st, const SimConfig& config, const Cycle* prev) {
     return c;
 }
 
-void publish(Cycle& cycle, std::vector<TruthStroke>& strokes) {
+void publish(Cycle& cycle, const SimConfig& config, std::vector<TruthStroke>& strokes) {
     if (cycle.has_stroke && !cycle.published) {
         cycle.published = true;
+        if (config.truth_kept && strokes.size() >= *config.truth_kept) {
+            if (*config.truth_kept == 0) {
+                return;
+            }
+            strokes.erase(strokes.begin());  // the bound is small: a short move, no reallocation
+        }
         strokes.push_back(cycle.truth);
     }
 }
@@ -483,7 +489,7 @@ void publish(Cycle& cycle, std::vector<TruthStroke>& strokes) {
 /// Moves the current cycle forward until it contains t (t never goes back).
 void advance_to(Engine& st, const SimConfig& config, std::vector<TruthStroke>& strokes, double t) {
     while (t >= st.cycle.end_s) {
-        publish(st.cycle, strokes);
+        publish(st.cycle, config, strokes);
         Cycle next = make_cycle(st, config, &st.cycle);
         st.cycle = std::move(next);
     }
@@ -686,7 +692,7 @@ SimSample StrokeSimulator::next() noexcept {
     }
     advance_to(st, config_, strokes_, t);
     if (t >= st.cycle.onset_s) {
-        publish(st.cycle, strokes_);
+        publish(st.cycle, config_, strokes_);
     }
 
     SimSample sample;

@@ -151,6 +151,34 @@ TEST(StrokeSimulatorTest, SameSeedGivesIdenticalSamples) {
     }
 }
 
+// A bounded truth list keeps the newest strokes and changes nothing in the samples.
+TEST(StrokeSimulatorTest, TruthKeptBoundsTheListNotTheSamples) {
+    SimConfig all;
+    all.seed = 7;
+    SimConfig last3 = all;
+    last3.truth_kept = 3;
+    SimConfig none = all;
+    none.truth_kept = 0;
+    StrokeSimulator a(all);
+    StrokeSimulator b(last3);
+    StrokeSimulator c(none);
+    const auto sa = run(a, 20000);
+    const auto sb = run(b, 20000);
+    const auto sc = run(c, 20000);
+    for (std::size_t i = 0; i < sa.size(); ++i) {
+        ASSERT_TRUE(same(sa[i], sb[i])) << "sample " << i;
+        ASSERT_TRUE(same(sa[i], sc[i])) << "sample " << i;
+    }
+    ASSERT_GT(a.strokes().size(), 5U);
+    ASSERT_EQ(b.strokes().size(), 3U);
+    EXPECT_TRUE(c.strokes().empty());
+    const std::size_t offset = a.strokes().size() - 3;
+    for (std::size_t i = 0; i < 3; ++i) {
+        EXPECT_EQ(b.strokes()[i].motion_start_s, a.strokes()[offset + i].motion_start_s);
+        EXPECT_EQ(b.strokes()[i].displacement_m, a.strokes()[offset + i].displacement_m);
+    }
+}
+
 TEST(StrokeSimulatorTest, DifferentSeedsGiveDifferentSamples) {
     SimConfig config;
     config.seed = 1;

@@ -13,8 +13,10 @@
 namespace zstar::fake {
 
 /// One zstar::sim::StrokeSimulator per sensor, created on first use with seed `config.seed +
-/// sensor`. With `sample_limit`, each sensor's stream ends after that many samples. Copies of the
-/// returned function share the simulators (the stream continues, it does not restart).
+/// sensor`, keeping no ground truth (it cannot be read through the source, and would grow for as
+/// long as the source runs). With `sample_limit`, each sensor's stream ends after that many
+/// samples. Copies of the returned function share the simulators (the stream continues, it does
+/// not restart).
 SampleSource simulated_source(const sim::SimConfig& config,
                               std::optional<std::uint64_t> sample_limit = std::nullopt);
 

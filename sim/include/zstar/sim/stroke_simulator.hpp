@@ -3,6 +3,7 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -61,6 +62,9 @@ struct SimConfig {
     std::optional<std::uint64_t> max_strokes;
     /// Holds roll, pitch, yaw (degrees) fixed: no initial tilt draw, rotation or drift.
     std::optional<std::array<double, 3>> fixed_attitude_deg;
+    /// strokes() keeps the truth of only the last N strokes (0: none). Unset: all of them, which
+    /// grows without end in a simulator that runs for days (about 3.5 MB a day).
+    std::optional<std::size_t> truth_kept;
 
     double button_lag_mean_max_s = 0.10;  ///< per-subject press/release mean ~ U(-max, max)
     double conversion_rate_hz = 125.0;    ///< sensor output data rate, held between conversions
@@ -118,7 +122,8 @@ public:
     /// a stroke's truth is appended.
     SimSample next() noexcept;
 
-    /// Strokes whose motion has started so far (the last one may still be in progress).
+    /// Strokes whose motion has started so far (the last one may still be in progress); only
+    /// the last SimConfig::truth_kept of them when that is set.
     [[nodiscard]] const std::vector<TruthStroke>& strokes() const noexcept { return strokes_; }
     [[nodiscard]] std::uint64_t samples_emitted() const noexcept { return index_; }
     [[nodiscard]] const SimConfig& config() const noexcept { return config_; }
