@@ -6,6 +6,8 @@
 #                    `zstarctl watch` for 20 s (DURATION=seconds to change)
 #   ./run.sh test    the whole test suite (unit, integration, replay, USB discovery, fuzz smoke)
 #   ./run.sh asan    the suite again under AddressSanitizer + UndefinedBehaviorSanitizer
+#   ./run.sh tsan    the suite again under ThreadSanitizer (the tests' fake sticks, clients and
+#                    child processes run beside the daemon's loop)
 #   ./run.sh build   dependencies and build only
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -81,12 +83,18 @@ case "${1:-}" in
         ASAN_OPTIONS=halt_on_error=1:detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
             ctest --test-dir "$BUILD_DIR-asan" --output-on-failure -j "$JOBS" -LE fuzz
         ;;
+    tsan)
+        deps
+        configure_build "$BUILD_DIR-tsan" -DZSTAR_SANITIZE=thread
+        TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
+            ctest --test-dir "$BUILD_DIR-tsan" --output-on-failure -j "$JOBS" -LE fuzz
+        ;;
     build)
         deps
         configure_build "$BUILD_DIR" -DZSTAR_WERROR=ON
         ;;
     *)
-        sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'
+        sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'
         exit 2
         ;;
 esac

@@ -122,6 +122,9 @@ if(ZSTAR_WITH_LIBUSB)
     if(ZSTAR_SANITIZE MATCHES "address")
       # umockdev's LD_PRELOAD library comes before the ASan runtime; that order is harmless here.
       set_tests_properties(zstar_usb_tests PROPERTIES ENVIRONMENT "ASAN_OPTIONS=verify_asan_link_order=0:halt_on_error=1")
+    elseif(ZSTAR_SANITIZE MATCHES "thread")
+      set_tests_properties(zstar_usb_tests PROPERTIES ENVIRONMENT
+        "TSAN_OPTIONS=halt_on_error=1:suppressions=${CMAKE_CURRENT_SOURCE_DIR}/tsan-umockdev.supp")
     endif()
   else()
     message(WARNING "umockdev not found: USB discovery tests are not built (apt-get install umockdev libumockdev-dev)")

@@ -233,11 +233,21 @@ TEST_F(ZstardProcessTest, DrivenByTheIndependentFakeStick) {
     ASSERT_TRUE(connection->connected()) << slurp(log_);
     test::SocketClient& client = *connection;
     client.send(R"(?WATCH={"enable":true,"path":false};)");
-    Process fake({python, zfake, "--link", link, "--raw", raw}, dir_.file("zfake.log"));
+    const std::string fake_log = dir_.file("zfake.log");
+    // zfake.py replays as fast as it can and closes the pty tail_s after its last write, which
+    // discards what the daemon has not read yet: a slow (sanitizer, loaded) daemon would lose
+    // the last strokes. Keep the pty open until the test is done.
+    Process fake({python, zfake, "--link", link, "--raw", raw, "--tail-s", "120"}, fake_log);
     int strokes = 0;
     while (strokes < 25) {
         auto line = client.read_class("STROKE", 20s);
-        ASSERT_TRUE(line.has_value()) << strokes << " strokes\n" << slurp(log_);
+        if (!line) {
+            client.send("?STATUS;");
+            const auto status = client.read_class("STATUS", 2s);
+            FAIL() << strokes << " strokes\n"
+                   << slurp(log_) << "zfake.py:\n"
+                   << slurp(fake_log) << "STATUS: " << status.value_or("(none)");
+        }
         const auto j = json::parse(*line);
         EXPECT_FALSE(j.contains("path"));
         EXPECT_NEAR(j["distance"].get<double>(), 0.03, 0.012);  // replica strokes are ~3 cm
