@@ -50,11 +50,14 @@ configure_build() {
 }
 
 fuzz_smoke() {
-    # The frame parser and the request parser under libFuzzer (clang): seed corpus, then a short run.
-    # Only the fuzz targets are built with clang; the rest of the tree is tested by the gcc build.
+    # The frame, request and configuration parsers under libFuzzer (clang): seed corpus, then a
+    # short run.
+    # Only the fuzz targets (and the libraries the config target links) are built with clang; the
+    # rest of the tree is tested by the gcc build.
     CXX=clang++ cmake -S . -B "$BUILD_DIR-fuzz" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
         -DZSTAR_FUZZ=ON -DZSTAR_BUILD_TESTS=ON >/dev/null
-    cmake --build "$BUILD_DIR-fuzz" -j "$JOBS" --target zstar_framer_fuzz zstar_requests_fuzz
+    cmake --build "$BUILD_DIR-fuzz" -j "$JOBS" --target zstar_framer_fuzz zstar_requests_fuzz \
+        zstar_config_fuzz
     ctest --test-dir "$BUILD_DIR-fuzz" -L fuzz --output-on-failure
 }
 

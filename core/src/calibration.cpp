@@ -6,7 +6,9 @@
 #include <array>
 #include <charconv>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <memory>
@@ -336,6 +338,18 @@ void save_calibration(const SensorCalibration& calibration, const std::string& p
 }
 
 SensorCalibration load_calibration(const std::string& path) {
+    // A calibration file is a few lines; a device node, FIFO or huge file named by mistake must
+    // give an error, not a read that never ends.
+    constexpr std::uintmax_t kMaxBytes = 64 * 1024;
+    std::error_code ec;
+    const auto status = std::filesystem::status(path, ec);
+    if (!ec && std::filesystem::exists(status) && !std::filesystem::is_regular_file(status)) {
+        throw std::runtime_error(path + ": not a regular file");
+    }
+    if (const auto size = std::filesystem::file_size(path, ec); !ec && size > kMaxBytes) {
+        throw std::runtime_error(path + ": " + std::to_string(size) +
+                                 " bytes, too large for a calibration file (at most 64 KiB)");
+    }
     std::ifstream in(path);
     if (!in) {
         throw std::runtime_error(path + ": cannot open for reading");

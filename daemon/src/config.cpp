@@ -5,7 +5,9 @@
 #include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <initializer_list>
@@ -214,6 +216,18 @@ ConfigFile ConfigFile::parse(const std::string& text, const std::string& path) {
 }
 
 ConfigFile ConfigFile::load(const std::string& path) {
+    // A configuration is a few KiB; a device node, FIFO or huge file named by mistake must give
+    // an error, not a read that never ends.
+    constexpr std::uintmax_t kMaxBytes = 1024 * 1024;
+    std::error_code ec;
+    const auto status = std::filesystem::status(path, ec);
+    if (!ec && std::filesystem::exists(status) && !std::filesystem::is_regular_file(status)) {
+        throw ConfigError(path + ": not a regular file");
+    }
+    if (const auto size = std::filesystem::file_size(path, ec); !ec && size > kMaxBytes) {
+        throw ConfigError(path + ": " + std::to_string(size) +
+                          " bytes, too large for a configuration file (at most 1 MiB)");
+    }
     std::ifstream in(path);
     if (!in) {
         throw ConfigError(path + ": cannot open configuration file");
@@ -270,8 +284,10 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
         {"pipeline.history_samples",
          [&](const std::string& key, const ConfigFile::Entry& e) {
              const long v = to_long(file, key, e);
-             if (v < 256 || v > 1 << 20) {
-                 fail(file, &e, key, "must be between 256 and 1048576");
+             // Up to 224 bytes per sample and sensor (ring, stroke record, solver scratch): the
+             // cap keeps 16 sensors within the unit's MemoryMax even at the worst.
+             if (v < 256 || v > 1 << 16) {
+                 fail(file, &e, key, "must be between 256 and 65536");
              }
              c.history_samples = static_cast<std::size_t>(v);
          }},

@@ -62,3 +62,35 @@ add_test(NAME zstar_requests_fuzz_bounded
           ${_zstar_requests_work} ${_zstar_requests_corpus})
 set_tests_properties(zstar_requests_fuzz_corpus PROPERTIES LABELS fuzz TIMEOUT 120)
 set_tests_properties(zstar_requests_fuzz_bounded PROPERTIES LABELS fuzz TIMEOUT 300)
+
+# libFuzzer target for configuration files (ConfigFile::parse and every key's validation);
+# config.cpp is compiled in for coverage, the libraries it reaches (core for calibration files
+# and the pipeline check, the headers of the rest) are linked as they are.
+add_executable(zstar_config_fuzz
+  config_fuzz.cpp
+  ${PROJECT_SOURCE_DIR}/daemon/src/config.cpp
+)
+target_include_directories(zstar_config_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/daemon/src)
+target_link_libraries(zstar_config_fuzz PRIVATE zstar::core zstar::driver zstar::proto zstar::fake
+                      spdlog::spdlog)
+target_compile_options(zstar_config_fuzz PRIVATE ${_zstar_fuzz_flags})
+target_link_options(zstar_config_fuzz PRIVATE ${_zstar_fuzz_flags})
+zstar_target_warnings(zstar_config_fuzz)
+
+set(_zstar_config_corpus ${CMAKE_CURRENT_SOURCE_DIR}/corpus_config)
+set(_zstar_config_work ${CMAKE_CURRENT_BINARY_DIR}/corpus-config-work)
+file(MAKE_DIRECTORY ${_zstar_config_work})
+add_test(NAME zstar_config_fuzz_corpus
+  COMMAND zstar_config_fuzz -runs=0 -timeout=1 -rss_limit_mb=256
+          -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/ ${_zstar_config_corpus})
+add_test(NAME zstar_config_fuzz_bounded
+  COMMAND zstar_config_fuzz -max_total_time=${ZSTAR_FUZZ_SECONDS} -timeout=1 -rss_limit_mb=256
+          -max_len=4096 -dict=${CMAKE_CURRENT_SOURCE_DIR}/config.dict
+          -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/
+          ${_zstar_config_work} ${_zstar_config_corpus})
+# Each input builds and frees a few KiB of configuration objects; ASan's default 256 MiB
+# quarantine of freed memory would alone reach the RSS limit, so it is kept small here.
+set_tests_properties(zstar_config_fuzz_corpus zstar_config_fuzz_bounded PROPERTIES
+  ENVIRONMENT "ASAN_OPTIONS=quarantine_size_mb=32")
+set_tests_properties(zstar_config_fuzz_corpus PROPERTIES LABELS fuzz TIMEOUT 120)
+set_tests_properties(zstar_config_fuzz_bounded PROPERTIES LABELS fuzz TIMEOUT 300)

@@ -333,6 +333,31 @@ TEST_F(CalibrationFileTest, MalformedFilesThrowNamingTheLine) {
     }
 }
 
+// A device node or an oversized file named by mistake is refused before any read, so loading
+// can neither block nor fill memory.
+TEST_F(CalibrationFileTest, DeviceNodesAndHugeFilesAreRefused) {
+    for (const char* node : {"/dev/zero", "/dev/null"}) {
+        try {
+            static_cast<void>(load_calibration(node));
+            FAIL() << node << ": no exception";
+        } catch (const std::runtime_error& e) {
+            EXPECT_NE(std::string(e.what()).find("not a regular file"), std::string::npos)
+                << e.what();
+        }
+    }
+    const std::string huge = (dir_ / "huge.cal").string();
+    {
+        std::ofstream out(huge);
+        out << "bias = 0 0 0\n" << std::string(70 * 1024, '#') << "\n";
+    }
+    try {
+        static_cast<void>(load_calibration(huge));
+        FAIL() << "no exception";
+    } catch (const std::runtime_error& e) {
+        EXPECT_NE(std::string(e.what()).find("too large"), std::string::npos) << e.what();
+    }
+}
+
 TEST_F(CalibrationFileTest, MissingFilesThrowNamingTheFile) {
     const std::string missing = (dir_ / "nope.cal").string();
     try {

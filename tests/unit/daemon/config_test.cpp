@@ -58,10 +58,33 @@ TEST(ConfigTest, ErrorsNameTheFileLineAndKey) {
     expect_error("[pipeline]\npost_rest_s = soon\n", "is not a number");
     expect_error("[default]\nscale_trim = maybe\n", "not a boolean");
     expect_error("[pipeline]\nmax_stroke_s = 59\nhistory_samples = 300\n", "history_samples");
+    expect_error("[pipeline]\nhistory_samples = 1048576\n", "must be between 256 and 65536");
     EXPECT_THROW(ConfigFile::parse("[pipeline\n", "x"), ConfigError);
     EXPECT_THROW(ConfigFile::parse("novalue\n", "x"), ConfigError);
     EXPECT_THROW(ConfigFile::parse("a=1\na=2\n", "x"), ConfigError);
     EXPECT_THROW(ConfigFile::load("/nonexistent/zstard.conf"), ConfigError);
+}
+
+// A device node or an oversized file named by mistake is refused before any read, so loading
+// can neither block nor fill memory.
+TEST(ConfigTest, DeviceNodesAndHugeFilesAreRefused) {
+    const auto message = [](const std::string& path) {
+        try {
+            static_cast<void>(ConfigFile::load(path));
+        } catch (const ConfigError& e) {
+            return std::string(e.what());
+        }
+        return std::string("(no error)");
+    };
+    EXPECT_NE(message("/dev/zero").find("/dev/zero: not a regular file"), std::string::npos);
+    test::TempDir dir;
+    const std::string huge = dir.file("huge.conf");
+    {
+        std::ofstream out(huge);
+        out << "[daemon]\n" << std::string(1100 * 1024, '#') << "\n";
+    }
+    EXPECT_NE(message(huge).find("too large for a configuration file"), std::string::npos)
+        << message(huge);
 }
 
 TEST(ConfigTest, LoadsCalibrationFiles) {
