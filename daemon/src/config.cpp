@@ -284,8 +284,10 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
         {"pipeline.history_samples",
          [&](const std::string& key, const ConfigFile::Entry& e) {
              const long v = to_long(file, key, e);
-             // Up to 224 bytes per sample and sensor (ring, stroke record, solver scratch): the
-             // cap keeps 16 sensors within the unit's MemoryMax even at the worst.
+             // Memory per sensor: the ring, 64 bytes a sample, fills over time; the stroke record
+             // and solver scratch (160 more) are touched only as far as the longest stroke
+             // window. At 65536 and 120 Hz, 16 sensors hold about 90 MiB at most, under the
+             // unit's MemoryMax=128M.
              if (v < 256 || v > 1 << 16) {
                  fail(file, &e, key, "must be between 256 and 65536");
              }
