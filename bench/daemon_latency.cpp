@@ -9,7 +9,6 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -216,6 +215,8 @@ private:
                 stamps[i] = now_s();
                 if (n > 0) {
                     c.buffer.append(chunk.data(), static_cast<std::size_t>(n));
+                } else if (n == 0) {
+                    ::epoll_ctl(ep, EPOLL_CTL_DEL, c.fd, nullptr);  // closed: stop watching
                 }
             }
             for (int r = 0; r < k; ++r) {
@@ -339,7 +340,7 @@ int main(int argc, char** argv) {
     app.add_option("--sensors", sensor_counts, "Sensor counts to measure latency with")
         ->check(CLI::Range(1, 16));
     app.add_option("--clients", client_counts, "Client counts to measure latency with")
-        ->check(CLI::Range(1, 1000));
+        ->check(CLI::Range(1, 256));  // zstard's default client limit
     app.add_flag("--no-cpu", skip_cpu, "Skip the CPU and memory scenario");
     CLI11_PARSE(app, argc, argv);
     if (::access(zstard.c_str(), X_OK) != 0) {
