@@ -1,13 +1,19 @@
-// The zstard binary: flags, configuration errors, --simulate end to end, SIGTERM, socket
-// activation through systemd-socket-activate, socket permissions, and ../shared/sim/zfake.py.
+// The zstard binary: flags, configuration errors, --simulate end to end, SIGTERM, sd_notify
+// (READY, WATCHDOG, STOPPING), socket activation through systemd-socket-activate, socket
+// permissions, and ../shared/sim/zfake.py.
+#include <algorithm>
+#include <array>
 #include <csignal>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 
 #include <fcntl.h>
+#include <poll.h>
 #include <spawn.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
+#include <sys/un.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -29,7 +35,10 @@ using nlohmann::json;
 /// A child process; SIGTERM then SIGKILL on destruction if still running.
 class Process {
 public:
-    explicit Process(std::vector<std::string> argv, const std::string& output = "/dev/null") {
+    /// `extra_env` ("NAME=value") is added to this process's environment for the child.
+    explicit Process(std::vector<std::string> argv,
+                     const std::string& output = "/dev/null",
+                     std::vector<std::string> extra_env = {}) {
         posix_spawn_file_actions_t actions;
         posix_spawn_file_actions_init(&actions);
         posix_spawn_file_actions_addopen(
@@ -40,7 +49,15 @@ public:
             args.push_back(a.data());
         }
         args.push_back(nullptr);
-        if (::posix_spawnp(&pid_, args[0], &actions, nullptr, args.data(), environ) != 0) {
+        std::vector<char*> env;
+        for (char** e = environ; *e != nullptr; ++e) {
+            env.push_back(*e);
+        }
+        for (auto& e : extra_env) {
+            env.push_back(e.data());
+        }
+        env.push_back(nullptr);
+        if (::posix_spawnp(&pid_, args[0], &actions, nullptr, args.data(), env.data()) != 0) {
             pid_ = -1;
         }
         posix_spawn_file_actions_destroy(&actions);
@@ -159,6 +176,98 @@ TEST_F(ZstardProcessTest, SimulatesStrokesAndStopsGracefullyOnSigterm) {
     }
     EXPECT_TRUE(told);
     EXPECT_FALSE(std::filesystem::exists(socket_)) << "socket left behind";
+}
+
+/// A datagram socket standing in for systemd's NOTIFY_SOCKET; collects sd_notify messages.
+class NotifyListener {
+public:
+    explicit NotifyListener(const std::string& path)
+        : fd_(::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0)) {
+        sockaddr_un addr{};
+        addr.sun_family = AF_UNIX;
+        path.copy(addr.sun_path, sizeof(addr.sun_path) - 1);
+        // NOLINTNEXTLINE(cppcoreguidelines-pro-type-reinterpret-cast): the sockets API
+        bound_ = ::bind(fd_, reinterpret_cast<const sockaddr*>(&addr), sizeof(addr)) == 0;
+    }
+    ~NotifyListener() { ::close(fd_); }
+    NotifyListener(const NotifyListener&) = delete;
+    NotifyListener& operator=(const NotifyListener&) = delete;
+    [[nodiscard]] bool bound() const { return bound_; }
+    /// The next message within `timeout`, or nothing.
+    std::optional<std::string> receive(std::chrono::milliseconds timeout) {
+        pollfd p{fd_, POLLIN, 0};
+        if (::poll(&p, 1, static_cast<int>(timeout.count())) <= 0) {
+            return std::nullopt;
+        }
+        std::array<char, 4096> buf{};
+        const ssize_t n = ::recv(fd_, buf.data(), buf.size(), 0);
+        return n > 0 ? std::optional<std::string>(std::string(buf.data(), std::size_t(n)))
+                     : std::nullopt;
+    }
+    /// Every message that arrives within the next `window`.
+    std::vector<std::string> collect(std::chrono::milliseconds window) {
+        std::vector<std::string> out;
+        const auto until = std::chrono::steady_clock::now() + window;
+        for (auto now = std::chrono::steady_clock::now(); now < until;
+             now = std::chrono::steady_clock::now()) {
+            const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(until - now);
+            if (auto m = receive(std::max(left, std::chrono::milliseconds(1)))) {
+                out.push_back(*m);
+            }
+        }
+        return out;
+    }
+
+private:
+    int fd_;
+    bool bound_ = false;
+};
+
+std::size_t count_pings(const std::vector<std::string>& messages) {
+    return static_cast<std::size_t>(std::count(messages.begin(), messages.end(), "WATCHDOG=1"));
+}
+
+// Type=notify as systemd sees it: READY=1 within 1 s of exec although no receiver is present
+// (RELIABILITY D5), STATUS updates, WATCHDOG=1 at half of WATCHDOG_USEC while the loop runs and
+// none while the process is stopped (R1), STOPPING=1 on SIGTERM and a clean exit (R3).
+TEST_F(ZstardProcessTest, NotifiesReadyWatchdogAndStoppingLikeSystemdExpects) {
+    NotifyListener notify(dir_.file("notify.sock"));
+    ASSERT_TRUE(notify.bound());
+    const auto exec_time = std::chrono::steady_clock::now();
+    Process daemon({ZSTARD_EXE, "--device", dir_.file("no-receiver"), "--socket", socket_},
+                   log_,
+                   {"NOTIFY_SOCKET=" + dir_.file("notify.sock"), "WATCHDOG_USEC=400000"});
+    ASSERT_TRUE(daemon.started());
+    std::optional<std::string> ready;
+    while (auto m = notify.receive(2s)) {
+        if (m->find("READY=1") != std::string::npos) {
+            ready = m;
+            break;
+        }
+    }
+    ASSERT_TRUE(ready.has_value()) << slurp(log_);
+    EXPECT_LT(std::chrono::steady_clock::now() - exec_time, 1s);
+    EXPECT_NE(ready->find("STATUS="), std::string::npos) << *ready;
+    // Pings every 200 ms while the loop runs (the receiver is absent: nothing to stall on).
+    const auto running = notify.collect(1200ms);
+    EXPECT_GE(count_pings(running), 4U);
+    EXPECT_LE(count_pings(running), 8U);
+    // A stopped process pings no more: systemd would restart it after WatchdogSec.
+    daemon.signal(SIGSTOP);
+    static_cast<void>(notify.collect(50ms));  // a ping that was already in flight
+    EXPECT_EQ(count_pings(notify.collect(700ms)), 0U);
+    daemon.signal(SIGCONT);
+    EXPECT_GE(count_pings(notify.collect(400ms)), 1U);
+    daemon.signal(SIGTERM);
+    std::optional<std::string> stopping;
+    while (auto m = notify.receive(2s)) {
+        if (m->find("STOPPING=1") != std::string::npos) {
+            stopping = m;
+            break;
+        }
+    }
+    EXPECT_TRUE(stopping.has_value());
+    EXPECT_EQ(daemon.wait(2s), 0) << slurp(log_);
 }
 
 TEST_F(ZstardProcessTest, SocketActivation) {
