@@ -15,17 +15,12 @@
 #include "config.hpp"
 #include "service.hpp"
 
+#include "fuzz_check.hpp"
+
 namespace zstar::daemon {
 namespace {
 
-void check(bool ok, const char* what) {
-    if (!ok) {
-        std::fputs("config_fuzz invariant violated: ", stderr);
-        std::fputs(what, stderr);
-        std::fputs("\n", stderr);
-        std::abort();
-    }
-}
+using fuzz::check;
 
 void run(std::string_view input) {
     // Calibration keys name files that are read. Kernel files can block or never end (/dev/zero

@@ -19,18 +19,12 @@
 #include "zstar/driver/framer.hpp"
 #include "zstar/driver/timestamp.hpp"
 
+#include "fuzz_check.hpp"
+
 namespace zstar::driver {
 namespace {
 
-/// Aborts with a message libFuzzer shows next to the crash input.
-void check(bool ok, const char* what) {
-    if (!ok) {
-        std::fputs("framer_fuzz invariant violated: ", stderr);
-        std::fputs(what, stderr);
-        std::fputs("\n", stderr);
-        std::abort();
-    }
-}
+using fuzz::check;
 
 bool same(const BurstSample& a, const BurstSample& b) {
     return a.counts == b.counts && a.data_status == b.data_status;

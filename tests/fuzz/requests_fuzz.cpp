@@ -17,17 +17,12 @@
 
 #include "zstar/proto/requests.hpp"
 
+#include "fuzz_check.hpp"
+
 namespace zstar::proto {
 namespace {
 
-void check(bool ok, const char* what) {
-    if (!ok) {
-        std::fputs("requests_fuzz invariant violated: ", stderr);
-        std::fputs(what, stderr);
-        std::fputs("\n", stderr);
-        std::abort();
-    }
-}
+using fuzz::check;
 
 void check_request(const std::string& line) {
     const Request r = parse_request(line);
