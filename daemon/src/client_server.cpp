@@ -224,8 +224,8 @@ public:
 
     /// Queues a whole line, or disconnects if it would take the queue past the hard cap.
     void enqueue(const std::shared_ptr<const std::string>& line) {
-        if (closed_) {
-            return;
+        if (closed_ || line->empty()) {
+            return;  // an empty line would give write() a send of 0 bytes that never ends
         }
         if (queued_bytes_ + line->size() > server_->options.max_queue_bytes) {
             overflow(line->size());
@@ -258,7 +258,8 @@ public:
         if (closed_) {
             return;
         }
-        if (line && queued_bytes_ + line->size() <= server_->options.max_queue_bytes) {
+        if (line && !line->empty() &&
+            queued_bytes_ + line->size() <= server_->options.max_queue_bytes) {
             queued_bytes_ += line->size();
             queue_.push_back(line);
             write();
