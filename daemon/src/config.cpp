@@ -14,6 +14,8 @@
 #include <sstream>
 #include <string_view>
 #include <type_traits>
+#include <utility>
+#include <vector>
 
 #include "service.hpp"
 
@@ -72,25 +74,6 @@ bool to_bool(const ConfigFile& f, const std::string& key, const ConfigFile::Entr
     fail(f, &e, key, "'" + e.value + "' is not a boolean (true/false)");
 }
 
-core::IntegratorKind to_integrator(const ConfigFile& f,
-                                   const std::string& key,
-                                   const ConfigFile::Entry& e) {
-    if (e.value == "running_sum") {
-        return core::IntegratorKind::RunningSum;
-    }
-    if (e.value == "trapezoid") {
-        return core::IntegratorKind::Trapezoid;
-    }
-    if (e.value == "simpson13") {
-        return core::IntegratorKind::Simpson13;
-    }
-    if (e.value == "simpson38") {
-        return core::IntegratorKind::Simpson38;
-    }
-    fail(
-        f, &e, key, "'" + e.value + "' is not one of running_sum, trapezoid, simpson13, simpson38");
-}
-
 using Setter = std::function<void(const std::string&, const ConfigFile::Entry&)>;
 
 /// Setters for one kind of value each; the range check names the key and the limits.
@@ -107,31 +90,65 @@ Setter real_setter(const ConfigFile& file, double& field, double min, double max
     };
 }
 
+/// An integer key within [min, max]; the message names the key, the limits and their unit.
+long to_long_in(const ConfigFile& f,
+                const std::string& key,
+                const ConfigFile::Entry& e,
+                long min,
+                long max,
+                const std::string& unit = "") {
+    const long v = to_long(f, key, e);
+    if (v < min || v > max) {
+        fail(f, &e, key, "must be between " + std::to_string(min) + " and " + std::to_string(max) +
+                             unit);
+    }
+    return v;
+}
+
 template <typename Int>
 Setter integer_setter(const ConfigFile& file, Int& field, long min, long max) {
     return [&file, &field, min, max](const std::string& key, const ConfigFile::Entry& e) {
-        const long v = to_long(file, key, e);
-        if (v < min || v > max) {
-            fail(file,
-                 &e,
-                 key,
-                 "must be between " + std::to_string(min) + " and " + std::to_string(max));
-        }
-        field = static_cast<Int>(v);
+        field = static_cast<Int>(to_long_in(file, key, e, min, max));
     };
 }
 
 Setter millis_setter(const ConfigFile& file, std::chrono::milliseconds& field, long min, long max) {
     return [&file, &field, min, max](const std::string& key, const ConfigFile::Entry& e) {
-        const long v = to_long(file, key, e);
-        if (v < min || v > max) {
-            fail(file,
-                 &e,
-                 key,
-                 "must be between " + std::to_string(min) + " and " + std::to_string(max) + " ms");
-        }
-        field = std::chrono::milliseconds(v);
+        field = std::chrono::milliseconds(to_long_in(file, key, e, min, max, " ms"));
     };
+}
+
+/// A key naming one of `choices`; otherwise "'x' is not a or b" / "is not one of a, b, c".
+template <typename Enum>
+Setter choice_setter(const ConfigFile& file,
+                     Enum& field,
+                     std::vector<std::pair<std::string, Enum>> choices) {
+    return [&file, &field, choices = std::move(choices)](const std::string& key,
+                                                         const ConfigFile::Entry& e) {
+        for (const auto& [name, value] : choices) {
+            if (e.value == name) {
+                field = value;
+                return;
+            }
+        }
+        std::string names = choices.size() == 2 ? "" : "one of ";
+        for (std::size_t i = 0; i < choices.size(); ++i) {
+            if (i > 0) {
+                names += choices.size() == 2 ? " or " : ", ";
+            }
+            names += choices[i].first;
+        }
+        fail(file, &e, key, "'" + e.value + "' is not " + names);
+    };
+}
+
+Setter integrator_setter(const ConfigFile& file, core::IntegratorKind& field) {
+    return choice_setter(file,
+                         field,
+                         {{"running_sum", core::IntegratorKind::RunningSum},
+                          {"trapezoid", core::IntegratorKind::Trapezoid},
+                          {"simpson13", core::IntegratorKind::Simpson13},
+                          {"simpson38", core::IntegratorKind::Simpson38}});
 }
 
 Setter bool_setter(const ConfigFile& file, bool& field) {
@@ -250,15 +267,8 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
     auto& d = c.default_method;
     const std::map<std::string, Setter> setters = {
         {"pipeline.method",
-         [&](const std::string& key, const ConfigFile::Entry& e) {
-             if (e.value == "default") {
-                 c.method = core::Method::Default;
-             } else if (e.value == "thesis") {
-                 c.method = core::Method::Thesis;
-             } else {
-                 fail(file, &e, key, "'" + e.value + "' is not default or thesis");
-             }
-         }},
+         choice_setter(
+             file, c.method, {{"default", core::Method::Default}, {"thesis", core::Method::Thesis}})},
         {"pipeline.sample_rate_hz", number(c.sample_rate_hz, 1, 10000)},
         {"pipeline.counts_per_g", number(c.counts_per_g, 1, 1e6)},
         {"pipeline.button",
@@ -269,29 +279,18 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
              }
              c.button_mask = static_cast<std::uint8_t>(1U << (b - 1));
          }},
-        {"pipeline.debounce_samples",
-         [&](const std::string& key, const ConfigFile::Entry& e) {
-             const long v = to_long(file, key, e);
-             if (v < 0 || v > 120) {
-                 fail(file, &e, key, "must be between 0 and 120");
-             }
-             c.debounce_samples = static_cast<unsigned>(v);
-         }},
+        {"pipeline.debounce_samples", count(c.debounce_samples, 0, 120)},
         {"pipeline.pre_rest_max_s", number(c.pre_rest_max_s, 0, 10)},
         {"pipeline.post_rest_s", number(c.post_rest_s, 0, 10)},
         {"pipeline.max_stroke_s", number(c.max_stroke_s, 0.1, 60)},
         {"pipeline.thesis_max_post_rest_s", number(c.thesis_max_post_rest_s, 0.1, 60)},
         {"pipeline.history_samples",
          [&](const std::string& key, const ConfigFile::Entry& e) {
-             const long v = to_long(file, key, e);
              // Memory per sensor: the ring, 64 bytes a sample, fills over time; the stroke record
              // and solver scratch (160 more) are touched only as far as the longest stroke
              // window. At 65536 and 120 Hz, 16 sensors hold about 90 MiB at most, under the
              // unit's MemoryMax=128M.
-             if (v < 256 || v > 1 << 16) {
-                 fail(file, &e, key, "must be between 256 and 65536");
-             }
-             c.history_samples = static_cast<std::size_t>(v);
+             c.history_samples = static_cast<std::size_t>(to_long_in(file, key, e, 256, 1 << 16));
          }},
         {"pipeline.path", flag(c.emit_path)},
         {"pipeline.calibration",
@@ -303,22 +302,9 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
              }
          }},
         {"pipeline.fir_cutoff_hz", number(c.fir.cutoff_hz, 0.1, 1000)},
-        {"thesis.integrator",
-         [&](const std::string& key, const ConfigFile::Entry& e) {
-             c.thesis.integrator = to_integrator(file, key, e);
-         }},
-        {"thesis.min_rest_samples",
-         [&](const std::string& key, const ConfigFile::Entry& e) {
-             const long v = to_long(file, key, e);
-             if (v < 1 || v > 1200) {
-                 fail(file, &e, key, "must be between 1 and 1200");
-             }
-             c.thesis.min_rest_samples = static_cast<std::size_t>(v);
-         }},
-        {"default.integrator",
-         [&](const std::string& key, const ConfigFile::Entry& e) {
-             d.integrator = to_integrator(file, key, e);
-         }},
+        {"thesis.integrator", integrator_setter(file, c.thesis.integrator)},
+        {"thesis.min_rest_samples", integer_setter(file, c.thesis.min_rest_samples, 1, 1200)},
+        {"default.integrator", integrator_setter(file, d.integrator)},
         {"default.ref_slice_near_s", number(d.ref_slice_near_s, 0, 5)},
         {"default.ref_slice_far_s", number(d.ref_slice_far_s, 0, 5)},
         {"default.threshold_lsb", number(d.threshold_lsb, 0, 100)},
@@ -410,15 +396,9 @@ void apply_daemon_config(const ConfigFile& file, ServiceOptions& o, std::string&
         {"receiver.mode16", flag(p.mode16)},
         {"receiver.r_replies", text(p.r_replies)},
         {"receiver.index_encoding",
-         [&](const std::string& key, const ConfigFile::Entry& e) {
-             if (e.value == "raw") {
-                 p.index_encoding = driver::IndexEncoding::Raw;
-             } else if (e.value == "ascii") {
-                 p.index_encoding = driver::IndexEncoding::Ascii;
-             } else {
-                 fail(file, &e, key, "'" + e.value + "' is not raw or ascii");
-             }
-         }},
+         choice_setter(file,
+                       p.index_encoding,
+                       {{"raw", driver::IndexEncoding::Raw}, {"ascii", driver::IndexEncoding::Ascii}})},
         {"receiver.mask_msb_first", flag(p.mask_msb_first)},
         {"receiver.sample_msb_first", flag(p.sample_msb_first)},
         {"receiver.strict_manage_byte", flag(p.strict_manage_byte)},
