@@ -112,6 +112,26 @@ PumpEnd pump(Connection& conn,
     }
 }
 
+PumpEnd pump_messages(
+    Connection& conn,
+    Io& io,
+    const std::function<bool(const ServerLine& line, const std::string& text)>& on_message,
+    std::optional<std::chrono::steady_clock::time_point> deadline,
+    const std::function<void()>& on_tick) {
+    const auto on_line = [&](const std::string& text) {
+        const std::optional<ServerLine> line = parse_server_line(text);
+        if (!line) {
+            return true;
+        }
+        if (line->cls == "VERSION") {
+            check_version(*line, io);
+            return true;
+        }
+        return on_message(*line, text);
+    };
+    return pump(conn, io, on_line, deadline, on_tick);
+}
+
 // --- watch -------------------------------------------------------------------------------------
 
 int run_watch(const std::string& socket_path, const WatchOptions& options, Io& io) {
@@ -139,24 +159,18 @@ int run_watch(const std::string& socket_path, const WatchOptions& options, Io& i
         cursor_shown = true;
     };
 
-    const auto on_line = [&](const std::string& text) {
-        if (options.json) {
-            io.out << text << '\n' << std::flush;
-            return true;
-        }
-        const std::optional<ServerLine> line = parse_server_line(text);
-        if (!line) {
-            return true;
-        }
-        const std::string& cls = line->cls;
-        if (cls == "VERSION") {
-            check_version(*line, io);
-        } else if (cls == "DEVICE") {
+    const auto print_raw = [&](const std::string& text) {
+        io.out << text << '\n' << std::flush;
+        return true;
+    };
+    const auto on_message = [&](const ServerLine& line, const std::string&) {
+        const std::string& cls = line.cls;
+        if (cls == "DEVICE") {
             clear_cursor();
-            io.out << format_device_event(decode_device(line->json)) << '\n';
+            io.out << format_device_event(decode_device(line.json)) << '\n';
         } else if (cls == "DEVICES") {
-            if (const auto it = line->json.find("devices");
-                it != line->json.end() && it->is_array()) {
+            if (const auto it = line.json.find("devices");
+                it != line.json.end() && it->is_array()) {
                 for (const auto& d : *it) {
                     if (d.is_object()) {
                         clear_cursor();
@@ -166,36 +180,37 @@ int run_watch(const std::string& socket_path, const WatchOptions& options, Io& i
             }
         } else if (cls == "STROKE_START") {
             if (io.out_is_tty) {
-                const proto::StrokeStart s = decode_stroke_start(line->json);
+                const proto::StrokeStart s = decode_stroke_start(line.json);
                 clear_cursor();
                 draw_cursor(proto::Position{s.sensor, s.stroke, s.t, {}, true});
             }
         } else if (cls == "POSITION") {
-            const proto::Position p = decode_position(line->json);
+            const proto::Position p = decode_position(line.json);
             if (io.out_is_tty && throttle.due(p.sensor, p.stroke, p.t)) {
                 draw_cursor(p);
             }
         } else if (cls == "STROKE") {
             clear_cursor();
-            io.out << format_stroke(decode_stroke(line->json)) << '\n';
+            io.out << format_stroke(decode_stroke(line.json)) << '\n';
         } else if (cls == "SAMPLE") {
             if (options.samples) {
                 clear_cursor();
-                io.out << format_sample(decode_sample(line->json)) << '\n';
+                io.out << format_sample(decode_sample(line.json)) << '\n';
             }
         } else if (cls == "GAP") {
             clear_cursor();
-            io.out << format_gap(decode_gap(line->json)) << '\n';
+            io.out << format_gap(decode_gap(line.json)) << '\n';
         } else if (cls == "ERROR") {
             clear_cursor();
-            io.err << "zstard: error: " << decode_error(line->json).message << '\n';
+            io.err << "zstard: error: " << decode_error(line.json).message << '\n';
         }
         // WATCH (the echo of our policy) and classes this client does not know: ignored.
         io.out << std::flush;
         return true;
     };
 
-    const PumpEnd end = pump(*conn, io, on_line);
+    const PumpEnd end =
+        options.json ? pump(*conn, io, print_raw) : pump_messages(*conn, io, on_message);
     clear_cursor();
     io.out << std::flush;
     if (end == PumpEnd::Closed) {
@@ -228,31 +243,26 @@ int ask(const std::string& socket_path,
     }
     int rc = 1;
     bool answered = false;
-    const auto on_line = [&](const std::string& text) {
-        const std::optional<ServerLine> line = parse_server_line(text);
-        if (!line) {
-            return true;
-        }
-        if (line->cls == "VERSION") {
-            check_version(*line, io);
-        } else if (line->cls == cls) {
+    const auto on_message = [&](const ServerLine& line, const std::string& text) {
+        if (line.cls == cls) {
             if (json) {
                 io.out << text << '\n';
             } else {
-                io.out << format(line->json);
+                io.out << format(line.json);
             }
             answered = true;
             rc = 0;
             return false;
-        } else if (line->cls == "ERROR") {
-            io.err << "zstard: error: " << decode_error(line->json).message << '\n';
+        } else if (line.cls == "ERROR") {
+            io.err << "zstard: error: " << decode_error(line.json).message << '\n';
             answered = true;
             return false;
         }
         return true;
     };
     constexpr std::chrono::seconds kAnswerTimeout{5};
-    const PumpEnd end = pump(*conn, io, on_line, std::chrono::steady_clock::now() + kAnswerTimeout);
+    const PumpEnd end =
+        pump_messages(*conn, io, on_message, std::chrono::steady_clock::now() + kAnswerTimeout);
     if (!answered) {
         if (end == PumpEnd::Closed) {
             io.err << "zstarctl: zstard closed the connection before answering\n";
@@ -421,26 +431,20 @@ int run_plot(const std::string& socket_path, const PlotOptions& options, Io& io)
     io.out << "waiting for " << last << (last == 1 ? " stroke" : " strokes")
            << " (Ctrl-C draws those that have arrived)\n"
            << std::flush;
-    const auto on_line = [&](const std::string& text) {
-        const std::optional<ServerLine> line = parse_server_line(text);
-        if (!line) {
-            return true;
-        }
-        if (line->cls == "VERSION") {
-            check_version(*line, io);
-        } else if (line->cls == "STROKE") {
-            const proto::Stroke s = decode_stroke(line->json);
+    const auto on_message = [&](const ServerLine& line, const std::string&) {
+        if (line.cls == "STROKE") {
+            const proto::Stroke s = decode_stroke(line.json);
             if (wanted(s, options.sensor)) {
                 keep(s);
                 io.out << "[" << strokes.size() << "/" << last << "] " << format_stroke(s) << "\n"
                        << std::flush;
             }
-        } else if (line->cls == "ERROR") {
-            io.err << "zstard: error: " << decode_error(line->json).message << '\n';
+        } else if (line.cls == "ERROR") {
+            io.err << "zstard: error: " << decode_error(line.json).message << '\n';
         }
         return strokes.size() < last;
     };
-    const PumpEnd end = pump(*conn, io, on_line);
+    const PumpEnd end = pump_messages(*conn, io, on_message);
     if (strokes.empty()) {
         io.err << (end == PumpEnd::Closed ? "zstarctl: zstard closed the connection; "
                                           : "zstarctl: ")

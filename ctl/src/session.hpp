@@ -50,4 +50,13 @@ PumpEnd pump(Connection& conn,
              std::optional<std::chrono::steady_clock::time_point> deadline = std::nullopt,
              const std::function<void()>& on_tick = {});
 
+/// pump() for the daemon's messages: lines that are not a JSON object with a "class" are
+/// skipped, and VERSION banners are checked (check_version) without reaching `on_message`.
+PumpEnd pump_messages(
+    Connection& conn,
+    Io& io,
+    const std::function<bool(const ServerLine& line, const std::string& text)>& on_message,
+    std::optional<std::chrono::steady_clock::time_point> deadline = std::nullopt,
+    const std::function<void()>& on_tick = {});
+
 }  // namespace zstar::ctl
