@@ -19,6 +19,7 @@ PACKAGES=(
     cmake ninja-build g++ pkg-config git
     libboost-dev libeigen3-dev libusb-1.0-0-dev libspdlog-dev libfmt-dev
     libgtest-dev libgmock-dev nlohmann-json3-dev libcli11-dev
+    libopenigtlink-dev openigtlink-examples # OpenIGTLink server; Debian's example client (tests)
     umockdev libumockdev-dev            # USB discovery tests (emulated sysfs/usbfs)
     clang libclang-rt-14-dev            # libFuzzer target
     python3 python3-numpy python3-scipy # cross-check against ../shared/sim (skipped if absent)

@@ -4,13 +4,15 @@ add_library(zstar_daemon_lib STATIC
   src/client_server.cpp
   src/cli.cpp
   src/config.cpp
+  src/igtl_output.cpp
+  src/igtl_server.cpp
   src/logging.cpp
   src/service.cpp
   src/sd_notify.cpp
 )
 add_library(zstar::daemon_lib ALIAS zstar_daemon_lib)
 target_include_directories(zstar_daemon_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(zstar_daemon_lib PUBLIC zstar::driver zstar::core zstar::proto zstar::fake
+target_link_libraries(zstar_daemon_lib PUBLIC zstar::driver zstar::core zstar::proto zstar::igtl zstar::fake
                       spdlog::spdlog CLI11::CLI11)
 zstar_target_warnings(zstar_daemon_lib)
 

@@ -52,3 +52,9 @@ install(FILES zstard.sysusers.conf DESTINATION ${ZSTAR_SYSUSERSDIR} RENAME zstar
 install(FILES zstard.tmpfiles.conf DESTINATION ${ZSTAR_TMPFILESDIR} RENAME zstard.conf
         COMPONENT systemd)
 install(FILES zstard.conf.example README.md DESTINATION ${ZSTAR_DOCDIR} COMPONENT systemd)
+# OpenIGTLink over TCP (loopback): examples only, never in the unit directory or in
+# zstard.service.d/, so network access stays the operator's explicit choice (systemd/README.md).
+# zstard-igtl.socket + zstard-igtl.conf: socket activation, the preferred way (the service keeps
+# its network sandbox); zstard-igtl-network.conf: the direct-network alternative for [igtl] port=.
+install(FILES zstard-igtl.socket zstard-igtl.conf zstard-igtl-network.conf
+        DESTINATION ${ZSTAR_DOCDIR} COMPONENT systemd)

@@ -1,9 +1,14 @@
 #!/usr/bin/env bash
 # Checks the systemd integration without installing anything (RELIABILITY.md S6):
-#   1. systemd-analyze verify on zstard.service + zstard.socket (and with the pty-CI drop-in):
-#      any output at all is a failure (verify prints warnings but still exits 0);
-#   2. systemd-analyze security --offline=true zstard.service: prints the exposure and fails
-#      above ZSTAR_SECURITY_THRESHOLD (default 2.0);
+#   1. systemd-analyze verify on zstard.service + zstard.socket, with the pty-CI drop-in, with
+#      the socket-activated OpenIGTLink drop-in (zstard-igtl.conf) plus zstard-igtl.socket, and
+#      with the direct-network drop-in (zstard-igtl-network.conf): any output at all is a
+#      failure (verify prints warnings but still exits 0);
+#   2. systemd-analyze security --offline=true zstard.service: plain, with zstard-igtl.conf and
+#      with zstard-igtl-network.conf. Prints each exposure; every one fails above
+#      ZSTAR_SECURITY_THRESHOLD (default 2.0), and the plain unit and the socket-activated
+#      drop-in also fail at or above ZSTAR_SAFE_THRESHOLD (default 1.0: systemd 252's "SAFE"
+#      band) or if the drop-in changes the plain unit's exposure at all;
 #   3. sysusers.d and tmpfiles.d snippets applied to a scratch root (--root), when run as root;
 #   4. a lexical check of the udev rule (udevadm verify when this systemd has it).
 #
@@ -18,6 +23,7 @@ set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 build=${1:-}
 threshold=${ZSTAR_SECURITY_THRESHOLD:-2.0}
+safe_threshold=${ZSTAR_SAFE_THRESHOLD:-1.0}
 
 if ! command -v systemd-analyze >/dev/null 2>&1; then
     echo "SKIP: systemd-analyze not found (apt-get install systemd)"
@@ -52,6 +58,7 @@ grep -q "^ExecStart=$work/bin/zstard " "$work/units/zstard.service" || {
     exit 1
 }
 cp "$here/zstard.socket" "$work/units/zstard.socket"
+cp "$here/zstard-igtl.socket" "$work/units/zstard-igtl.socket"
 
 failures=0
 fail() {
@@ -82,19 +89,71 @@ cp "$here/zstard-pty-ci.conf" "$work/units/zstard.service.d/50-pty-ci.conf"
 run_verify "with pty-ci drop-in" zstard.service zstard.socket
 rm -rf "$work/units/zstard.service.d"
 
-# security: the production unit, offline (no running manager needed).
-sec_out=$(cd "$work/units" && systemd-analyze security --offline=true zstard.service 2>&1) || true
-score=$(printf '%s\n' "$sec_out" | sed -n 's/.*Overall exposure level for zstard.service: \([0-9.]*\).*/\1/p')
-if [ -z "$score" ]; then
-    fail "systemd-analyze security printed no exposure level:"
-    printf '%s\n' "$sec_out" | sed 's/^/    /'
+# The opt-in OpenIGTLink drop-ins must verify cleanly too: the socket-activated one with both
+# sockets (zstard-igtl.socket passes the TCP fd "igtl"), and the direct-network alternative.
+with_dropin() {
+    rm -rf "$work/units/zstard.service.d"
+    mkdir -p "$work/units/zstard.service.d"
+    cp "$here/$1" "$work/units/zstard.service.d/igtl.conf"
+}
+with_dropin zstard-igtl.conf
+run_verify "with igtl drop-in (socket activation)" zstard.service zstard.socket zstard-igtl.socket
+with_dropin zstard-igtl-network.conf
+run_verify "with igtl-network drop-in" zstard.service zstard.socket
+rm -rf "$work/units/zstard.service.d"
+
+# What the daemon and the sandbox rely on, lexically: the fd name it picks, one listener (no
+# per-connection instances), the socket's own loopback filter, and a service drop-in that leaves
+# the network sandbox alone (the exposure check below catches it too, this names the line).
+for needle in FileDescriptorName=igtl Service=zstard.service Accept=no NoDelay=yes \
+    IPAddressDeny=any IPAddressAllow=localhost; do
+    grep -qx "$needle" "$here/zstard-igtl.socket" || fail "zstard-igtl.socket lacks $needle"
+done
+if weak=$(grep -nE '^[[:space:]]*(PrivateNetwork|RestrictAddressFamilies|IPAddress(Allow|Deny))[[:space:]]*=' \
+    "$here/zstard-igtl.conf"); then
+    fail "zstard-igtl.conf must not change the network sandbox: $weak"
 else
-    printf '%s\n' "$sec_out" | grep -E '^✗' | sed 's/^/    /' || true
-    echo "exposure: zstard.service $score (threshold $threshold)"
-    if awk -v s="$score" -v t="$threshold" 'BEGIN { exit !(s > t) }'; then
-        fail "exposure $score is above $threshold"
-    fi
+    echo "ok: zstard-igtl.socket settings; zstard-igtl.conf leaves the network sandbox alone"
 fi
+
+# security: offline (no running manager needed); the ✗ lines, then the exposure. Sets $score.
+# run_security LABEL SAFE: SAFE=yes also fails at or above $safe_threshold.
+run_security() {
+    local label=$1 safe=$2
+    local sec_out limits
+    score=
+    sec_out=$(cd "$work/units" && systemd-analyze security --offline=true zstard.service 2>&1) || true
+    score=$(printf '%s\n' "$sec_out" | sed -n 's/.*Overall exposure level for zstard.service: \([0-9.]*\).*/\1/p')
+    if [ -z "$score" ]; then
+        fail "systemd-analyze security ($label) printed no exposure level:"
+        printf '%s\n' "$sec_out" | sed 's/^/    /'
+        return
+    fi
+    printf '%s\n' "$sec_out" | grep -E '^✗' | sed 's/^/    /' || true
+    limits="threshold $threshold"
+    [ "$safe" = yes ] && limits="$limits, SAFE below $safe_threshold"
+    echo "exposure: $label $score ($limits)"
+    if awk -v s="$score" -v t="$threshold" 'BEGIN { exit !(s > t) }'; then
+        fail "exposure ($label) $score is above $threshold"
+    fi
+    if [ "$safe" = yes ] && awk -v s="$score" -v t="$safe_threshold" 'BEGIN { exit !(s >= t) }'; then
+        fail "exposure ($label) $score is not SAFE (>= $safe_threshold)"
+    fi
+}
+# The production unit as installed.
+rm -rf "$work/units/zstard.service.d"
+run_security "zstard.service" yes
+plain_score=$score
+# Socket activation (zstard-igtl.socket + zstard-igtl.conf): the sandbox must be unchanged.
+with_dropin zstard-igtl.conf
+run_security "zstard.service + igtl drop-in (socket activation)" yes
+if [ -n "$score" ] && [ -n "$plain_score" ] && [ "$score" != "$plain_score" ]; then
+    fail "zstard-igtl.conf changes the exposure ($plain_score -> $score): it must not touch the sandbox"
+fi
+# The direct-network alternative (host network, AF_INET/AF_INET6, localhost): "OK" is accepted.
+with_dropin zstard-igtl-network.conf
+run_security "zstard.service + igtl-network drop-in" no
+rm -rf "$work/units/zstard.service.d"
 
 # sysusers.d / tmpfiles.d into a scratch root (chown needs root).
 if [ "$(id -u)" -eq 0 ] && command -v systemd-sysusers >/dev/null && command -v systemd-tmpfiles >/dev/null; then

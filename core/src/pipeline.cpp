@@ -295,7 +295,7 @@ void Pipeline::on_press(SensorState& s,
     s.live_a = kGravityMps2 * (s.live_r * s.at(edge).accel_g - Eigen::Vector3d(0, 0, s.live_g));
     s.live_next = edge + 1;
     if (config_.emit_positions) {
-        sink.on_event(PositionUpdate{sensor, s.stroke, s.at(edge).t_s, s.live_p});
+        sink.on_event(PositionUpdate{sensor, s.stroke, s.at(edge).t_s, s.live_p, s.live_r});
     }
 }
 
@@ -310,7 +310,7 @@ void Pipeline::advance_live(SensorState& s, std::uint8_t sensor, EventSink& sink
         s.live_v = v;
         s.live_a = a;
         if (config_.emit_positions) {
-            sink.on_event(PositionUpdate{sensor, s.stroke, b.t_s, s.live_p});
+            sink.on_event(PositionUpdate{sensor, s.stroke, b.t_s, s.live_p, s.live_r});
         }
     }
 }

@@ -61,6 +61,12 @@ std::optional<DaemonSettings> parse_command_line(int argc, char** argv, int& exi
         ->check(CLI::IsMember({"replica", "full"}));
     app.add_option("--sensors", s.service.simulate.sensors, "Simulated sensor boards")
         ->check(CLI::Range(1, 16));
+    int igtl_port = -1;
+    app.add_option("--igtl-port",
+                   igtl_port,
+                   "Serve OpenIGTLink (3D Slicer, PLUS...) on this TCP port, e.g. 18944; bound to "
+                   "[igtl] bind (default 127.0.0.1). 0: off (the default)")
+        ->check(CLI::Range(0, 65535));
     app.add_option("--log-level", log_level, "trace, debug, info (default), warn, error or off");
     try {
         app.parse(argc, argv);
@@ -88,6 +94,9 @@ std::optional<DaemonSettings> parse_command_line(int argc, char** argv, int& exi
     }
     if (!log_level.empty()) {
         s.log_level = log_level;
+    }
+    if (igtl_port >= 0) {
+        s.service.igtl.port = static_cast<std::uint16_t>(igtl_port);
     }
     if (!is_log_level(s.log_level)) {
         throw ConfigError("log level '" + s.log_level +

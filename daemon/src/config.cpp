@@ -425,8 +425,28 @@ void apply_daemon_config(const ConfigFile& file, ServiceOptions& o, std::string&
         {"receiver.stale_after_ms", millis(p.stale_after, 10, 60000)},
         {"receiver.backoff_initial_ms", millis(r.backoff_initial, 10, 60000)},
         {"receiver.backoff_max_ms", millis(r.backoff_max, 10, 600000)},
+        {"igtl.port", integer(o.igtl.port, 0, 65535)},
+        {"igtl.bind", text(o.igtl.bind_address)},
+        {"igtl.device_name", text(o.igtl_output.tool_name)},
+        {"igtl.stroke_name", text(o.igtl_output.stroke_name)},
+        {"igtl.rate", real_setter(file, o.igtl_output.rate_hz, 0, 1000)},
+        {"igtl.max_clients", integer(o.igtl.max_clients, 1, 4096)},
+        {"igtl.max_requests_per_s", real_setter(file, o.igtl.max_requests_per_s, 1, 100000)},
+        {"igtl.queue_bytes", integer(o.igtl.max_queue_bytes, 4096, 64L << 20)},
     };
-    apply_sections(file, {"daemon", "receiver"}, setters);
+    apply_sections(file, {"daemon", "receiver", "igtl"}, setters);
+    // Device names are checked here so that a bad pattern names the file, not a crash later.
+    for (const auto* key : {"igtl.device_name", "igtl.stroke_name"}) {
+        const auto it = file.entries.find(key);
+        if (it == file.entries.end()) {
+            continue;
+        }
+        try {
+            static_cast<void>(igtl_device_name(it->second.value, 15));
+        } catch (const std::invalid_argument& e) {
+            fail(file, &it->second, key, e.what());
+        }
+    }
     o.clients.idle_timeout = std::chrono::seconds(idle_s);
 }
 

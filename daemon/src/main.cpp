@@ -32,14 +32,19 @@ int main(int argc, char** argv) {
     try {
         const ServiceLoggers loggers{make_logger("daemon", settings->log_level),
                                      make_logger("driver", settings->log_level),
-                                     make_logger("clients", settings->log_level)};
+                                     make_logger("clients", settings->log_level),
+                                     make_logger("igtl", settings->log_level)};
         // Socket activation: systemd hands over the listening socket ("clients"). Read before
         // any thread starts (getenv/unsetenv).
         const auto fds = listen_fds();
+        // "igtl" (zstard-igtl.socket): OpenIGTLink on a TCP socket systemd bound, so the unit
+        // keeps PrivateNetwork=yes.
         for (const ListenFd& fd : fds) {
-            if (fd.name.empty() || fd.name == "clients") {
+            if (fd.name == "igtl") {
+                settings->service.igtl.listen_fd = fd.fd;
+            } else if ((fd.name.empty() || fd.name == "clients") &&
+                       settings->service.clients.listen_fd < 0) {
                 settings->service.clients.listen_fd = fd.fd;
-                break;
             }
         }
         if (!fds.empty() && settings->service.clients.listen_fd < 0) {

@@ -51,6 +51,12 @@ Service::Service(boost::asio::io_context& io,
     RequestHandler& handler = *this;  // the bases are private: convert here, inside the class
     clients_ =
         std::make_unique<ClientServer>(io.get_executor(), options_.clients, handler, log_.clients);
+    if (IgtlServer::enabled(options_.igtl)) {
+        igtl_server_ = std::make_unique<IgtlServer>(
+            io.get_executor(), options_.igtl, log_.igtl ? log_.igtl : log_.clients);
+        // Validates the device-name patterns (throws std::invalid_argument).
+        igtl_ = std::make_unique<IgtlOutput>(io.get_executor(), *igtl_server_, options_.igtl_output);
+    }
 }
 
 Service::~Service() = default;
@@ -114,6 +120,11 @@ void Service::start() {
         }
     }
     clients_->start();
+    if (igtl_server_) {
+        igtl_server_->start();
+        igtl_->on_link(driver::LinkState::Absent, false);
+        igtl_->start();
+    }
     receiver_->start();
     log_.daemon->info("zstard {} listening on {}", options_.release, clients_->socket_path());
     notifier_.ready("waiting for the receiver");
@@ -135,6 +146,11 @@ void Service::stop() {
     farewell.activated = false;
     farewell.state = "stopped";
     clients_->stop(shared_line(farewell));
+    if (igtl_server_) {
+        igtl_->stop();
+        const igtl::Status bye{igtl::StatusCode::ShutDown, "SHUT_DOWN", "zstard stopping"};
+        igtl_server_->stop(&bye);
+    }
     if (fake_) {
         fake_->stop();
     }
@@ -175,6 +191,9 @@ void Service::on_state(driver::LinkState state, std::string_view reason) {
         announced_streaming_ = true;
         publish_device();
     }
+    if (igtl_) {
+        igtl_->on_link(state, connected_);
+    }
     static_cast<void>(reason);
 }
 
@@ -202,6 +221,9 @@ void Service::on_connected(const std::string& path) {
     connected_ = true;
     announced_streaming_ = false;
     log_.daemon->info("receiver connected on {}", path);
+    if (igtl_) {
+        igtl_->on_connected();
+    }
     publish_device();
 }
 
@@ -210,6 +232,9 @@ void Service::on_disconnected(const std::error_code& ec, std::string_view reason
     announced_streaming_ = false;
     pipeline_.flush(*this);  // a stroke cut by the unplug still gets a (low-confidence) result
     log_.daemon->warn("receiver lost: {} ({})", reason, ec.message());
+    if (igtl_) {
+        igtl_->on_link(driver::LinkState::Absent, false);
+    }
     publish_device();
 }
 
@@ -218,6 +243,9 @@ void Service::on_disconnected(const std::error_code& ec, std::string_view reason
 
 void Service::on_event(const core::Event& event) {
     static const EventSelection kAll{true, true, true, true, true, true};
+    if (igtl_) {
+        igtl_->on_event(event);  // strokes go out below, after their Unix-socket line is made
+    }
     if (const auto* s = std::get_if<core::SampleOut>(&event)) {
         auto message = std::get<proto::Sample>(*to_proto(event, kAll));
         last_sample_[s->sensor & 15U] = message;
@@ -258,6 +286,9 @@ void Service::on_event(const core::Event& event) {
     auto with_path = shared_line(stroke);
     stroke.path.reset();
     auto without_path = shared_line(stroke);
+    if (igtl_) {
+        igtl_->on_stroke(result, *without_path);
+    }
     clients_->publish(OutboundMessage{std::move(with_path),
                                       std::move(without_path),
                                       MessageKind::Stroke,

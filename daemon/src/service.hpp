@@ -19,6 +19,8 @@
 
 #include "adapters.hpp"
 #include "client_server.hpp"
+#include "igtl_output.hpp"
+#include "igtl_server.hpp"
 #include "sd_notify.hpp"
 
 namespace zstar::fake {
@@ -42,6 +44,8 @@ struct ServiceOptions {
     driver::ReceiverOptions receiver;  ///< protocol choices, back-off, --record
     core::PipelineConfig pipeline;
     ClientServerOptions clients;
+    IgtlServerOptions igtl;  ///< OpenIGTLink: off unless a port is set or a socket inherited
+    IgtlOutputOptions igtl_output;
     SimulateOptions simulate;
     std::string release = "0.1.0";
 };
@@ -50,6 +54,7 @@ struct ServiceLoggers {
     std::shared_ptr<spdlog::logger> daemon;
     std::shared_ptr<spdlog::logger> driver;
     std::shared_ptr<spdlog::logger> clients;
+    std::shared_ptr<spdlog::logger> igtl;  ///< may be null (then the clients logger is used)
 };
 
 /// Single-threaded: constructed, started and stopped on the io_context's thread.
@@ -73,6 +78,8 @@ public:
     void stop();
 
     [[nodiscard]] const ClientServer& clients() const noexcept { return *clients_; }
+    /// The OpenIGTLink server, or null when it is off.
+    [[nodiscard]] const IgtlServer* igtl() const noexcept { return igtl_server_.get(); }
     [[nodiscard]] const driver::Receiver& receiver() const noexcept { return *receiver_; }
     [[nodiscard]] const core::Pipeline& pipeline() const noexcept { return pipeline_; }
     [[nodiscard]] std::uint64_t strokes() const noexcept { return strokes_; }
@@ -107,6 +114,8 @@ private:
     core::Pipeline pipeline_;
     PipelineFeeder feeder_;  ///< driver samples into pipeline_, events back to this
     std::unique_ptr<ClientServer> clients_;
+    std::unique_ptr<IgtlServer> igtl_server_;
+    std::unique_ptr<IgtlOutput> igtl_;
     std::unique_ptr<driver::Receiver> receiver_;
     driver::UsbLocator* usb_ = nullptr;  ///< owned by the receiver's locator, when auto
     boost::asio::steady_timer watchdog_timer_;

@@ -88,7 +88,7 @@ protected:
             io_,
             options_,
             notifier_,
-            daemon::ServiceLoggers{quiet("daemon"), quiet("driver"), quiet("clients")});
+            daemon::ServiceLoggers{quiet("daemon"), quiet("driver"), quiet("clients"), quiet("igtl")});
         service_->start();
         thread_ = std::thread([this] {
             auto guard = boost::asio::make_work_guard(io_);

@@ -88,6 +88,8 @@ struct PositionUpdate {
     std::uint32_t stroke = 0;
     double t_s = 0;
     Eigen::Vector3d position_m{0, 0, 0};
+    /// The rest tilt the cursor integrates with: body to navigation frame, yaw 0.
+    Eigen::Matrix3d nav_from_body = Eigen::Matrix3d::Identity();
 };
 
 struct StrokeEnded {
