@@ -52,6 +52,13 @@ target_link_libraries(zstar_core_property_tests PRIVATE zstar::core zstar::sim)
 zstar_add_test_suite(zstar_proto_tests unit unit/proto/codec_test.cpp unit/proto/requests_test.cpp)
 target_link_libraries(zstar_proto_tests PRIVATE zstar::proto)
 
+# OpenIGTLink messages and the request reader, decoded back with Debian's library.
+zstar_add_test_suite(zstar_igtl_tests unit
+  unit/igtl/messages_test.cpp
+  unit/igtl/request_reader_test.cpp
+)
+target_link_libraries(zstar_igtl_tests PRIVATE zstar::igtl)
+
 zstar_add_test_suite(zstar_daemon_tests unit
   unit/daemon/adapters_test.cpp
   unit/daemon/config_test.cpp
@@ -100,6 +107,32 @@ zstar_add_test_suite(zstar_daemon_e2e_tests integration
 target_link_libraries(zstar_daemon_e2e_tests PRIVATE zstar::daemon_lib zstar::fake)
 target_compile_definitions(zstar_daemon_e2e_tests PRIVATE ZSTARD_EXE="$<TARGET_FILE:zstard>")
 add_dependencies(zstar_daemon_e2e_tests zstard)
+
+# OpenIGTLink end to end: the server in process on real TCP sockets (clients written against
+# Debian's OpenIGTLink library, and raw hostile ones), and the zstard binary on the fake receiver.
+# Debian's own example client (openigtlink-examples, Receiver/ReceiveClient.cxx) is built here
+# against the library and run against zstard.
+set(ZSTAR_IGTL_EXAMPLES_DIR "/usr/share/doc/openigtlink-examples/examples"
+    CACHE PATH "Debian's OpenIGTLink example sources (openigtlink-examples)")
+zstar_add_test_suite(zstar_igtl_integration_tests integration
+  integration/igtl_server_test.cpp
+  integration/igtl_zstard_test.cpp
+)
+target_link_libraries(zstar_igtl_integration_tests PRIVATE zstar::daemon_lib zstar::fake)
+target_compile_definitions(zstar_igtl_integration_tests PRIVATE
+  ZSTARD_EXE="$<TARGET_FILE:zstard>" ZSTAR_FAKE_EXE="$<TARGET_FILE:zstar-fake>")
+add_dependencies(zstar_igtl_integration_tests zstard zstar-fake)
+if(EXISTS "${ZSTAR_IGTL_EXAMPLES_DIR}/Receiver/ReceiveClient.cxx")
+  add_executable(igtl_example_receive_client "${ZSTAR_IGTL_EXAMPLES_DIR}/Receiver/ReceiveClient.cxx")
+  # Upstream example code: built as it is, without the project's warning set.
+  target_compile_options(igtl_example_receive_client PRIVATE -w)
+  target_link_libraries(igtl_example_receive_client PRIVATE OpenIGTLink::OpenIGTLink Threads::Threads)
+  target_compile_definitions(zstar_igtl_integration_tests PRIVATE
+    ZSTAR_IGTL_RECEIVE_CLIENT_EXE="$<TARGET_FILE:igtl_example_receive_client>")
+  add_dependencies(zstar_igtl_integration_tests igtl_example_receive_client)
+else()
+  message(WARNING "openigtlink-examples not found: the ReceiveClient test is skipped")
+endif()
 
 zstar_add_test_suite(zstar_replay_tests replay
   replay/golden_test.cpp
