@@ -1,4 +1,5 @@
-# zstarctl: the command-line client of zstard (watch, status, devices, record, calibrate, plot).
+# zstarctl: the command-line client of zstard (watch, status, devices, record, calibrate, plot,
+# igtl-check).
 # The logic lives in zstar_ctl_lib (streams and a socket path in, exit code out) so that the
 # tests drive it against an in-process fake server; main.cpp only parses the command line.
 add_library(zstar_ctl_lib STATIC
@@ -7,13 +8,14 @@ add_library(zstar_ctl_lib STATIC
   src/connection.cpp
   src/decode.cpp
   src/format.cpp
+  src/igtl_check.cpp
   src/stillness.cpp
   src/svg_plot.cpp
 )
 add_library(zstar::ctl_lib ALIAS zstar_ctl_lib)
 target_include_directories(zstar_ctl_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(zstar_ctl_lib PUBLIC zstar::proto zstar::core nlohmann_json::nlohmann_json
-                      PRIVATE Threads::Threads)
+                      PRIVATE OpenIGTLink::OpenIGTLink Threads::Threads)
 target_compile_definitions(zstar_ctl_lib PRIVATE ZSTAR_RELEASE="${PROJECT_VERSION}")
 zstar_target_warnings(zstar_ctl_lib)
 

@@ -78,10 +78,12 @@ zstar_add_test_suite(zstar_ctl_tests unit
   unit/ctl/commands_test.cpp
   unit/ctl/fake_daemon.cpp
   unit/ctl/format_test.cpp
+  unit/ctl/igtl_check_test.cpp
   unit/ctl/stillness_test.cpp
   unit/ctl/svg_plot_test.cpp
 )
-target_link_libraries(zstar_ctl_tests PRIVATE zstar::ctl_lib)
+# igtl-check runs against the daemon's own OpenIGTLink server, in process.
+target_link_libraries(zstar_ctl_tests PRIVATE zstar::ctl_lib zstar::daemon_lib)
 
 zstar_add_test_suite(zstar_integration_tests integration
   integration/pty_stick_test.cpp

@@ -14,6 +14,7 @@
 
 #include "commands.hpp"
 #include "connection.hpp"
+#include "igtl_check.hpp"
 
 namespace {
 
@@ -151,6 +152,26 @@ int main(int argc, char** argv) {
     cmd_plot->add_option("--sensor", plot.sensor, "only this sensor (default: all)")
         ->check(CLI::Range(0, 15));
 
+    IgtlCheckOptions igtl_check;
+    CLI::App* cmd_igtl = app.add_subcommand(
+        "igtl-check", "Connect as an OpenIGTLink client (as 3D Slicer would) and show what arrives");
+    cmd_igtl->footer(
+        "Asks for STATUS and CAPABILITY, then prints the devices and messages received (tracking\n"
+        "messages a few times per second) and a summary with rates and time-stamp lag.\n"
+        "Exit 0 messages arrived and the status is OK; 1 cannot connect; 3 nothing arrived or the\n"
+        "connection broke; 4 the server reports a non-OK status (e.g. no receiver).\n"
+        "Example: zstarctl igtl-check 127.0.0.1 18944 --duration 10 --tdata 100");
+    cmd_igtl->add_option("host", igtl_check.host, "server address")->capture_default_str();
+    cmd_igtl->add_option("port", igtl_check.port, "server port")->capture_default_str();
+    cmd_igtl->add_option("--duration", igtl_check.duration_s, "seconds to listen")
+        ->check(CLI::PositiveNumber)
+        ->capture_default_str();
+    cmd_igtl->add_option("--tdata", igtl_check.tdata_ms, "also ask for TDATA every MS ms (STT_TDATA)")
+        ->check(CLI::Range(0, 60000));
+    cmd_igtl->add_flag("--quiet", igtl_check.quiet, "print the summary only");
+    bool igtl_no_requests = false;
+    cmd_igtl->add_flag("--no-requests", igtl_no_requests, "send nothing, only listen");
+
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
@@ -182,6 +203,10 @@ int main(int argc, char** argv) {
     }
     if (cmd_plot->parsed()) {
         return run_plot(socket, plot, io);
+    }
+    if (cmd_igtl->parsed()) {
+        igtl_check.requests = !igtl_no_requests;
+        return run_igtl_check(igtl_check, io);
     }
     return EXIT_FAILURE;
 }
