@@ -1,7 +1,9 @@
 // Daemon benchmark: latency from the last byte of a frame written to the pty to the SAMPLE line
-// a client receives (p50/p99), for 1 and 16 sensors and 1 and 100 clients; zstard's CPU per
-// second of real-time streaming (1 sensor, 10 clients) and its memory. Runs the real zstard
-// binary against a stick emulated here on a pty, in real time (30 radio periods per second).
+// a client receives (p50/p99), for 1 and 16 sensors and 1 and 100 clients; the same to the
+// OpenIGTLink TRANSFORM of the frame's last sample, for 10 OpenIGTLink clients while the button
+// is held; zstard's CPU per second of real-time streaming (1 sensor, 10 clients) without and
+// with OpenIGTLink, and its memory. Runs the real zstard binary against a stick emulated here on
+// a pty, in real time (30 radio periods per second).
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -19,6 +21,8 @@
 #include <pty.h>
 #include <signal.h>
 #include <spawn.h>
+#include <arpa/inet.h>
+#include <netinet/in.h>
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <sys/wait.h>
@@ -46,7 +50,9 @@ double now_s() {
 /// and notes when the last byte of each sensor's frame was written.
 class BenchStick {
 public:
-    BenchStick(unsigned sensors, std::size_t max_periods)
+    BenchStick(unsigned sensors,
+               std::size_t max_periods,
+               fake::SampleSource source = fake::constant_source())
         : sensors_(sensors)
         , written_(sensors) {
         termios tio{};
@@ -60,7 +66,7 @@ public:
         }
         fake::StickConfig sc;
         sc.sensors = sensors;
-        emulator_ = std::make_unique<fake::StickEmulator>(sc, fake::constant_source());
+        emulator_ = std::make_unique<fake::StickEmulator>(sc, std::move(source));
     }
     ~BenchStick() {
         stop_ = true;
@@ -255,6 +261,136 @@ private:
     std::thread thread_;
 };
 
+/// A board at rest that holds the button: per cycle of kCycle samples, rest, then the button
+/// held from kPress to kRelease (a long stroke: live positions, hence TRANSFORMs, all along).
+constexpr std::size_t kCycle = 1200;
+constexpr std::size_t kPress = 120;
+constexpr std::size_t kRelease = 1080;
+bool held(std::size_t sample) {
+    const std::size_t i = sample % kCycle;
+    return i >= kPress && i < kRelease;
+}
+fake::SampleSource held_button_source() {
+    auto counts = std::make_shared<std::vector<std::size_t>>(16, 0);
+    return [counts](unsigned sensor) -> std::optional<fake::SensorSample> {
+        const std::size_t n = (*counts)[sensor % 16]++;
+        return fake::SensorSample{{0, 0, 63}, static_cast<std::uint8_t>(held(n) ? 1 : 0)};
+    };
+}
+
+/// OpenIGTLink clients, one epoll thread, as ClientGroup. Notes when each TRANSFORM arrived.
+class IgtlClientGroup {
+public:
+    IgtlClientGroup(std::uint16_t port, unsigned clients) {
+        for (unsigned c = 0; c < clients; ++c) {
+            Conn conn;
+            conn.fd = ::socket(AF_INET, SOCK_STREAM, 0);
+            sockaddr_in a{};
+            a.sin_family = AF_INET;
+            a.sin_port = htons(port);
+            a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+            bool ok = false;
+            for (int i = 0; i < 300 && !ok; ++i) {  // the daemon may still be starting
+                ok = ::connect(conn.fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+                if (!ok) {
+                    ::close(conn.fd);
+                    conn.fd = ::socket(AF_INET, SOCK_STREAM, 0);
+                    std::this_thread::sleep_for(10ms);
+                }
+            }
+            if (!ok) {
+                std::perror("connect (OpenIGTLink)");
+                std::exit(1);
+            }
+            conns_.push_back(std::move(conn));
+        }
+        thread_ = std::thread([this] { run(); });
+    }
+    ~IgtlClientGroup() {
+        stop_ = true;
+        thread_.join();
+        for (auto& c : conns_) {
+            ::close(c.fd);
+        }
+    }
+    [[nodiscard]] std::size_t size() const { return conns_.size(); }
+    [[nodiscard]] const std::vector<double>& arrivals(std::size_t c) const {
+        return conns_[c].arrivals;
+    }
+
+private:
+    static constexpr std::size_t kHeader = 58;
+    struct Conn {
+        int fd = -1;
+        std::string buffer;
+        std::vector<double> arrivals;  ///< one per TRANSFORM
+    };
+    void run() {
+        const int ep = ::epoll_create1(EPOLL_CLOEXEC);
+        for (std::size_t i = 0; i < conns_.size(); ++i) {
+            epoll_event ev{};
+            ev.events = EPOLLIN;
+            ev.data.u64 = i;
+            ::epoll_ctl(ep, EPOLL_CTL_ADD, conns_[i].fd, &ev);
+        }
+        std::vector<epoll_event> ready(conns_.size());
+        std::vector<double> stamps(conns_.size());
+        std::vector<char> chunk(65536);
+        while (!stop_) {
+            const int k = ::epoll_wait(ep, ready.data(), static_cast<int>(ready.size()), 50);
+            for (int r = 0; r < k; ++r) {
+                const std::size_t i = ready[static_cast<std::size_t>(r)].data.u64;
+                const ssize_t n = ::recv(conns_[i].fd, chunk.data(), chunk.size(), MSG_DONTWAIT);
+                stamps[i] = now_s();
+                if (n > 0) {
+                    conns_[i].buffer.append(chunk.data(), static_cast<std::size_t>(n));
+                } else if (n == 0) {
+                    ::epoll_ctl(ep, EPOLL_CTL_DEL, conns_[i].fd, nullptr);
+                }
+            }
+            for (int r = 0; r < k; ++r) {
+                const std::size_t i = ready[static_cast<std::size_t>(r)].data.u64;
+                Conn& c = conns_[i];
+                std::size_t at = 0;
+                // Header: version (2), type (12), device (20), time stamp (8), body size (8,
+                // big-endian), CRC (8).
+                while (c.buffer.size() - at >= kHeader) {
+                    std::uint64_t body = 0;
+                    for (int b = 0; b < 8; ++b) {
+                        body = (body << 8) |
+                               static_cast<unsigned char>(c.buffer[at + 42 + static_cast<std::size_t>(b)]);
+                    }
+                    if (c.buffer.size() - at < kHeader + body) {
+                        break;
+                    }
+                    if (c.buffer.compare(at + 2, 9, "TRANSFORM") == 0) {
+                        c.arrivals.push_back(stamps[i]);
+                    }
+                    at += kHeader + body;
+                }
+                c.buffer.erase(0, at);
+            }
+        }
+        ::close(ep);
+    }
+    std::vector<Conn> conns_;
+    std::atomic<bool> stop_{false};
+    std::thread thread_;
+};
+
+/// A TCP port that was free a moment ago (the daemon binds it next).
+std::uint16_t free_port() {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+    socklen_t len = sizeof a;
+    ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+    ::close(fd);
+    return ntohs(a.sin_port);
+}
+
 struct ProcStats {
     double cpu_s = 0;
     long rss_kib = 0;
@@ -292,9 +428,15 @@ ProcStats proc_stats(pid_t pid) {
     return s;
 }
 
-pid_t spawn_daemon(const std::string& exe, const std::string& device, const std::string& socket) {
+pid_t spawn_daemon(const std::string& exe,
+                   const std::string& device,
+                   const std::string& socket,
+                   std::uint16_t igtl_port = 0) {
     std::vector<std::string> argv{
         exe, "--device", device, "--socket", socket, "--log-level", "warn"};
+    if (igtl_port != 0) {
+        argv.insert(argv.end(), {"--igtl-port", std::to_string(igtl_port)});
+    }
     std::vector<char*> args;
     for (auto& a : argv) {
         args.push_back(a.data());
@@ -337,6 +479,11 @@ int main(int argc, char** argv) {
     std::vector<unsigned> sensor_counts{1, 16};
     std::vector<unsigned> client_counts{1, 100};
     bool skip_cpu = false;
+    std::vector<unsigned> igtl_counts{10};
+    bool skip_igtl = false;
+    app.add_option("--igtl-clients", igtl_counts, "OpenIGTLink client counts (TRANSFORM latency)")
+        ->check(CLI::Range(1, 128));
+    app.add_flag("--no-igtl", skip_igtl, "Skip the OpenIGTLink scenarios");
     app.add_option("--sensors", sensor_counts, "Sensor counts to measure latency with")
         ->check(CLI::Range(1, 16));
     app.add_option("--clients", client_counts, "Client counts to measure latency with")
@@ -400,29 +547,99 @@ int main(int argc, char** argv) {
                         r.missing);
         }
     }
-    // CPU and memory at 1 sensor, 10 clients, over `seconds` of real-time streaming.
+    // OpenIGTLink: frame written -> the TRANSFORM of its last sample, while the button is held.
+    // A frame's four samples give four TRANSFORMs in one burst; the burst's last arrival before
+    // the next frame is written is that frame's. Frames at the press (debounce) are left out.
+    if (!skip_igtl) {
+        std::printf("\nlatency: last byte of a frame written to the pty -> its last OpenIGTLink "
+                    "TRANSFORM at a client (button held)\n");
+        std::printf("%8s %8s %10s %10s %10s %8s\n", "sensors", "igtl", "p50 ms", "p99 ms",
+                    "max ms", "missing");
+        for (const unsigned nclients : igtl_counts) {
+            BenchStick stick(1, periods, held_button_source());
+            const std::uint16_t port = free_port();
+            const pid_t pid = spawn_daemon(zstard, stick.path(), socket, port);
+            auto clients = std::make_unique<IgtlClientGroup>(port, nclients);
+            stick.start();
+            std::this_thread::sleep_for(std::chrono::duration<double>(seconds + 1.5));
+            stick.stop();
+            std::this_thread::sleep_for(200ms);
+            Result r;
+            const std::size_t used = stick.periods();
+            const auto& written = stick.written()[0];
+            for (std::size_t c = 0; c < clients->size(); ++c) {
+                const auto& arrivals = clients->arrivals(c);
+                for (std::size_t k = 30; k + 3 < used; ++k) {
+                    if (!held(4 * k - 8) || !held(4 * k + 3)) {
+                        continue;
+                    }
+                    const double w = written[k];
+                    const double next = written[k + 1] > 0 ? written[k + 1] : w + 0.0333;
+                    auto it = std::lower_bound(arrivals.begin(), arrivals.end(), w);
+                    double last = 0;
+                    for (; it != arrivals.end() && *it < next; ++it) {
+                        last = *it;
+                    }
+                    if (last > 0) {
+                        r.latencies_ms.push_back((last - w) * 1e3);
+                    } else {
+                        ++r.missing;
+                    }
+                }
+            }
+            clients.reset();
+            ::kill(pid, SIGTERM);
+            int status = 0;
+            ::waitpid(pid, &status, 0);
+            std::printf("%8u %8u %10.3f %10.3f %10.3f %8zu\n",
+                        1U,
+                        nclients,
+                        percentile(r.latencies_ms, 0.5),
+                        percentile(r.latencies_ms, 0.99),
+                        percentile(r.latencies_ms, 1.0),
+                        r.missing);
+        }
+    }
+    // CPU and memory at 1 sensor, 10 clients, over `seconds` of real-time streaming with the
+    // button held most of the time (live positions computed); then the same run with 10
+    // OpenIGTLink clients as well.
     if (!skip_cpu) {
-        BenchStick stick(1, periods);
-        const pid_t pid = spawn_daemon(zstard, stick.path(), socket);
-        auto clients = std::make_unique<ClientGroup>(socket, 10, 1, periods);
-        stick.start();
-        std::this_thread::sleep_for(1s);
-        const ProcStats a = proc_stats(pid);
-        const auto t0 = Clock::now();
-        std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
-        const ProcStats b = proc_stats(pid);
-        const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
-        std::printf(
-            "\nzstard, 1 sensor at 120 Hz, 10 clients watching samples: CPU %.2f %% of one core, "
-            "RSS %.1f MiB (peak %.1f MiB)\n",
-            100.0 * (b.cpu_s - a.cpu_s) / wall,
-            static_cast<double>(b.rss_kib) / 1024.0,
-            static_cast<double>(b.hwm_kib) / 1024.0);
-        stick.stop();
-        clients.reset();
-        ::kill(pid, SIGTERM);
-        int status = 0;
-        ::waitpid(pid, &status, 0);
+        const auto run_cpu = [&](unsigned igtl_clients) {
+            BenchStick stick(1, periods, held_button_source());
+            const std::uint16_t port = igtl_clients > 0 ? free_port() : 0;
+            const pid_t pid = spawn_daemon(zstard, stick.path(), socket, port);
+            auto clients = std::make_unique<ClientGroup>(socket, 10, 1, periods);
+            std::unique_ptr<IgtlClientGroup> igtl;
+            if (igtl_clients > 0) {
+                igtl = std::make_unique<IgtlClientGroup>(port, igtl_clients);
+            }
+            stick.start();
+            std::this_thread::sleep_for(1s);
+            const ProcStats a = proc_stats(pid);
+            const auto t0 = Clock::now();
+            std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
+            const ProcStats b = proc_stats(pid);
+            const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
+            std::printf("zstard, 1 sensor at 120 Hz, 10 clients watching samples, %2u OpenIGTLink "
+                        "clients: CPU %.2f %% of one core, RSS %.1f MiB (peak %.1f MiB)\n",
+                        igtl_clients,
+                        100.0 * (b.cpu_s - a.cpu_s) / wall,
+                        static_cast<double>(b.rss_kib) / 1024.0,
+                        static_cast<double>(b.hwm_kib) / 1024.0);
+            stick.stop();
+            igtl.reset();
+            clients.reset();
+            ::kill(pid, SIGTERM);
+            int status = 0;
+            ::waitpid(pid, &status, 0);
+            return 100.0 * (b.cpu_s - a.cpu_s) / wall;
+        };
+        std::printf("\n");
+        const double without = run_cpu(0);
+        if (!skip_igtl) {
+            const double with = run_cpu(10);
+            std::printf("OpenIGTLink (10 clients) adds %.2f %% of one core\n", with - without);
+        }
     }
     return 0;
 }

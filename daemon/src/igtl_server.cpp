@@ -15,6 +15,7 @@
 #include <vector>
 
 #include <sys/socket.h>
+#include <sys/uio.h>
 
 #include <spdlog/sinks/null_sink.h>
 
@@ -25,8 +26,8 @@ namespace asio = boost::asio;
 using Tcp = asio::ip::tcp;
 using Clock = std::chrono::steady_clock;
 
-/// Messages gathered into one write (Asio's scatter/gather limit).
-constexpr std::size_t kMaxGather = 16;
+/// Messages gathered into one sendmsg (a frame's four TRANSFORMs, TDATA, a STRING ...).
+constexpr std::size_t kMaxGather = 64;
 constexpr std::chrono::milliseconds kFlushTimeout{250};
 constexpr std::chrono::milliseconds kAcceptRetry{100};
 /// Queue slots of replaceable messages: one TRANSFORM per tool, then one TDATA.
@@ -98,6 +99,8 @@ struct IgtlServer::Impl {
     void on_accept(const boost::system::error_code& ec, Tcp::socket socket);
     void broadcast(const Bytes& message, int slot) noexcept;
     void reap() noexcept;
+    void schedule_flush(std::shared_ptr<Session> session);
+    void flush() noexcept;
     [[nodiscard]] Bytes tdata_now() const;
 
     asio::any_io_executor executor;
@@ -110,6 +113,10 @@ struct IgtlServer::Impl {
     bool iterating = false;  ///< sessions must not be erased meanwhile
     std::uint64_t next_id = 1;
     std::vector<std::shared_ptr<Session>> sessions;
+    /// Sessions with messages queued since the last flush; one posted flush writes them all.
+    std::vector<std::shared_ptr<Session>> to_flush;
+    std::vector<std::shared_ptr<Session>> flushing;  ///< to_flush being written (keeps capacity)
+    bool flush_posted = false;
     std::array<ToolState, kMaxTools> tools{};
     Bytes status;
     IgtlServerStats stats;
@@ -134,7 +141,6 @@ public:
     }
 
     void start() {
-        gather_.reserve(kMaxGather);
         boost::system::error_code ec;
         socket_.set_option(Tcp::no_delay(true), ec);  // small messages, latency matters
         if (server_->options.send_buffer_bytes > 0) {
@@ -151,24 +157,29 @@ public:
         read();
     }
 
-    /// Queues one message; slot >= 0 marks it replaceable (newest wins, droppable).
+    /// Queues one message; slot >= 0 marks it replaceable (newest wins, droppable). Nothing is
+    /// written here: one flush per loop turn sends everything a turn queued in one sendmsg.
     void enqueue(const Bytes& message, int slot) noexcept {
-        if (closed_ || closing_) {
+        if (closed_ || closing_ || server_ == nullptr) {
             return;
         }
         if (slot != kReliable) {
-            // Replace a queued, unsent message of the same slot, as long as no reliable message
-            // was queued after it (that would reorder the new one before it).
-            for (std::size_t i = queue_.size(); i-- > in_flight_;) {
-                if (queue_[i].slot == kReliable) {
-                    break;
-                }
-                if (queue_[i].slot == slot) {
-                    queued_bytes_ -= queue_[i].bytes->size();
-                    queued_bytes_ += message->size();
-                    queue_[i].bytes = message;
-                    ++server_->stats.tracking_replaced;
-                    return;
+            // A client whose socket is full gets the newest pose, not a backlog: replace an
+            // unsent message of the same slot, as long as no reliable message was queued after
+            // it (that would reorder the new one before it). A client that keeps up gets every
+            // message: its queue is written out each loop turn.
+            if (blocked_) {
+                for (std::size_t i = queue_.size(); i-- > 0;) {
+                    if (queue_[i].slot == kReliable || (i == 0 && front_written_ > 0)) {
+                        break;
+                    }
+                    if (queue_[i].slot == slot) {
+                        queued_bytes_ -= queue_[i].bytes->size();
+                        queued_bytes_ += message->size();
+                        queue_[i].bytes = message;
+                        ++server_->stats.tracking_replaced;
+                        return;
+                    }
                 }
             }
             if (queued_bytes_ + message->size() > server_->options.soft_queue_bytes) {
@@ -195,6 +206,15 @@ public:
         queue_.push_back(Entry{message, slot});
         queued_bytes_ += message->size();
         ++server_->stats.messages_queued;
+        if (!blocked_ && !write_scheduled_) {
+            write_scheduled_ = true;
+            server_->schedule_flush(shared_from_this());
+        }
+    }
+
+    /// The server's flush: writes what was queued since the last one.
+    void flush() {
+        write_scheduled_ = false;
         write();
     }
 
@@ -234,6 +254,7 @@ public:
         queue_.clear();
         queue_ = {};
         queued_bytes_ = 0;
+        front_written_ = 0;
         if (server_ != nullptr) {
             server_->logger->debug("OpenIGTLink client {} ({}) closed", id_, peer_);
             asio::post(server_->executor, [w = std::weak_ptr<int>(server_->life), s = server_] {
@@ -271,41 +292,76 @@ private:
             });
     }
 
+    /// Sends the queue straight from the loop: one sendmsg gathers up to kMaxGather messages.
+    /// Only when the socket is full does it wait for POLLOUT (and the client counts as blocked).
     void write() {
-        if (writing_ || closed_ || queue_.empty()) {
+        if (blocked_ || closed_) {
             return;
         }
-        writing_ = true;
-        in_flight_ = std::min(queue_.size(), kMaxGather);
-        gather_.clear();
-        for (std::size_t i = 0; i < in_flight_; ++i) {
-            gather_.push_back(asio::buffer(*queue_[i].bytes));
+        const int fd = socket_.native_handle();
+        while (!queue_.empty()) {
+            std::array<iovec, kMaxGather> iov{};
+            const std::size_t n = std::min(queue_.size(), kMaxGather);
+            for (std::size_t i = 0; i < n; ++i) {
+                const std::string& m = *queue_[i].bytes;
+                const std::size_t skip = i == 0 ? front_written_ : 0;
+                // NOLINTNEXTLINE(cppcoreguidelines-pro-type-const-cast): iovec is not const
+                iov[i].iov_base = const_cast<char*>(m.data() + skip);
+                iov[i].iov_len = m.size() - skip;
+            }
+            msghdr msg{};
+            msg.msg_iov = iov.data();
+            msg.msg_iovlen = n;
+            const ssize_t sent = ::sendmsg(fd, &msg, MSG_DONTWAIT | MSG_NOSIGNAL);
+            if (sent < 0) {
+                const int err = errno;
+                if (err == EINTR) {
+                    continue;
+                }
+                if (err == EAGAIN) {  // == EWOULDBLOCK on Linux
+                    wait_writable();
+                    return;
+                }
+                close_now();
+                return;
+            }
+            consume(static_cast<std::size_t>(sent));
         }
-        asio::async_write(
-            socket_,
-            gather_,
-            [self = shared_from_this()](const boost::system::error_code& ec, std::size_t) {
-                self->writing_ = false;
-                if (self->closed_) {
-                    return;
-                }
-                if (ec) {
-                    self->close_now();
-                    return;
-                }
-                for (std::size_t i = 0; i < self->in_flight_; ++i) {
-                    self->queued_bytes_ -= self->queue_.front().bytes->size();
-                    self->queue_.pop_front();
-                }
-                self->in_flight_ = 0;
-                if (self->queue_.empty()) {
-                    if (self->closing_) {
-                        self->close_now();
-                    }
-                    return;
-                }
-                self->write();
-            });
+        if (closing_) {
+            close_now();
+        }
+    }
+
+    /// Drops the messages a send took whole and remembers how far into the next one it got:
+    /// the rest of a message always goes out before anything else.
+    void consume(std::size_t bytes) {
+        while (bytes > 0 && !queue_.empty()) {
+            const std::size_t left = queue_.front().bytes->size() - front_written_;
+            if (bytes < left) {
+                front_written_ += bytes;
+                return;
+            }
+            bytes -= left;
+            queued_bytes_ -= queue_.front().bytes->size();
+            queue_.pop_front();
+            front_written_ = 0;
+        }
+    }
+
+    void wait_writable() {
+        blocked_ = true;
+        socket_.async_wait(Tcp::socket::wait_write,
+                           [self = shared_from_this()](const boost::system::error_code& ec) {
+                               self->blocked_ = false;
+                               if (self->closed_ || self->server_ == nullptr) {
+                                   return;
+                               }
+                               if (ec) {
+                                   self->close_now();
+                                   return;
+                               }
+                               self->write();
+                           });
     }
 
     // igtl::RequestVisitor
@@ -321,10 +377,10 @@ private:
     std::string peer_;
     std::array<std::uint8_t, 4096> buffer_{};
     std::deque<Entry> queue_;
-    std::vector<asio::const_buffer> gather_;
+    std::size_t front_written_ = 0;  ///< bytes of queue_.front() already sent
     std::size_t queued_bytes_ = 0;
-    std::size_t in_flight_ = 0;
-    bool writing_ = false;
+    bool blocked_ = false;  ///< the socket was full: waiting for POLLOUT
+    bool write_scheduled_ = false;
     bool closing_ = false;
     bool closed_ = false;
     std::uint64_t dropped_ = 0;
@@ -527,6 +583,31 @@ void IgtlServer::Impl::broadcast(const Bytes& message, int slot) noexcept {
         sessions[i]->enqueue(message, slot);
     }
     iterating = false;
+    reap();
+}
+
+void IgtlServer::Impl::schedule_flush(std::shared_ptr<Session> session) {
+    to_flush.push_back(std::move(session));
+    if (flush_posted) {
+        return;
+    }
+    flush_posted = true;
+    asio::post(executor, [this, token = std::weak_ptr<int>(life)] {
+        if (!token.expired()) {
+            flush();
+        }
+    });
+}
+
+void IgtlServer::Impl::flush() noexcept {
+    flush_posted = false;
+    flushing.swap(to_flush);
+    iterating = true;
+    for (auto& session : flushing) {
+        session->flush();
+    }
+    iterating = false;
+    flushing.clear();
     reap();
 }
 

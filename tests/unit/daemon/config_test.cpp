@@ -143,5 +143,43 @@ TEST(ConfigTest, AppliesDaemonAndReceiverKeys) {
     bad("[daemon]\nmax_clients = 0\n", "between 1 and 65536");
 }
 
+TEST(ConfigTest, AppliesOpenIgtlinkKeysAndChecksDeviceNames) {
+    const auto f = ConfigFile::parse(
+        "[igtl]\nport = 18944\nbind = 0.0.0.0\ndevice_name = Stylus{sensor}\n"
+        "stroke_name = Stylus{sensor}Result\nrate = 30\nmax_clients = 8\n"
+        "max_requests_per_s = 50\nqueue_bytes = 65536\n",
+        "i.ini");
+    ServiceOptions o;
+    std::string level;
+    EXPECT_FALSE(IgtlServer::enabled(o.igtl));  // off by default
+    apply_daemon_config(f, o, level);
+    EXPECT_TRUE(IgtlServer::enabled(o.igtl));
+    EXPECT_EQ(o.igtl.port, 18944);
+    EXPECT_EQ(o.igtl.bind_address, "0.0.0.0");
+    EXPECT_EQ(o.igtl_output.tool_name, "Stylus{sensor}");
+    EXPECT_EQ(igtl_device_name(o.igtl_output.tool_name, 12), "Stylus12");
+    EXPECT_EQ(igtl_device_name(o.igtl_output.stroke_name, 3), "Stylus3Result");
+    EXPECT_DOUBLE_EQ(o.igtl_output.rate_hz, 30.0);
+    EXPECT_EQ(o.igtl.max_clients, 8U);
+    EXPECT_DOUBLE_EQ(o.igtl.max_requests_per_s, 50.0);
+    EXPECT_EQ(o.igtl.max_queue_bytes, 65536U);
+    auto bad = [](const std::string& text, const std::string& fragment) {
+        ServiceOptions opts;
+        std::string lvl;
+        try {
+            apply_daemon_config(ConfigFile::parse(text, "i.ini"), opts, lvl);
+            ADD_FAILURE() << "no error for " << text;
+        } catch (const ConfigError& e) {
+            EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+        }
+    };
+    bad("[igtl]\nport = 70000\n", "i.ini:2: igtl.port: must be between 0 and 65535");
+    bad("[igtl]\nprot = 1\n", "igtl.prot: unknown key");
+    // 21 characters once expanded for sensor 15: too long for the header's field.
+    bad("[igtl]\ndevice_name = AVeryLongPointer{sensor}XYZ\n", "i.ini:2: igtl.device_name");
+    bad("[igtl]\nstroke_name = Pen Stroke\n", "1-20 printable ASCII characters");
+    bad("[igtl]\nrate = -1\n", "igtl.rate");
+}
+
 }  // namespace
 }  // namespace zstar::daemon
