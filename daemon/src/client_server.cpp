@@ -790,8 +790,9 @@ void ClientServer::start() {
                 std::generic_category(),
                 "cannot adopt inherited client socket fd " + std::to_string(s.options.listen_fd));
         }
+        // The inherited socket's own path, not the configured default (which is not used).
         const auto endpoint = s.acceptor.local_endpoint(ec);
-        if (!ec && s.path.empty()) {
+        if (!ec && !endpoint.path().empty()) {
             s.path = endpoint.path();
         }
     } else {
