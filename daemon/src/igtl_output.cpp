@@ -105,8 +105,11 @@ igtl::Timestamp IgtlOutput::host_time(SensorState& s, double device_t) {
 }
 
 void IgtlOutput::on_connected() {
+    // The device clock and the pipeline's stroke numbers start again; the held pose stays.
     for (auto& s : sensors_) {
         s.offset_s.reset();
+        s.in_stroke = false;
+        s.live_stroke = s.previous_stroke = s.measured_stroke = 0;
     }
 }
 
@@ -116,15 +119,13 @@ void IgtlOutput::on_event(const core::Event& event) {
         return;
     }
     if (const auto* start = std::get_if<core::StrokeStarted>(&event)) {
-        SensorState& s = sensor(start->sensor);
-        s.in_stroke = true;
-        s.last_sent_t = -1e300;
+        enter_stroke(sensor(start->sensor), start->stroke);
         return;
     }
     if (const auto* p = std::get_if<core::PositionUpdate>(&event)) {
         SensorState& s = sensor(p->sensor);
-        s.in_stroke = true;
-        s.attitude = pose_of(p->nav_from_body, Eigen::Vector3d::Zero());
+        enter_stroke(s, p->stroke);
+        s.live_attitude = pose_of(p->nav_from_body, Eigen::Vector3d::Zero());
         if (options_.rate_hz > 0 && p->t_s - s.last_sent_t < 1.0 / options_.rate_hz - kRateEpsilon) {
             return;
         }
@@ -136,10 +137,30 @@ void IgtlOutput::on_event(const core::Event& event) {
     }
 }
 
+void IgtlOutput::enter_stroke(SensorState& s, std::uint32_t stroke) {
+    if ((stroke == s.live_stroke && s.in_stroke) || stroke == s.measured_stroke) {
+        return;  // nothing new (a cut stroke's late positions do not reopen it)
+    }
+    if (stroke != s.live_stroke) {
+        s.previous_stroke = s.live_stroke;
+        s.previous_attitude = s.live_attitude;
+        s.live_stroke = stroke;
+        s.live_attitude = igtl::Pose{};
+    }
+    s.in_stroke = true;
+    s.last_sent_t = -1e300;
+}
+
 void IgtlOutput::on_stroke(const core::StrokeResult& result, const std::string& stroke_line) {
     SensorState& s = sensor(result.sensor);
-    s.in_stroke = false;
-    igtl::Pose final_pose = s.attitude;
+    igtl::Pose final_pose;
+    s.measured_stroke = result.stroke;
+    if (result.stroke == s.live_stroke) {
+        final_pose = s.live_attitude;
+        s.in_stroke = false;  // measured: the re-sends of the held pose start
+    } else if (result.stroke == s.previous_stroke) {
+        final_pose = s.previous_attitude;  // the next stroke is already live: keep it so
+    }
     for (std::size_t i = 0; i < 3; ++i) {
         final_pose.translation_mm[i] = result.displacement_m(static_cast<Eigen::Index>(i)) * 1000.0;
     }

@@ -54,9 +54,16 @@ public:
 private:
     struct SensorState {
         std::optional<double> offset_s;  ///< host = device + offset
-        bool in_stroke = false;
+        bool in_stroke = false;          ///< a stroke is live (pressed, not yet measured)
         double last_sent_t = -1e300;
-        igtl::Pose attitude;  ///< the rest tilt of the current stroke (rotation only)
+        /// The rest tilt (rotation only) of the live stroke and of the one before it: a stroke
+        /// may be measured after the next one has started (the thesis method solves at the
+        /// next press), and its final TRANSFORM keeps its own tilt.
+        std::uint32_t live_stroke = 0;
+        igtl::Pose live_attitude;
+        std::uint32_t previous_stroke = 0;
+        igtl::Pose previous_attitude;
+        std::uint32_t measured_stroke = 0;  ///< the last one whose STROKE went out
         std::optional<igtl::Pose> held;
         igtl::Timestamp held_ts;
         std::string tool;
@@ -64,6 +71,7 @@ private:
     };
 
     SensorState& sensor(unsigned index);
+    void enter_stroke(SensorState& s, std::uint32_t stroke);
     igtl::Timestamp host_time(SensorState& s, double device_t);
     void arm_resend();
 
