@@ -58,7 +58,7 @@ fuzz_smoke() {
     CXX=clang++ cmake -S . -B "$BUILD_DIR-fuzz" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
         -DZSTAR_FUZZ=ON -DZSTAR_BUILD_TESTS=ON >/dev/null
     cmake --build "$BUILD_DIR-fuzz" -j "$JOBS" --target zstar_framer_fuzz zstar_requests_fuzz \
-        zstar_config_fuzz
+        zstar_config_fuzz zstar_igtl_requests_fuzz
     ctest --test-dir "$BUILD_DIR-fuzz" -L fuzz --output-on-failure
 }
 

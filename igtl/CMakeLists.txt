@@ -4,10 +4,11 @@
 find_package(OpenIGTLink REQUIRED NO_MODULE PATHS /usr/lib/openigtlink)
 
 # The package's config file sets variables only; wrap them in one imported target. Its headers
-# are SYSTEM so that the project's warning set does not apply to them.
+# are SYSTEM so that the project's warning set does not apply to them. GLOBAL: tests/ (the
+# ReceiveClient example, the fuzz target) link it too.
 if(NOT TARGET OpenIGTLink::OpenIGTLink)
   find_library(ZSTAR_OPENIGTLINK_LIBRARY NAMES OpenIGTLink HINTS ${OpenIGTLink_LIBRARY_DIRS} REQUIRED)
-  add_library(OpenIGTLink::OpenIGTLink UNKNOWN IMPORTED)
+  add_library(OpenIGTLink::OpenIGTLink UNKNOWN IMPORTED GLOBAL)
   set_target_properties(OpenIGTLink::OpenIGTLink PROPERTIES
     IMPORTED_LOCATION "${ZSTAR_OPENIGTLINK_LIBRARY}"
     INTERFACE_SYSTEM_INCLUDE_DIRECTORIES "${OpenIGTLink_INCLUDE_DIRS}"

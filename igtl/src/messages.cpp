@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <utility>
 
 #include <igtlCapabilityMessage.h>
 #include <igtlStatusMessage.h>
@@ -27,6 +28,11 @@ std::string pack(MessagePointer& message, std::string_view device, Timestamp ts)
     const std::string name = field(device, kDeviceNameSize);
     message->SetDeviceName(name.c_str());
     message->SetTimeStamp(ts.sec, ts.frac);
+    // Zero the pack before the library fills it: it never writes some bytes (TDATA's reserved
+    // byte after each element's type), which would otherwise carry uninitialised heap memory to
+    // the wire and into the CRC. Pack() keeps a buffer that already has the right size.
+    message->AllocatePack();
+    std::memset(message->GetPackPointer(), 0, static_cast<std::size_t>(message->GetPackSize()));
     message->Pack();
     return std::string(static_cast<const char*>(message->GetPackPointer()),
                        static_cast<std::size_t>(message->GetPackSize()));
@@ -46,6 +52,23 @@ void to_matrix(const Pose& pose, ::igtl::Matrix4x4& m) {
 bool is_ascii(std::string_view text) noexcept {
     return std::all_of(
         text.begin(), text.end(), [](char c) { return static_cast<unsigned char>(c) < 0x80U; });
+}
+
+/// The first `max` bytes of `text`, moved back to the start of a UTF-8 sequence so that a cut
+/// never leaves half a character (at most 3 bytes back: further continuation bytes are not
+/// UTF-8 anyway).
+std::string_view cut_utf8(std::string_view text, std::size_t max) noexcept {
+    if (text.size() <= max) {
+        return text;
+    }
+    std::size_t cut = max;
+    const auto continuation = [&](std::size_t i) {
+        return (static_cast<unsigned char>(text[i]) & 0xC0U) == 0x80U;
+    };
+    for (int back = 0; back < 3 && cut > 0 && continuation(cut); ++back) {
+        --cut;
+    }
+    return text.substr(0, continuation(cut) ? max : cut);
 }
 
 }  // namespace
@@ -82,7 +105,7 @@ std::string encode_transform(std::string_view device, const Pose& pose, Timestam
 
 std::string encode_string(std::string_view device, std::string_view text, Timestamp ts) {
     auto message = ::igtl::StringMessage::New();
-    std::string body(text.substr(0, std::min(text.size(), kMaxStringBytes)));
+    std::string body(cut_utf8(text, kMaxStringBytes));
     constexpr igtlUint16 kUsAscii = 3;
     constexpr igtlUint16 kUtf8 = 106;
     message->SetEncoding(is_ascii(body) ? kUsAscii : kUtf8);
@@ -94,8 +117,10 @@ std::string encode_status(std::string_view device, const Status& status, Timesta
     auto message = ::igtl::StatusMessage::New();
     message->SetCode(static_cast<int>(status.code));
     message->SetSubCode(0);
-    // The error name is a 20-byte field; the library copies at most that much.
-    const std::string name = field(status.error_name, kDeviceNameSize);
+    // The error name is a 20-byte field, but the library's reader (StatusMessage::UnpackBody,
+    // 1.11 and 3.x) needs a NUL inside it: GetErrorName() of a name filling all 20 bytes reads
+    // past the field. At most 19 characters are sent.
+    const std::string name = field(status.error_name, kDeviceNameSize - 1);
     message->SetErrorName(name.c_str());
     message->SetStatusString(status.message.c_str());
     return pack(message, device, ts);
@@ -105,7 +130,10 @@ std::string encode_tdata(std::string_view device, const std::vector<Tool>& tools
     auto message = ::igtl::TrackingDataMessage::New();
     for (const Tool& tool : tools) {
         auto element = ::igtl::TrackingDataElement::New();
-        const std::string name = field(tool.name, kDeviceNameSize);
+        // 19, not 20: the library's TDATA reader needs a NUL inside the 20-byte name field (a
+        // full field reads back empty). "Pointer10ToReference" therefore arrives in TDATA as
+        // "Pointer10ToReferenc"; its TRANSFORM keeps the whole name.
+        const std::string name = field(tool.name, kDeviceNameSize - 1);
         element->SetName(name.c_str());
         element->SetType(::igtl::TrackingDataElement::TYPE_6D);
         ::igtl::Matrix4x4 m;
@@ -126,10 +154,14 @@ std::string encode_capability(std::string_view device,
                               const std::vector<std::string>& types,
                               Timestamp ts) {
     auto message = ::igtl::CapabilityMessage::New();
+    // The library memcpy()s 12 bytes from each name's c_str() whatever its length, so a short
+    // name would put the bytes after its NUL (uninitialised) on the wire: pad each to 12 NULs.
     std::vector<std::string> cut;
     cut.reserve(types.size());
     for (const auto& t : types) {
-        cut.push_back(field(t, kTypeNameSize));
+        std::string name = field(t, kTypeNameSize);
+        name.resize(kTypeNameSize, '\0');
+        cut.push_back(std::move(name));
     }
     message->SetTypes(cut);
     return pack(message, device, ts);

@@ -186,13 +186,15 @@ void RequestReader::on_header(RequestVisitor& visitor) {
 
 void RequestReader::on_body(RequestVisitor& visitor) {
     state_ = State::Header;
-    const std::string detail = describe(current_) + ", body " +
-                               std::to_string(current_.body_size) + " bytes";
-    if (!body_.empty()) {
-        const igtl_uint64 crc = crc64(body_.data(), body_.size(), crc64(nullptr, 0, 0ULL));
+    // A kept body is small, but it is never held between messages, whatever the outcome.
+    std::vector<std::uint8_t> body;
+    body.swap(body_);
+    const std::string detail =
+        describe(current_) + ", body " + std::to_string(current_.body_size) + " bytes";
+    if (!body.empty()) {
+        const igtl_uint64 crc = crc64(body.data(), body.size(), crc64(nullptr, 0, 0ULL));
         if (crc != crc_) {
             ++stats_.errors;
-            body_.clear();
             visitor.on_error(ReadError::BadCrc, detail);
             return;
         }
@@ -201,20 +203,17 @@ void RequestReader::on_body(RequestVisitor& visitor) {
         // Version 1 bodies are the STT_TDATA struct itself; later versions put an extended
         // header before it, which zstard does not parse: they get the default resolution.
         if (current_.header_version == 1) {
-            if (body_.size() < IGTL_STT_TDATA_SIZE) {
+            if (body.size() < IGTL_STT_TDATA_SIZE) {
                 ++stats_.errors;
-                body_.clear();
                 visitor.on_error(ReadError::BadBody, detail);
                 return;
             }
             igtl_stt_tdata stt;
-            std::memcpy(&stt, body_.data(), IGTL_STT_TDATA_SIZE);
+            std::memcpy(&stt, body.data(), IGTL_STT_TDATA_SIZE);
             igtl_stt_tdata_convert_byte_order(&stt);
             current_.resolution_ms = stt.resolution;
         }
     }
-    body_.clear();
-    body_.shrink_to_fit();  // a kept body is small, but never hold it between requests
     ++stats_.requests;
     visitor.on_request(current_);
 }

@@ -1,5 +1,6 @@
 # libFuzzer targets for the parsers that take hostile input: receiver bytes (Framer +
-# TimestampUnwrapper), client requests (LineDecoder + parse_request) and configuration files.
+# TimestampUnwrapper), client requests (LineDecoder + parse_request), configuration files and
+# OpenIGTLink clients' bytes (RequestReader).
 # Clang only. The parsers' sources are compiled into each fuzzer so that they carry coverage
 # instrumentation; the libraries they merely reach are linked as they are.
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
@@ -59,4 +60,16 @@ target_link_libraries(zstar_config_fuzz PRIVATE zstar::core zstar::driver zstar:
 # Each input builds and frees a few KiB of configuration objects; ASan's default 256 MiB
 # quarantine of freed memory would alone reach the RSS limit, so it is kept small here.
 set_tests_properties(zstar_config_fuzz_corpus zstar_config_fuzz_bounded PROPERTIES
+  ENVIRONMENT "ASAN_OPTIONS=quarantine_size_mb=32")
+
+# The OpenIGTLink request reader (and the encoders, for the shared constants); Debian's
+# OpenIGTLink library (header byte order, crc64) is linked as it is.
+zstar_fuzz_target(zstar_igtl_requests_fuzz
+  CORPUS ${_here}/corpus_igtl DICT ${_here}/igtl.dict MAX_LEN 16384
+  SOURCES igtl_requests_fuzz.cpp ${_src}/igtl/src/request_reader.cpp ${_src}/igtl/src/messages.cpp)
+target_include_directories(zstar_igtl_requests_fuzz PRIVATE ${_src}/igtl/include)
+target_link_libraries(zstar_igtl_requests_fuzz PRIVATE OpenIGTLink::OpenIGTLink)
+# Each input makes many small allocations (events, names, details); as for the config target,
+# ASan's quarantine is kept small so that the bounded run stays under the RSS limit.
+set_tests_properties(zstar_igtl_requests_fuzz_corpus zstar_igtl_requests_fuzz_bounded PROPERTIES
   ENVIRONMENT "ASAN_OPTIONS=quarantine_size_mb=32")

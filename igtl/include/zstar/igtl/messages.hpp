@@ -50,12 +50,15 @@ enum class StatusCode : std::uint16_t {
 
 struct Status {
     StatusCode code = StatusCode::Ok;
-    std::string error_name;  ///< short name, at most 20 characters ("" when OK)
+    std::string error_name;  ///< short name, at most 19 characters are sent ("" when OK)
     std::string message;     ///< free text
 };
 
 struct Tool {
-    std::string name;  ///< device name of the tool, at most 20 characters
+    /// Device name of the tool. TDATA sends at most 19 characters of it: the TDATA reader of
+    /// OpenIGTLink 1.11 (and 3.x) cannot read an element name that fills all 20 bytes (no NUL)
+    /// and returns an empty name.
+    std::string name;
     Pose pose;
 };
 
@@ -66,7 +69,7 @@ struct Tool {
 /// validate configured names with valid_device_name()).
 [[nodiscard]] std::string encode_transform(std::string_view device, const Pose& pose, Timestamp ts);
 /// Text is sent as US-ASCII (MIBenum 3) when it is, as UTF-8 (106) otherwise; longer than
-/// kMaxStringBytes is cut there.
+/// kMaxStringBytes is cut there (moved back to the start of a UTF-8 character, never mid-way).
 [[nodiscard]] std::string encode_string(std::string_view device, std::string_view text, Timestamp ts);
 [[nodiscard]] std::string encode_status(std::string_view device, const Status& status, Timestamp ts);
 /// TDATA: one 6D element per tool.
