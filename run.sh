@@ -6,8 +6,8 @@
 #                    `zstarctl watch` for 20 s (DURATION=seconds to change)
 #   ./run.sh test    the whole test suite (unit, integration, replay, USB discovery, fuzz smoke)
 #   ./run.sh asan    the suite again under AddressSanitizer + UndefinedBehaviorSanitizer
-#   ./run.sh tsan    the suite again under ThreadSanitizer (the tests' fake sticks, clients and
-#                    child processes run beside the daemon's loop)
+#   ./run.sh tsan    the suites where threads meet, again under ThreadSanitizer (the tests' fake
+#                    sticks, clients and child processes run beside the daemon's loop)
 #   ./run.sh build   dependencies and build only
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -16,7 +16,7 @@ BUILD_DIR=${BUILD_DIR:-build}
 JOBS=${JOBS:-$(nproc)}
 
 PACKAGES=(
-    cmake ninja-build g++ pkg-config git
+    cmake ninja-build g++ pkg-config git ccache
     libboost-dev libeigen3-dev libusb-1.0-0-dev libspdlog-dev libfmt-dev
     libgtest-dev libgmock-dev nlohmann-json3-dev libcli11-dev
     libopenigtlink-dev openigtlink-examples # OpenIGTLink server; Debian's example client (tests)
@@ -43,11 +43,28 @@ deps() {
     fi
 }
 
+# ccache: a rebuild of the same sources (another configuration's objects are not shared, but a
+# second clone, CI after a developer's build, or the next run are) costs a lookup per file.
+# CCACHE_BASEDIR makes the paths relative, so two clones share their entries.
+export CCACHE_BASEDIR=${CCACHE_BASEDIR:-$PWD}
+launcher=()
+if command -v ccache >/dev/null 2>&1; then
+    launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+fi
+
+# stage NAME COMMAND...: runs a stage and prints how long it took (CI keeps to its budget).
+stage() {
+    local name=$1 start=$SECONDS
+    shift
+    "$@"
+    echo "run.sh: stage '$name' took $((SECONDS - start)) s"
+}
+
 configure_build() {
     local dir=$1
     shift
-    cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo "$@" >/dev/null
-    cmake --build "$dir" -j "$JOBS"
+    cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo "${launcher[@]}" "$@" >/dev/null
+    cmake --build "$dir" -j "$JOBS" ${BUILD_TARGETS:+--target $BUILD_TARGETS}
 }
 
 fuzz_smoke() {
@@ -56,10 +73,11 @@ fuzz_smoke() {
     # Only the fuzz targets (and the libraries the config target links) are built with clang; the
     # rest of the tree is tested by the gcc build.
     CXX=clang++ cmake -S . -B "$BUILD_DIR-fuzz" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-        -DZSTAR_FUZZ=ON -DZSTAR_BUILD_TESTS=ON >/dev/null
-    cmake --build "$BUILD_DIR-fuzz" -j "$JOBS" --target zstar_framer_fuzz zstar_requests_fuzz \
-        zstar_config_fuzz zstar_igtl_requests_fuzz
-    ctest --test-dir "$BUILD_DIR-fuzz" -L fuzz --output-on-failure
+        "${launcher[@]}" -DZSTAR_FUZZ=ON -DZSTAR_BUILD_TESTS=ON >/dev/null
+    stage "fuzz build" cmake --build "$BUILD_DIR-fuzz" -j "$JOBS" --target zstar_framer_fuzz \
+        zstar_requests_fuzz zstar_config_fuzz zstar_igtl_requests_fuzz
+    # Each bounded run takes ZSTAR_FUZZ_SECONDS whatever the machine: run them side by side.
+    stage "fuzz runs" ctest --test-dir "$BUILD_DIR-fuzz" -L fuzz --output-on-failure -j "$JOBS"
 }
 
 case "${1:-}" in
@@ -75,23 +93,25 @@ case "${1:-}" in
         timeout --foreground "${DURATION:-20}" "$BUILD_DIR/ctl/zstarctl" watch --socket "$sock" || [ $? -eq 124 ]
         ;;
     test)
-        deps
-        configure_build "$BUILD_DIR" -DZSTAR_WERROR=ON
-        ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" -LE fuzz
+        stage "packages" deps
+        stage "build" configure_build "$BUILD_DIR" -DZSTAR_WERROR=ON
+        stage "tests" ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" -LE fuzz
         fuzz_smoke
         ;;
     asan)
-        deps
+        stage "packages" deps
         # No -Werror here: GCC warns differently with sanitizer instrumentation.
-        configure_build "$BUILD_DIR-asan" -DZSTAR_SANITIZE=address,undefined
+        stage "asan build" configure_build "$BUILD_DIR-asan" -DZSTAR_SANITIZE=address,undefined
         ASAN_OPTIONS=halt_on_error=1:detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
-            ctest --test-dir "$BUILD_DIR-asan" --output-on-failure -j "$JOBS" -LE fuzz
+            stage "asan tests" ctest --test-dir "$BUILD_DIR-asan" --output-on-failure -j "$JOBS" -LE fuzz
         ;;
     tsan)
-        deps
-        configure_build "$BUILD_DIR-tsan" -DZSTAR_SANITIZE=thread
+        stage "packages" deps
+        # Only the suites where threads meet (labels `*_threads`, tests/CMakeLists.txt).
+        BUILD_TARGETS=zstar_threaded_tests stage "tsan build" configure_build "$BUILD_DIR-tsan" \
+            -DZSTAR_SANITIZE=thread
         TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
-            ctest --test-dir "$BUILD_DIR-tsan" --output-on-failure -j "$JOBS" -LE fuzz
+            stage "tsan tests" ctest --test-dir "$BUILD_DIR-tsan" --output-on-failure -j "$JOBS" -L threads
         ;;
     build)
         deps

@@ -6,6 +6,7 @@ set(ZSTAR_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "shared/ folde
 
 add_library(zstar_test_support STATIC
   support/frames.cpp
+  support/process.cpp
   support/scripted_byte_stream.cpp
   support/socket_client.cpp
   support/test_util.cpp
@@ -17,14 +18,29 @@ target_compile_definitions(zstar_test_support PUBLIC
   ZSTAR_SHARED_DIR="${ZSTAR_SHARED_DIR}")
 zstar_target_warnings(zstar_test_support)
 
+# Suites where more than one thread runs (fake sticks on their own thread, clients beside the
+# daemon's loop, child zstard processes with theirs): their label ends in `_threads`, and
+# `./run.sh tsan` builds (zstar_threaded_tests) and runs only those. The others are single-threaded
+# code that ThreadSanitizer has nothing to say about; the gcc and ASan builds run everything.
+set(ZSTAR_THREADED_SUITES
+  zstar_ctl_tests zstar_daemon_tests zstar_integration_tests zstar_daemon_e2e_tests
+  zstar_igtl_integration_tests)
+
 function(zstar_add_test_suite name label)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE zstar_test_support GTest::gtest_main)
   zstar_target_warnings(${name})
-  gtest_discover_tests(${name} PROPERTIES LABELS ${label} TIMEOUT 120 DISCOVERY_TIMEOUT 30)
+  # One label per test: gtest_discover_tests flattens a list of labels into its PROPERTIES.
+  # `ctest -L` matches a regular expression, so `-L unit` still selects `unit_threads`.
+  set(labels ${label})
+  if(name IN_LIST ZSTAR_THREADED_SUITES)
+    set(labels ${label}_threads)
+  endif()
+  gtest_discover_tests(${name} PROPERTIES LABELS ${labels} TIMEOUT 120 DISCOVERY_TIMEOUT 30)
 endfunction()
 
 zstar_add_test_suite(zstar_driver_tests unit
+  unit/driver/capture_faults_test.cpp
   unit/driver/capture_test.cpp
   unit/driver/commands_test.cpp
   unit/driver/framer_test.cpp
@@ -105,6 +121,7 @@ target_link_libraries(zstar_daemon_integration_tests PRIVATE zstar::daemon_lib)
 zstar_add_test_suite(zstar_daemon_e2e_tests integration
   integration/daemon_e2e_test.cpp
   integration/zstard_process_test.cpp
+  integration/zstard_signals_test.cpp
 )
 target_link_libraries(zstar_daemon_e2e_tests PRIVATE zstar::daemon_lib zstar::fake)
 target_compile_definitions(zstar_daemon_e2e_tests PRIVATE ZSTARD_EXE="$<TARGET_FILE:zstard>")
@@ -119,6 +136,7 @@ set(ZSTAR_IGTL_EXAMPLES_DIR "/usr/share/doc/openigtlink-examples/examples"
 zstar_add_test_suite(zstar_igtl_integration_tests integration
   integration/igtl_server_test.cpp
   integration/igtl_zstard_test.cpp
+  support/igtl_client.cpp
 )
 target_link_libraries(zstar_igtl_integration_tests PRIVATE zstar::daemon_lib zstar::fake)
 target_compile_definitions(zstar_igtl_integration_tests PRIVATE
@@ -153,7 +171,9 @@ if(ZSTAR_WITH_LIBUSB)
                           PkgConfig::umockdev)
     zstar_target_warnings(zstar_usb_tests)
     add_test(NAME zstar_usb_tests COMMAND ${ZSTAR_UMOCKDEV_WRAPPER} $<TARGET_FILE:zstar_usb_tests>)
-    set_tests_properties(zstar_usb_tests PROPERTIES LABELS unit TIMEOUT 120)
+    # libusb's hot-plug thread runs beside the locator.
+    set_tests_properties(zstar_usb_tests PROPERTIES LABELS unit_threads TIMEOUT 120)
+    list(APPEND ZSTAR_THREADED_SUITES zstar_usb_tests)
     if(ZSTAR_SANITIZE MATCHES "address")
       # umockdev's LD_PRELOAD library comes before the ASan runtime; that order is harmless here.
       set_tests_properties(zstar_usb_tests PROPERTIES ENVIRONMENT "ASAN_OPTIONS=verify_asan_link_order=0:halt_on_error=1")
@@ -171,6 +191,9 @@ endif()
 add_test(NAME zstar_systemd_units
          COMMAND ${PROJECT_SOURCE_DIR}/systemd/check-units.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(zstar_systemd_units PROPERTIES LABELS unit SKIP_RETURN_CODE 77 TIMEOUT 60)
+
+# What `./run.sh tsan` builds: the suites labelled `*_threads` and the programs they run.
+add_custom_target(zstar_threaded_tests DEPENDS ${ZSTAR_THREADED_SUITES})
 
 if(ZSTAR_FUZZ)
   add_subdirectory(fuzz)

@@ -1,6 +1,7 @@
 // zstar-dump: run the ZSTAR3 driver on a device, on the built-in fake receiver, or over capture
 // files, and print what it decodes (samples, gaps, link states, a summary).
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -32,6 +33,7 @@ struct Options {
     bool mode16 = false;
     unsigned every = 1;
     bool quiet = false;
+    bool strict = false;
     double duration_s = 0;
     std::uint64_t seed = 1;
     std::string preset = "replica";
@@ -144,11 +146,17 @@ int decode_files(const Options& opt) {
     for (const auto& path : opt.files) {
         driver::Capture capture;
         try {
-            capture = driver::Capture::load(path);
+            capture = driver::Capture::load(
+                path, opt.strict ? driver::TailPolicy::Strict : driver::TailPolicy::Accept);
         } catch (const std::exception& e) {
             std::fprintf(stderr, "zstar-dump: %s\n", e.what());
             status = 1;
             continue;
+        }
+        if (capture.truncated_tail) {
+            // A recording cut by a crash or a full disk: use what is whole, say what is not.
+            std::fprintf(
+                stderr, "zstar-dump: warning: %s\n", capture.truncation_warning(path).c_str());
         }
         std::printf(
             "# file %s (%s)\n", path.c_str(), capture.raw ? "raw receiver bytes" : "capture");
@@ -209,6 +217,9 @@ int run_live(const Options& opt, const std::shared_ptr<spdlog::logger>& log) {
         }
     }
     receiver.start();
+    if (const auto rec = receiver.recording(); rec.active) {
+        std::printf("# recording to %s\n", rec.path.c_str());
+    }
 
     boost::asio::signal_set signals(io, SIGINT, SIGTERM);
     signals.async_wait([&](const boost::system::error_code& ec, int) {
@@ -230,6 +241,9 @@ int run_live(const Options& opt, const std::shared_ptr<spdlog::logger>& log) {
     }
     io.run();
     print_summary(receiver.framer_stats(), receiver.protocol().decoder_stats());
+    if (const auto rec = receiver.recording(); !rec.stopped_reason.empty()) {
+        std::printf("# recording %s stopped: %s\n", rec.path.c_str(), rec.stopped_reason.c_str());
+    }
     if (stick) {
         stick->stop();
     }
@@ -254,11 +268,18 @@ int main(int argc, char** argv) {
     app.add_flag(
         "-s,--simulate", opt.simulate, "Run the built-in fake receiver on an internal pty");
     app.add_option(
-        "--record", opt.record, "Tee the raw bytes of both directions into a capture file");
+        "--record",
+        opt.record,
+        "Tee the raw bytes of both directions into a capture file (never overwritten: if it "
+        "exists, NAME.1.EXT, NAME.2.EXT ... is used)");
     app.add_flag("--mode16", opt.mode16, "Use the receiver's 16-bit mode (default 8-bit)");
     app.add_option("--every", opt.every, "Print every Nth sample (events are always printed)")
         ->check(CLI::PositiveNumber);
     app.add_flag("-q,--quiet", opt.quiet, "Print events and the summary only");
+    app.add_flag("--strict",
+                 opt.strict,
+                 "FILE...: a capture whose last record is cut short is an error (default: warn "
+                 "and decode the complete records before it)");
     app.add_option("--duration", opt.duration_s, "Stop after this many seconds (live modes)");
     app.add_option("--seed", opt.seed, "Simulator seed (--simulate)");
     app.add_option("--preset", opt.preset, "Simulated strokes: replica (3 cm, thesis-like) or full")
@@ -277,6 +298,11 @@ int main(int argc, char** argv) {
                      "zstar-dump: give exactly one of --simulate, --device or FILE...\n%s",
                      app.help().c_str());
         return 2;
+    }
+    if (!opt.record.empty()) {
+        // Past a file size limit the write must fail (the recording stops at a record
+        // boundary), not kill the process.
+        std::signal(SIGXFSZ, SIG_IGN);
     }
     auto log = spdlog::stderr_color_mt("driver");
     log->set_level(spdlog::level::from_str(opt.log_level));

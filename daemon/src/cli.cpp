@@ -2,6 +2,7 @@
 #include "cli.hpp"
 
 #include <cstdlib>
+#include <filesystem>
 #include <iostream>
 
 #include <CLI/CLI.hpp>
@@ -21,6 +22,20 @@ std::string default_socket_path() {
     return "/run/zstard/zstard.sock";
 }
 
+namespace {
+
+/// CLI11 validators: an empty path would silently mean "the default"; a negative number would
+/// wrap around in an unsigned option.
+std::string not_empty(const std::string& value) {
+    return value.empty() ? std::string("must not be empty") : std::string();
+}
+std::string not_negative(const std::string& value) {
+    return !value.empty() && value.front() == '-' ? std::string("must be 0 or more")
+                                                   : std::string();
+}
+
+}  // namespace
+
 std::optional<DaemonSettings> parse_command_line(int argc, char** argv, int& exit_code) {
     DaemonSettings s;
     std::string device;
@@ -39,22 +54,26 @@ std::optional<DaemonSettings> parse_command_line(int argc, char** argv, int& exi
         "-d,--device",
         device,
         "Receiver tty (prefer /dev/serial/by-id/... or the udev link /dev/zstar3), or 'auto' "
-        "for USB discovery (default: auto)");
+        "for USB discovery (default: auto)")
+        ->check(not_empty, "PATH");
     app.add_option("-s,--socket",
                    socket,
                    "Client socket path (default: $RUNTIME_DIRECTORY/zstard.sock, else "
-                   "/run/zstard/zstard.sock; ignored under socket activation)");
+                   "/run/zstard/zstard.sock; ignored under socket activation)")
+        ->check(not_empty, "PATH");
     app.add_option("-c,--config",
                    config,
-                   "Configuration file (see CONFIG.md): [daemon], [receiver], [pipeline] ...")
-        ->check(CLI::ExistingFile);
+                   "Configuration file (see CONFIG.md): [daemon], [receiver], [igtl], [pipeline] ...")
+        ->check(not_empty, "FILE");  // missing or unreadable: a configuration error (exit 78)
     app.add_option("--record",
                    record,
-                   "Tee the receiver's raw bytes (both directions) into this capture file");
+                   "Tee the receiver's raw bytes (both directions) into this capture file")
+        ->check(not_empty, "FILE");
     app.add_flag("--simulate",
                  simulate,
                  "Use the built-in fake receiver with simulated strokes (no hardware)");
-    app.add_option("--seed", s.service.simulate.seed, "Simulator seed (--simulate)");
+    app.add_option("--seed", s.service.simulate.seed, "Simulator seed (--simulate)")
+        ->check(not_negative, "UINT");
     app.add_option("--preset",
                    s.service.simulate.preset,
                    "Simulated strokes: replica (3 cm) or full (1-10 cm)")
@@ -68,20 +87,25 @@ std::optional<DaemonSettings> parse_command_line(int argc, char** argv, int& exi
                    "[igtl] bind (default 127.0.0.1). 0: off (the default)")
         ->check(CLI::Range(0, 65535));
     app.add_option("--log-level", log_level, "trace, debug, info (default), warn, error or off");
+    app.footer("Exit codes: 0 after a normal stop (SIGTERM, SIGINT, SIGQUIT), 64 a bad command line,\n"
+               "78 a bad or missing configuration file, 1 any other failure to start.\n"
+               "Signals: SIGHUP re-reads --config (log level applied, the recording reopened,\n"
+               "other changes logged as needing a restart); SIGUSR1 logs a status line.");
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
-        exit_code = app.exit(e);
-        if (e.get_exit_code() == 0) {
-            return std::nullopt;  // --help or --version
-        }
-        throw;
+        app.exit(e);  // prints the help, the version, or the error and a hint
+        exit_code = e.get_exit_code() == 0 ? 0 : kExitUsage;
+        return std::nullopt;
     }
     s.service.clients.socket_path = default_socket_path();
+    s.service.runtime_directory =
+        std::filesystem::path(s.service.clients.socket_path).parent_path().string();
     if (!config.empty()) {
-        const ConfigFile file = ConfigFile::load(config);
-        apply_pipeline_config(file, s.service.pipeline);
-        apply_daemon_config(file, s.service, s.log_level);
+        s.config_path = config;
+        s.config = ConfigFile::load(config);
+        apply_pipeline_config(s.config, s.service.pipeline);
+        apply_daemon_config(s.config, s.service, s.log_level);
     }
     if (!device.empty()) {
         s.service.device = device;

@@ -354,8 +354,13 @@ private:
             return;
         }
         if (ec) {
-            // EOF: the client may have half-closed after its last request (socat, nc -N), so
-            // its replies are still sent; a write error closes at once anyway.
+            // EOF: the client may have half-closed after its last request (socat, nc -N). One
+            // that is watching keeps being served, as gpsd does, until a write fails; others get
+            // their replies, then the connection closes.
+            if (ec == asio::error::eof && watch_.enable) {
+                server_->logger->debug("client {}: half-closed, still watching", id_);
+                return;  // no more reads; writes go on
+            }
             if (ec != asio::error::eof) {
                 server_->logger->debug("client {}: read: {}", id_, ec.message());
             }

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -187,6 +188,10 @@ void apply_sections(
     }
 }
 
+/// Every section a configuration file may have (CONFIG.md); another name is a mistake.
+constexpr std::string_view kSections[] = {
+    "daemon", "receiver", "igtl", "pipeline", "default", "thesis"};
+
 }  // namespace
 
 ConfigFile ConfigFile::parse(const std::string& text, const std::string& path) {
@@ -212,6 +217,12 @@ ConfigFile ConfigFile::parse(const std::string& text, const std::string& path) {
                                   ": malformed section header");
             }
             section = trim(line.substr(1, line.size() - 2));
+            if (std::find(std::begin(kSections), std::end(kSections), section) ==
+                std::end(kSections)) {
+                throw ConfigError(path + ":" + std::to_string(number) + ": unknown section [" +
+                                  section +
+                                  "] (known: daemon, receiver, igtl, pipeline, default, thesis)");
+            }
             continue;
         }
         const auto eq = line.find('=');
@@ -223,7 +234,11 @@ ConfigFile ConfigFile::parse(const std::string& text, const std::string& path) {
         if (key.empty()) {
             throw ConfigError(path + ":" + std::to_string(number) + ": empty key");
         }
-        const std::string full = section.empty() ? key : section + "." + key;
+        if (section.empty()) {
+            throw ConfigError(path + ":" + std::to_string(number) + ": '" + key +
+                              "' comes before any [section] header");
+        }
+        const std::string full = section + "." + key;
         if (file.entries.count(full) != 0) {
             throw ConfigError(path + ":" + std::to_string(number) + ": " + full + " is set twice");
         }
@@ -245,9 +260,12 @@ ConfigFile ConfigFile::load(const std::string& path) {
         throw ConfigError(path + ": " + std::to_string(size) +
                           " bytes, too large for a configuration file (at most 1 MiB)");
     }
+    errno = 0;
     std::ifstream in(path);
     if (!in) {
-        throw ConfigError(path + ": cannot open configuration file");
+        const int err = errno;
+        throw ConfigError(path + ": cannot open configuration file" +
+                          (err != 0 ? std::string(": ") + std::strerror(err) : std::string()));
     }
     std::stringstream text;
     text << in.rdbuf();

@@ -285,7 +285,11 @@ private:
                     self->close_now();  // EOF (a client closing) or a reset
                     return;
                 }
+                const std::uint64_t skipped = self->reader_.stats().skipped;
                 self->reader_.feed(std::span<const std::uint8_t>(self->buffer_.data(), n), *self);
+                if (self->server_ != nullptr) {  // types zstard does not answer, read past
+                    self->server_->stats.unknown_messages += self->reader_.stats().skipped - skipped;
+                }
                 if (!self->closed_ && !self->closing_) {
                     self->read();
                 }

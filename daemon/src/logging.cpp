@@ -38,4 +38,13 @@ std::shared_ptr<spdlog::logger> make_logger(const std::string& name, const std::
     return logger;
 }
 
+void set_log_level(const std::string& level) {
+    if (!is_log_level(level)) {
+        throw std::invalid_argument("log level '" + level + "'");
+    }
+    const auto l = spdlog::level::from_str(level == "warning" ? "warn" : level);
+    spdlog::apply_all([l](const std::shared_ptr<spdlog::logger>& logger) { logger->set_level(l); });
+    spdlog::cfg::load_env_levels();
+}
+
 }  // namespace zstar::daemon

@@ -16,4 +16,7 @@ std::shared_ptr<spdlog::logger> make_logger(const std::string& name, const std::
 /// Validates a level name.
 bool is_log_level(const std::string& level);
 
+/// Sets every logger made so far to `level` (SIGHUP); SPDLOG_LEVEL still wins.
+void set_log_level(const std::string& level);
+
 }  // namespace zstar::daemon

@@ -1,7 +1,12 @@
-// zstard: parse flags and configuration, set up logging, run the Service on one event loop.
+// zstard: parse flags and configuration, set up logging, run the Service on one event loop;
+// signals: every terminating one stops in order, SIGHUP reloads, SIGUSR1/SIGUSR2 log a status.
+#include <algorithm>
 #include <csignal>
 #include <cstdlib>
 #include <iostream>
+#include <set>
+#include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -11,24 +16,95 @@
 #include "sd_notify.hpp"
 #include "service.hpp"
 
+namespace {
+
+using namespace zstar::daemon;
+
+/// Signals whose default action would end the process without cleanup: each goes through the
+/// same orderly stop (clients told, recording flushed, socket file removed). SIGQUIT too: it
+/// is an operator's request to stop, not a fault.
+constexpr int kStopSignals[] = {
+    SIGINT, SIGTERM, SIGQUIT, SIGALRM, SIGVTALRM, SIGPROF, SIGXCPU, SIGIO, SIGPWR};
+
+std::string join(const std::vector<std::string>& items) {
+    std::string out;
+    for (const auto& item : items) {
+        out += (out.empty() ? "" : ", ") + item;
+    }
+    return out;
+}
+
+/// SIGHUP: reads the command line and the configuration file again (flags still win), applies
+/// what can change while running and names what needs a restart. A bad file changes nothing.
+void reload(int argc, char** argv, DaemonSettings& current, Service& service,
+            const ServiceLoggers& log) {
+    int code = 0;
+    std::optional<DaemonSettings> fresh;
+    try {
+        fresh = parse_command_line(argc, argv, code);
+    } catch (const std::exception& e) {
+        log.daemon->error("SIGHUP: configuration not reloaded ({}); the running one stays", e.what());
+        return;
+    }
+    if (!fresh) {
+        log.daemon->error("SIGHUP: the command line no longer parses; the running configuration stays");
+        return;
+    }
+    std::set<std::string> keys;
+    for (const auto& [key, entry] : current.config.entries) {
+        keys.insert(key);
+    }
+    for (const auto& [key, entry] : fresh->config.entries) {
+        keys.insert(key);
+    }
+    std::vector<std::string> applied;
+    std::vector<std::string> restart;
+    for (const std::string& key : keys) {
+        const auto a = current.config.entries.find(key);
+        const auto b = fresh->config.entries.find(key);
+        const bool same = a != current.config.entries.end() && b != fresh->config.entries.end() &&
+                          a->second.value == b->second.value;
+        if (same) {
+            continue;
+        }
+        (key == "daemon.log_level" ? applied : restart).push_back(key);
+    }
+    if (fresh->log_level != current.log_level) {
+        set_log_level(fresh->log_level);
+        log.daemon->info("log level now {}", fresh->log_level);
+    }
+    const bool recording = service.reopen_recording();
+    log.daemon->info("SIGHUP: {} re-read: {}{}{}",
+                     current.config_path.empty() ? std::string("command line")
+                                                 : current.config_path,
+                     applied.empty() && restart.empty() ? std::string("no changes")
+                                                        : "applied: " +
+                                                              (applied.empty() ? std::string("none")
+                                                                               : join(applied)),
+                     restart.empty() ? std::string() : "; needs a restart: " + join(restart),
+                     recording ? "; recording reopened" : "");
+    current.config = std::move(fresh->config);
+    current.log_level = fresh->log_level;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
-    using namespace zstar::daemon;
-    constexpr int kExitConfig = 78;  // EX_CONFIG: systemd does not restart-loop on it
     int exit_code = 0;
     std::optional<DaemonSettings> settings;
     try {
         settings = parse_command_line(argc, argv, exit_code);
         if (!settings) {
-            return exit_code;
+            return exit_code;  // --help, --version, or CLI11 printed the error (64)
         }
-    } catch (const CLI::ParseError&) {
-        return exit_code;  // CLI11 printed the message
     } catch (const std::exception& e) {
         std::cerr << "zstard: " << e.what() << "\n";
         return kExitConfig;
     }
-    // A client that disconnects mid-write must never kill the daemon.
+    // A client that disconnects mid-write must never kill the daemon; a file over RLIMIT_FSIZE
+    // must fail the write (the recording stops cleanly), not kill it.
     std::signal(SIGPIPE, SIG_IGN);
+    std::signal(SIGXFSZ, SIG_IGN);
     try {
         const ServiceLoggers loggers{make_logger("daemon", settings->log_level),
                                      make_logger("driver", settings->log_level),
@@ -53,21 +129,41 @@ int main(int argc, char** argv) {
             return kExitConfig;
         }
         boost::asio::io_context io;
+        // Signals are caught from here on: before the service exists, the defaults (stop at
+        // once) are right, since there is nothing to clean up yet.
+        boost::asio::signal_set stop_signals(io);
+        for (const int sig : kStopSignals) {
+            stop_signals.add(sig);
+        }
+        boost::asio::signal_set control_signals(io, SIGHUP, SIGUSR1, SIGUSR2);
         Notifier notifier;
         Service service(io, settings->service, notifier, loggers);
-        boost::asio::signal_set signals(io, SIGINT, SIGTERM);
         boost::asio::steady_timer stop_bound(io);
-        signals.async_wait([&](const boost::system::error_code& ec, int signal) {
+        stop_signals.async_wait([&](const boost::system::error_code& ec, int signal) {
             if (ec) {
                 return;
             }
-            loggers.daemon->info("signal {}: stopping", signal);
+            loggers.daemon->info("signal {} ({}): stopping", signal, sigabbrev_np(signal));
+            control_signals.cancel();
             service.stop();
             // Clients get their last lines while the loop runs on; 300 ms bounds the wait so a
             // client that does not read cannot delay the exit.
             stop_bound.expires_after(std::chrono::milliseconds(300));
             stop_bound.async_wait([&](const boost::system::error_code&) { io.stop(); });
         });
+        std::function<void(const boost::system::error_code&, int)> on_control =
+            [&](const boost::system::error_code& ec, int signal) {
+                if (ec) {
+                    return;
+                }
+                if (signal == SIGHUP) {
+                    reload(argc, argv, *settings, service, loggers);
+                } else {
+                    loggers.daemon->info("{}", service.status_summary());
+                }
+                control_signals.async_wait(on_control);
+            };
+        control_signals.async_wait(on_control);
         service.start();
         io.run();
         return EXIT_SUCCESS;

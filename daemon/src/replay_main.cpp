@@ -51,6 +51,7 @@ int main(int argc, char** argv) {
     bool no_path = false;
     bool mode16 = false;
     bool stats = false;
+    bool strict = false;
     CLI::App app{
         "zstar-replay: run the stroke pipeline over captures or raw ZSTAR3 receiver byte files "
         "and\n"
@@ -76,6 +77,10 @@ int main(int argc, char** argv) {
                  mode16,
                  "Raw files are in the 16-bit layout's calibration (captures say it themselves)");
     app.add_flag("--stats", stats, "Print per-file counters on stderr");
+    app.add_flag("--strict",
+                 strict,
+                 "A capture whose last record is cut short is an error (default: warn and use "
+                 "the complete records before it)");
     CLI11_PARSE(app, argc, argv);
 
     core::PipelineConfig config;
@@ -106,11 +111,17 @@ int main(int argc, char** argv) {
     for (const auto& path : files) {
         driver::Capture capture;
         try {
-            capture = driver::Capture::load(path);
+            capture = driver::Capture::load(
+                path, strict ? driver::TailPolicy::Strict : driver::TailPolicy::Accept);
         } catch (const std::exception& e) {
             std::fprintf(stderr, "zstar-replay: %s\n", e.what());
             status = 1;
             continue;
+        }
+        if (capture.truncated_tail) {
+            // A recording cut by a crash or a full disk: use what is whole, say what is not.
+            std::fprintf(
+                stderr, "zstar-replay: warning: %s\n", capture.truncation_warning(path).c_str());
         }
         driver::ReceiverConfig receiver;
         receiver.mode16 = mode16;

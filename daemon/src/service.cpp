@@ -1,13 +1,18 @@
 // Service: wiring of receiver, pipeline and clients; DEVICE events, POLL/STATUS answers, watchdog.
 #include "service.hpp"
 
+#include <cerrno>
 #include <ctime>
 #include <filesystem>
+
+#include <sys/stat.h>
 
 #include "zstar/driver/usb_locator.hpp"
 #include "zstar/fake/pty_stick.hpp"
 #include "zstar/fake/sources.hpp"
 #include "zstar/proto/codec.hpp"
+
+#include "config.hpp"
 
 namespace zstar::daemon {
 namespace {
@@ -111,12 +116,19 @@ void Service::start() {
         }
     }
     if (options_.clients.listen_fd < 0) {
-        // Outside systemd nobody made the socket's directory (/run/zstard): make it, 0755.
+        // Outside systemd nobody made the runtime directory (/run/zstard): make it, 0755 whatever
+        // the umask, one level only. Any other missing directory is a mistake in the path.
         const auto dir = std::filesystem::path(options_.clients.socket_path).parent_path();
         std::error_code ec;
         if (!dir.empty() && !std::filesystem::exists(dir, ec)) {
-            std::filesystem::create_directories(dir, ec);
-            std::filesystem::permissions(dir, std::filesystem::perms(0755), ec);
+            if (dir != std::filesystem::path(options_.runtime_directory)) {
+                throw ConfigError("socket " + options_.clients.socket_path + ": directory " +
+                                  dir.string() + " does not exist");
+            }
+            if (::mkdir(dir.c_str(), 0755) != 0 && errno != EEXIST) {
+                throw std::system_error(errno, std::generic_category(), "mkdir " + dir.string());
+            }
+            ::chmod(dir.c_str(), 0755);
         }
     }
     clients_->start();
@@ -352,7 +364,45 @@ proto::Status Service::status() {
         s.reconnects = receiver_->stats().disconnects;
     }
     s.strokes = strokes_;
+    if (igtl_server_) {
+        s.igtl_clients = igtl_server_->client_count();
+    }
+    if (receiver_ && !options_.receiver.record_path.empty()) {
+        const driver::RecordingState r = receiver_->recording();
+        s.recording = proto::Recording{r.active, r.path, r.bytes, r.stopped_reason};
+    }
     return s;
+}
+
+std::string Service::status_summary() {
+    const proto::Status s = status();
+    std::string line = fmt::format(
+        "status: receiver {} on {}; frames {}, samples {}, lost {} frames / {} samples, {} parse "
+        "errors, {} bytes discarded, {} reconnects; {} strokes; {} clients ({} dropped)",
+        receiver_ ? driver::to_string(receiver_->state()) : std::string_view("stopped"),
+        device_path(),
+        s.frames,
+        s.samples,
+        s.lost_frames,
+        s.lost_samples,
+        s.parse_errors,
+        s.bytes_discarded,
+        s.reconnects,
+        s.strokes,
+        clients_->client_count(),
+        clients_->stats().disconnected_overflow + clients_->stats().disconnected_bad);
+    if (igtl_server_) {
+        line += fmt::format("; {} OpenIGTLink clients", igtl_server_->client_count());
+    }
+    return line;
+}
+
+bool Service::reopen_recording() {
+    if (!receiver_ || options_.receiver.record_path.empty()) {
+        return false;
+    }
+    receiver_->reopen_recording();
+    return true;
 }
 
 proto::Poll Service::poll() {

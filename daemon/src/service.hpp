@@ -47,6 +47,9 @@ struct ServiceOptions {
     IgtlServerOptions igtl;  ///< OpenIGTLink: off unless a port is set or a socket inherited
     IgtlOutputOptions igtl_output;
     SimulateOptions simulate;
+    /// The directory zstard may create for its socket when it is missing ($RUNTIME_DIRECTORY,
+    /// else /run/zstard); a socket elsewhere needs an existing directory.
+    std::string runtime_directory = "/run/zstard";
     std::string release = "0.1.0";
 };
 
@@ -85,6 +88,11 @@ public:
     [[nodiscard]] std::uint64_t strokes() const noexcept { return strokes_; }
     /// Path of the device actually used (the internal pty when simulating).
     [[nodiscard]] std::string device_path() const;
+    /// One line for the log (SIGUSR1): link state, counters, strokes, clients.
+    [[nodiscard]] std::string status_summary();
+    /// SIGHUP: closes the recording and goes on in a new file (never over an existing one).
+    /// False if nothing is being recorded.
+    bool reopen_recording();
 
 private:
     // driver::ReceiverListener

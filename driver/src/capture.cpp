@@ -6,11 +6,16 @@
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <iterator>
 #include <limits>
 #include <stdexcept>
 #include <string_view>
 #include <utility>
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include "zstar/driver/error.hpp"
 
@@ -31,6 +36,11 @@ constexpr std::size_t kMaxFileBytes = std::size_t{256} << 20U;
                             name + ": byte offset " + std::to_string(offset) + ": " + what);
 }
 
+std::string short_field(const char* what, std::size_t need, std::size_t left) {
+    return std::string("truncated ") + what + ": need " + std::to_string(need) +
+           " bytes, file has " + std::to_string(left) + " left";
+}
+
 /// Bounds-checked little-endian cursor over the file contents. Every read names what it was
 /// reading, so a truncated file reports the field and the offset where it ran out.
 class Cursor {
@@ -45,10 +55,7 @@ public:
 
     std::span<const std::byte> take(std::size_t n, const char* what) {
         if (n > remaining()) {
-            fail(name_,
-                 pos_,
-                 std::string("truncated ") + what + ": need " + std::to_string(n) +
-                     " bytes, file has " + std::to_string(remaining()) + " left");
+            fail(name_, pos_, short_field(what, n, remaining()));
         }
         std::span<const std::byte> out = bytes_.subspan(pos_, n);
         pos_ += n;
@@ -220,30 +227,175 @@ std::string serialize_metadata(const CaptureMetadata& metadata) {
 
 // --- CaptureWriter --------------------------------------------------------------------------
 
-void CaptureWriter::open(const std::string& path, const CaptureMetadata& metadata) {
+namespace {
+
+/// `dir/rec.cap` -> `dir/rec.N.cap`; a name without an extension (or a dot file such as
+/// `.rec`) gets the counter at the end: `rec.N`, `.rec.N`.
+std::string numbered_name(const std::string& path, unsigned n) {
+    const std::size_t slash = path.rfind('/');
+    const std::size_t base = slash == std::string::npos ? 0 : slash + 1;
+    const std::size_t dot = path.rfind('.');
+    const std::string counter = "." + std::to_string(n);
+    if (dot == std::string::npos || dot <= base) {
+        return path + counter;
+    }
+    return path.substr(0, dot) + counter + path.substr(dot);
+}
+
+std::string parent_of(const std::string& path) {
+    const std::size_t slash = path.rfind('/');
+    if (slash == std::string::npos) {
+        return ".";
+    }
+    return slash == 0 ? std::string("/") : path.substr(0, slash);
+}
+
+bool is_symlink(const std::string& path) noexcept {
+    struct stat st {};
+    return ::lstat(path.c_str(), &st) == 0 && S_ISLNK(st.st_mode);
+}
+
+/// What to say when a capture cannot be created for a reason other than "the name is taken".
+std::string open_error_text(const std::string& path, int err) {
+    if (path.empty()) {
+        return "cannot create capture: the path is empty";
+    }
+    switch (err) {
+        case ENOENT:
+            return "cannot create capture " + path + ": directory " + parent_of(path) +
+                   " does not exist";
+        case ENOTDIR:
+            return "cannot create capture " + path + ": a component of " + parent_of(path) +
+                   " is not a directory";
+        case EISDIR:
+            return "cannot create capture " + path + ": the path names a directory";
+        default:
+            return "cannot create capture " + path;
+    }
+}
+
+/// Writes all of `data` unless the OS refuses; `done` tells how much got out. Returns errno or 0.
+int write_all(int fd, const char* data, std::size_t size, std::size_t& done) noexcept {
+    done = 0;
+    while (done < size) {
+        const ssize_t n = ::write(fd, data + done, size - done);
+        if (n < 0) {
+            if (errno == EINTR) {
+                continue;
+            }
+            return errno != 0 ? errno : EIO;
+        }
+        if (n == 0) {
+            return EIO;  // a regular file never does this; do not spin if it does
+        }
+        done += static_cast<std::size_t>(n);
+    }
+    return 0;
+}
+
+std::uint32_t read_le32(const std::string& s, std::size_t at) noexcept {
+    std::uint32_t v = 0;
+    for (std::size_t i = 4; i-- > 0;) {
+        v = (v << 8U) | static_cast<std::uint8_t>(s[at + i]);
+    }
+    return v;
+}
+
+}  // namespace
+
+CaptureWriter::~CaptureWriter() {
+    close();
+}
+
+CaptureWriter::CaptureWriter(CaptureWriter&& other) noexcept
+    : fd_(std::exchange(other.fd_, -1))
+    , path_(std::move(other.path_))
+    , buffer_(std::move(other.buffer_))
+    , oldest_(other.oldest_)
+    , committed_(other.committed_)
+    , max_age_(other.max_age_)
+    , failure_(std::move(other.failure_))
+    , failure_code_(other.failure_code_) {
+    other.buffer_.clear();
+}
+
+CaptureWriter& CaptureWriter::operator=(CaptureWriter&& other) noexcept {
+    if (this != &other) {
+        close();
+        fd_ = std::exchange(other.fd_, -1);
+        path_ = std::move(other.path_);
+        buffer_ = std::move(other.buffer_);
+        other.buffer_.clear();
+        oldest_ = other.oldest_;
+        committed_ = other.committed_;
+        max_age_ = other.max_age_;
+        failure_ = std::move(other.failure_);
+        failure_code_ = other.failure_code_;
+    }
+    return *this;
+}
+
+CaptureFileChoice CaptureWriter::open(const std::string& path, const CaptureMetadata& metadata) {
     const std::string text = serialize_metadata(metadata);  // validate before touching the file
-    if (out_.is_open()) {
-        out_.close();
+    close();
+    path_.clear();
+    buffer_.clear();
+    committed_ = 0;
+    failure_.clear();
+    failure_code_.clear();
+
+    CaptureFileChoice choice;
+    choice.requested = path;
+    std::string candidate = path;
+    int fd = -1;
+    unsigned counter = 0;
+    while (true) {
+        // O_EXCL: never an existing file, and with O_CREAT a symbolic link (even a dangling
+        // one) at the name is "exists", not followed. O_NOFOLLOW says the same again.
+        fd = ::open(candidate.c_str(),
+                    O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC,
+                    S_IRUSR | S_IWUSR | S_IRGRP);
+        if (fd >= 0) {
+            break;
+        }
+        const int err = errno;
+        if (err == EINTR) {
+            continue;
+        }
+        if (err != EEXIST && err != ELOOP) {
+            throw std::system_error(err, std::generic_category(), open_error_text(candidate, err));
+        }
+        choice.skipped.push_back(candidate);
+        if (is_symlink(candidate)) {
+            choice.skipped_symlinks.push_back(candidate);
+        }
+        if (counter == kMaxNameCounter) {
+            throw std::system_error(EEXIST,
+                                    std::generic_category(),
+                                    "cannot create capture " + path + ": it and " +
+                                        numbered_name(path, 1) + " to " +
+                                        numbered_name(path, kMaxNameCounter) +
+                                        " all exist (existing files are never overwritten)");
+        }
+        candidate = numbered_name(path, ++counter);
     }
-    out_.clear();
-    errno = 0;
-    out_.open(path, std::ios::binary | std::ios::out | std::ios::trunc);
-    if (!out_.is_open()) {
-        const int err = errno != 0 ? errno : EIO;
-        throw std::system_error(err, std::generic_category(), "cannot create capture " + path);
-    }
+
     std::string header(kMagic.begin(), kMagic.end());
     put_le<std::uint16_t>(header, kVersion);
     put_le<std::uint16_t>(header, 0);
     put_le<std::uint32_t>(header, static_cast<std::uint32_t>(text.size()));
     header += text;
-    out_.write(header.data(), static_cast<std::streamsize>(header.size()));
-    out_.flush();
-    if (!out_) {
-        const int err = errno != 0 ? errno : EIO;
-        out_.close();
-        throw std::system_error(err, std::generic_category(), "cannot write capture " + path);
+    std::size_t done = 0;
+    if (const int err = write_all(fd, header.data(), header.size(), done); err != 0) {
+        ::close(fd);
+        ::unlink(candidate.c_str());  // ours (O_EXCL) and useless without its header
+        throw std::system_error(err, std::generic_category(), "cannot write capture " + candidate);
     }
+    fd_ = fd;
+    path_ = candidate;
+    committed_ = header.size();
+    choice.path = candidate;
+    return choice;
 }
 
 void CaptureWriter::append(Direction direction,
@@ -251,8 +403,8 @@ void CaptureWriter::append(Direction direction,
                            std::span<const std::byte> bytes,
                            std::error_code& ec) noexcept {
     ec.clear();
-    if (!out_.is_open()) {
-        ec = std::make_error_code(std::errc::bad_file_descriptor);
+    if (fd_ < 0) {
+        ec = failure_code_ ? failure_code_ : std::make_error_code(std::errc::bad_file_descriptor);
         return;
     }
     if (direction != Direction::FromDevice && direction != Direction::ToDevice) {
@@ -267,43 +419,132 @@ void CaptureWriter::append(Direction direction,
         ec = std::make_error_code(std::errc::value_too_large);
         return;
     }
-    try {
-        std::string header;
-        header.reserve(kRecordHeaderSize);
-        put_le<std::uint8_t>(header, static_cast<std::uint8_t>(direction));
-        put_le<std::uint64_t>(header, static_cast<std::uint64_t>(time.count()));
-        put_le<std::uint32_t>(header, static_cast<std::uint32_t>(bytes.size()));
-        std::string record = std::move(header);
-        record.reserve(kRecordHeaderSize + bytes.size());
-        std::transform(bytes.begin(), bytes.end(), std::back_inserter(record), [](std::byte b) {
-            return static_cast<char>(std::to_integer<std::uint8_t>(b));
-        });
-        // One write per record keeps a crash from leaving a header without its bytes more often
-        // than the OS itself would.
-        errno = 0;
-        out_.write(record.data(), static_cast<std::streamsize>(record.size()));
-        if (!out_) {
-            ec = std::error_code(errno != 0 ? errno : EIO, std::generic_category());
-            out_.clear();
+    const std::size_t record_size = kRecordHeaderSize + bytes.size();
+    if (!buffer_.empty() && buffer_.size() + record_size > kFlushBytes) {
+        write_out(ec);
+        if (ec) {
+            return;
         }
-    } catch (const std::bad_alloc&) {
-        ec = std::make_error_code(std::errc::not_enough_memory);
+    }
+    try {
+        // Reserve first: once it succeeded nothing below can throw, so the buffer only ever
+        // holds whole records.
+        buffer_.reserve(buffer_.size() + record_size);
     } catch (...) {
-        ec = std::make_error_code(std::errc::io_error);
+        ec = std::make_error_code(std::errc::not_enough_memory);
+        return;
+    }
+    const Clock::time_point now = Clock::now();
+    if (buffer_.empty()) {
+        oldest_ = now;
+    }
+    put_le<std::uint8_t>(buffer_, static_cast<std::uint8_t>(direction));
+    put_le<std::uint64_t>(buffer_, static_cast<std::uint64_t>(time.count()));
+    put_le<std::uint32_t>(buffer_, static_cast<std::uint32_t>(bytes.size()));
+    for (const std::byte b : bytes) {
+        buffer_.push_back(static_cast<char>(std::to_integer<std::uint8_t>(b)));
+    }
+    if (buffer_.size() >= kFlushBytes || now - oldest_ >= max_age_) {
+        write_out(ec);
     }
 }
 
-void CaptureWriter::flush() noexcept {
-    try {
-        out_.flush();
-        out_.clear();
-    } catch (...) {  // NOLINT(bugprone-empty-catch): flush reports nothing by contract
+void CaptureWriter::write_out(std::error_code& ec) noexcept {
+    ec.clear();
+    if (buffer_.empty()) {
+        return;
     }
+    if (fd_ < 0) {
+        ec = failure_code_ ? failure_code_ : std::make_error_code(std::errc::bad_file_descriptor);
+        return;
+    }
+    std::size_t done = 0;
+    if (const int err = write_all(fd_, buffer_.data(), buffer_.size(), done); err != 0) {
+        fail(err, done);
+        ec = failure_code_;
+        return;
+    }
+    committed_ += buffer_.size();
+    buffer_.clear();
+}
+
+void CaptureWriter::fail(int err, std::size_t written_of_buffer) noexcept {
+    // The buffer holds whole records: find the last one that got out entirely.
+    std::size_t keep = 0;
+    while (keep + kRecordHeaderSize <= buffer_.size()) {
+        const std::size_t end = keep + kRecordHeaderSize + read_le32(buffer_, keep + 9);
+        if (end > written_of_buffer) {
+            break;
+        }
+        keep = end;
+    }
+    const std::uint64_t boundary = committed_ + keep;
+    const std::size_t lost = buffer_.size() - keep;
+    std::string cut;
+    if (written_of_buffer > keep) {
+        // Part of a record reached the file: take it off again so the file ends on a record.
+        int terr = 0;
+        while (::ftruncate(fd_, static_cast<off_t>(boundary)) != 0) {
+            if (errno != EINTR) {
+                terr = errno;
+                break;
+            }
+        }
+        if (terr != 0) {
+            cut = "; removing the partial record failed (" +
+                  std::error_code(terr, std::generic_category()).message() +
+                  "): the file ends mid-record";
+        }
+    }
+    failure_code_ = std::error_code(err, std::generic_category());
+    try {
+        failure_ = failure_code_.message() + "; the file ends at byte " + std::to_string(boundary) +
+                   ", after the last complete record (" + std::to_string(lost) +
+                   " bytes not written)" + cut;
+    } catch (...) {
+        failure_ = "write failed";  // short enough for the small-string buffer
+    }
+    committed_ = boundary;
+    buffer_.clear();
+    release();
+}
+
+void CaptureWriter::release() noexcept {
+    if (fd_ >= 0) {
+        ::close(fd_);
+        fd_ = -1;
+    }
+}
+
+void CaptureWriter::flush(std::error_code& ec) noexcept {
+    write_out(ec);
+}
+
+void CaptureWriter::flush() noexcept {
+    std::error_code ec;
+    write_out(ec);
+}
+
+void CaptureWriter::close(std::error_code& ec) noexcept {
+    ec.clear();
+    if (fd_ < 0) {
+        buffer_.clear();
+        return;
+    }
+    write_out(ec);
+    if (fd_ >= 0 && ::close(std::exchange(fd_, -1)) != 0 && !ec && errno != EINTR) {
+        ec = std::error_code(errno, std::generic_category());
+    }
+}
+
+void CaptureWriter::close() noexcept {
+    std::error_code ec;
+    close(ec);
 }
 
 // --- Capture ----------------------------------------------------------------------------------
 
-Capture Capture::load(const std::string& path) {
+Capture Capture::load(const std::string& path, TailPolicy tail) {
     // ifstream "opens" a directory and then reads nothing, which would look like an empty raw
     // capture.
     if (std::error_code dir_ec; std::filesystem::is_directory(path, dir_ec)) {
@@ -337,10 +578,10 @@ Capture Capture::load(const std::string& path) {
         const int err = errno != 0 ? errno : EIO;
         throw std::system_error(err, std::generic_category(), "cannot read capture " + path);
     }
-    return parse(bytes, path);
+    return parse(bytes, path, tail);
 }
 
-Capture Capture::parse(std::span<const std::byte> bytes, const std::string& name) {
+Capture Capture::parse(std::span<const std::byte> bytes, const std::string& name, TailPolicy tail) {
     Capture capture;
     const std::size_t magic_len = std::min(bytes.size(), kMagic.size());
     const bool magic_prefix =
@@ -386,23 +627,48 @@ Capture Capture::parse(std::span<const std::byte> bytes, const std::string& name
     capture.metadata = parse_metadata(text, meta_offset, name);
     static_assert(kHeaderSize == 16);
 
+    // Records. A file that ends inside the last one (a crash, a full disk, a copy in
+    // progress) keeps the complete records before it (TailPolicy::Accept); what bytes there
+    // are of the cut record are still checked, so damage is an error wherever it is.
     while (!cur.at_end()) {
         const std::size_t record_offset = cur.offset();
+        const auto cut_short = [&](std::size_t field_offset, const std::string& what) {
+            if (tail == TailPolicy::Strict) {
+                fail(name, field_offset, what);
+            }
+            capture.truncated_tail =
+                TruncatedTail{record_offset, bytes.size() - record_offset, what};
+        };
         const auto dir = cur.le<std::uint8_t>("record direction");
         if (dir > static_cast<std::uint8_t>(Direction::ToDevice)) {
             fail(name, record_offset, "invalid record direction " + std::to_string(dir));
+        }
+        if (cur.remaining() < sizeof(std::uint64_t)) {
+            cut_short(cur.offset(), short_field("record time", 8, cur.remaining()));
+            break;
         }
         const auto time_ns = cur.le<std::uint64_t>("record time");
         if (time_ns > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max())) {
             fail(name, record_offset + 1, "record time out of range");
         }
+        if (cur.remaining() < sizeof(std::uint32_t)) {
+            cut_short(cur.offset(), short_field("record length", 4, cur.remaining()));
+            break;
+        }
         const auto len = cur.le<std::uint32_t>("record length");
         if (len > cur.remaining()) {
-            fail(name,
-                 record_offset + 9,
-                 "truncated record: length " + std::to_string(len) +
-                     " runs past the end of the file (" + std::to_string(cur.remaining()) +
-                     " bytes left)");
+            const std::string what = "truncated record: length " + std::to_string(len) +
+                                     " runs past the end of the file (" +
+                                     std::to_string(cur.remaining()) + " bytes left)";
+            if (len > kMaxFileBytes) {
+                // No capture this reader accepts could hold it: a damaged length, not a cut.
+                fail(name,
+                     record_offset + 9,
+                     what + " and past the " + std::to_string(kMaxFileBytes >> 20U) +
+                         " MiB a capture may hold: damaged record");
+            }
+            cut_short(record_offset + 9, what);
+            break;
         }
         const std::span<const std::byte> payload = cur.take(len, "record bytes");
         capture.records.push_back({static_cast<Direction>(dir),
@@ -410,6 +676,17 @@ Capture Capture::parse(std::span<const std::byte> bytes, const std::string& name
                                    {payload.begin(), payload.end()}});
     }
     return capture;
+}
+
+std::string Capture::truncation_warning(const std::string& name) const {
+    if (!truncated_tail) {
+        return {};
+    }
+    const TruncatedTail& t = *truncated_tail;
+    return name + ": last record truncated at byte offset " + std::to_string(t.offset) +
+           ": ignored the last " + std::to_string(t.bytes) + (t.bytes == 1 ? " byte" : " bytes") +
+           " (" + t.reason + "); using the " + std::to_string(records.size()) +
+           (records.size() == 1 ? " complete record" : " complete records") + " before it";
 }
 
 std::vector<std::byte> Capture::device_bytes() const {

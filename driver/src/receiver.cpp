@@ -2,6 +2,8 @@
 #include "zstar/driver/receiver.hpp"
 
 #include <algorithm>
+#include <array>
+#include <ctime>
 
 #include <spdlog/sinks/null_sink.h>
 
@@ -31,6 +33,7 @@ Receiver::Receiver(boost::asio::any_io_executor executor,
     , log_(logger ? std::move(logger) : null_logger())
     , protocol_(options_.protocol, *this)
     , watcher_(executor, [this] { wake(); })
+    , record_timer_(executor)
     , read_buffer_(kReadChunk)
     , protocol_timer_(executor)
     , retry_timer_(executor)
@@ -49,11 +52,7 @@ void Receiver::start() {
         return;
     }
     if (!options_.record_path.empty() && !capture_.is_open()) {
-        CaptureMetadata meta = options_.record_metadata;
-        meta.emplace("device", locator_->describe());
-        meta.emplace("mode", options_.protocol.mode16 ? "16-bit" : "8-bit");
-        capture_.open(options_.record_path, meta);
-        capture_start_ = Clock::now();
+        open_recording();  // a setup error: throws to the caller
     }
     running_ = true;
     if (options_.watch_path) {
@@ -84,7 +83,9 @@ void Receiver::stop() noexcept {
         stream_->close();
         stream_.reset();
     }
-    capture_.flush();
+    record_timer_.cancel();
+    record_timer_armed_ = false;
+    flush_recording();
     set_link_state(LinkState::Stopped, "stopped");
 }
 
@@ -257,6 +258,7 @@ void Receiver::disconnect(const std::error_code& ec, std::string_view reason) {
     }
     write_queue_.clear();
     write_in_flight_.reset();
+    flush_recording();
     ++stats_.disconnects;
     log_->warn("receiver on {} lost: {} ({})", port_, reason, ec.message());
     listener_.on_disconnected(ec, reason);
@@ -279,15 +281,143 @@ void Receiver::set_link_state(LinkState state, std::string_view reason) {
 }
 
 void Receiver::record(Direction direction, std::span<const std::byte> bytes) noexcept {
-    if (!capture_.is_open() || bytes.empty()) {
+    if (bytes.empty()) {
+        return;
+    }
+    if (record_reopen_pending_) {
+        record_reopen_pending_ = false;
+        try {
+            open_recording();
+        } catch (const std::exception& e) {
+            record_stopped_reason_ = e.what();
+            log_->error("recording stopped: {}; streaming continues", e.what());
+            return;
+        }
+    }
+    if (!capture_.is_open()) {
         return;
     }
     std::error_code ec;
     capture_.append(direction, Clock::now() - capture_start_, bytes, ec);
     if (ec) {
-        log_->error("capture write failed ({}); recording stopped", ec.message());
-        capture_ = CaptureWriter{};
+        stop_recording(ec);
+        return;
     }
+    arm_record_timer();
+}
+
+void Receiver::open_recording() {
+    CaptureMetadata meta = options_.record_metadata;
+    meta.emplace("device", locator_->describe());
+    meta.emplace("mode", options_.protocol.mode16 ? "16-bit" : "8-bit");
+    {
+        const std::time_t now = std::time(nullptr);
+        std::tm utc{};
+        std::array<char, 32> text{};
+        if (::gmtime_r(&now, &utc) != nullptr &&
+            std::strftime(text.data(), text.size(), "%Y-%m-%dT%H:%M:%SZ", &utc) > 0) {
+            meta.emplace("recorded", text.data());
+        }
+    }
+    const CaptureFileChoice choice = capture_.open(options_.record_path, meta);
+    capture_start_ = Clock::now();
+    record_reopen_pending_ = false;
+    record_stopped_reason_.clear();
+    if (choice.skipped.empty()) {
+        log_->info("recording to {}", choice.path);
+        return;
+    }
+    const std::size_t more = choice.skipped.size() - 1;
+    std::string why = more == 0 ? choice.requested + " exists"
+                                : choice.requested + " and " + std::to_string(more) +
+                                      (more == 1 ? " numbered name" : " numbered names") +
+                                      " after it exist";
+    for (const std::string& link : choice.skipped_symlinks) {
+        why += "; " + link + " is a symbolic link, not followed";
+    }
+    log_->warn("recording to {} ({}; existing files are never overwritten)", choice.path, why);
+}
+
+void Receiver::arm_record_timer() noexcept {
+    if (record_timer_armed_ || !capture_.dirty()) {
+        return;
+    }
+    try {
+        record_timer_.expires_after(options_.record_flush_interval);
+        record_timer_.async_wait([this](const boost::system::error_code& ec) {
+            if (ec) {
+                return;  // cancelled (stop, reopen, destruction): whoever cancelled has flushed
+            }
+            ++stats_.wakeups;
+            record_timer_armed_ = false;
+            flush_recording();
+        });
+        record_timer_armed_ = true;
+    } catch (...) {
+        flush_recording();  // no timer (out of memory): do not leave the bytes in memory
+    }
+}
+
+void Receiver::flush_recording() noexcept {
+    if (!capture_.is_open()) {
+        return;
+    }
+    std::error_code ec;
+    capture_.flush(ec);
+    if (ec) {
+        stop_recording(ec);
+    }
+}
+
+void Receiver::stop_recording(const std::error_code& ec) noexcept {
+    capture_.close();  // already closed after a write error; otherwise whole records stay
+    record_timer_.cancel();
+    record_timer_armed_ = false;
+    try {
+        record_stopped_reason_ = capture_.failed() ? capture_.failure() : ec.message();
+    } catch (...) {  // NOLINT(bugprone-empty-catch): the reason stays empty, the log says it
+    }
+    log_->error("recording to {} stopped: {}; streaming continues",
+                capture_.path(),
+                capture_.failed() ? capture_.failure() : ec.message());
+}
+
+RecordingState Receiver::recording() const {
+    RecordingState s;
+    if (options_.record_path.empty()) {
+        return s;
+    }
+    s.active = capture_.is_open() || record_reopen_pending_;
+    s.path = capture_.path();
+    s.bytes = capture_.bytes_written();
+    s.buffered = capture_.bytes_buffered();
+    if (!s.active) {
+        s.stopped_reason = record_stopped_reason_;
+    }
+    return s;
+}
+
+void Receiver::reopen_recording() {
+    if (options_.record_path.empty()) {
+        return;
+    }
+    record_timer_.cancel();
+    record_timer_armed_ = false;
+    if (capture_.is_open()) {
+        std::error_code ec;
+        capture_.close(ec);
+        if (ec) {
+            log_->error("recording to {}: closing it failed: {}",
+                        capture_.path(),
+                        capture_.failed() ? capture_.failure() : ec.message());
+        } else {
+            log_->info("recording: closed {} ({} bytes); the next bytes go to a new file",
+                       capture_.path(),
+                       capture_.bytes_written());
+        }
+    }
+    record_reopen_pending_ = true;
+    record_stopped_reason_.clear();
 }
 
 void Receiver::on_state(LinkState state, std::string_view reason) {

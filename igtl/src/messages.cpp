@@ -12,6 +12,7 @@
 #include <igtlStringMessage.h>
 #include <igtlTrackingDataMessage.h>
 #include <igtlTransformMessage.h>
+#include <igtl_capability.h>
 #include <igtl_header.h>
 
 namespace zstar::igtl {
@@ -70,6 +71,39 @@ std::string_view cut_utf8(std::string_view text, std::size_t max) noexcept {
     }
     return text.substr(0, continuation(cut) ? max : cut);
 }
+
+/// CapabilityMessage::PackBody() of OpenIGTLink 1.11 allocates an igtl_capability_info and
+/// never frees it (231 bytes per message for zstard's 11 types): every GET_CAPABIL answered
+/// would grow the daemon for good. The same packing through the library's C layer, freed.
+class CapabilityPacker : public ::igtl::CapabilityMessage {
+public:
+    using Self = CapabilityPacker;
+    using Pointer = ::igtl::SmartPointer<Self>;
+    igtlNewMacro(CapabilityPacker);
+
+protected:
+    CapabilityPacker() = default;
+    ~CapabilityPacker() override = default;
+
+    int PackBody() override {
+        AllocatePack();
+        if (m_TypeNames.empty()) {
+            return 1;
+        }
+        igtl_capability_info info;
+        igtl_capability_init_info(&info);
+        if (igtl_capability_alloc_info(&info, static_cast<int>(m_TypeNames.size())) == 0) {
+            return 0;
+        }
+        for (std::size_t i = 0; i < m_TypeNames.size(); ++i) {
+            // Each name is padded to the field by encode_capability().
+            std::memcpy(info.typenames[i], m_TypeNames[i].c_str(), IGTL_HEADER_TYPE_SIZE);
+        }
+        igtl_capability_pack(&info, m_Body);
+        igtl_capability_free_info(&info);
+        return 1;
+    }
+};
 
 }  // namespace
 
@@ -153,7 +187,7 @@ std::string encode_rts_tdata(std::string_view device, bool ok, Timestamp ts) {
 std::string encode_capability(std::string_view device,
                               const std::vector<std::string>& types,
                               Timestamp ts) {
-    auto message = ::igtl::CapabilityMessage::New();
+    auto message = CapabilityPacker::New();
     // The library memcpy()s 12 bytes from each name's c_str() whatever its length, so a short
     // name would put the bytes after its NUL (uninitialised) on the wire: pad each to 12 NULs.
     std::vector<std::string> cut;

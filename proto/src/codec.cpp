@@ -137,18 +137,31 @@ json to_json(const Status& m) {
                            {"skipped", c.skipped},
                            {"queued_bytes", c.queued_bytes}});
     }
-    return {{"class", "STATUS"},
-            {"frames", m.frames},
-            {"samples", m.samples},
-            {"lost_frames", m.lost_frames},
-            {"lost_samples", m.lost_samples},
-            {"parse_errors", m.parse_errors},
-            {"bytes_discarded", m.bytes_discarded},
-            {"reconnects", m.reconnects},
-            {"strokes", m.strokes},
-            {"clients", m.clients},
-            {"clients_dropped", m.clients_dropped},
-            {"per_client", std::move(clients)}};
+    json j = {{"class", "STATUS"},
+              {"frames", m.frames},
+              {"samples", m.samples},
+              {"lost_frames", m.lost_frames},
+              {"lost_samples", m.lost_samples},
+              {"parse_errors", m.parse_errors},
+              {"bytes_discarded", m.bytes_discarded},
+              {"reconnects", m.reconnects},
+              {"strokes", m.strokes},
+              {"clients", m.clients},
+              {"clients_dropped", m.clients_dropped},
+              {"per_client", std::move(clients)}};
+    if (m.igtl_clients) {
+        j["igtl_clients"] = *m.igtl_clients;
+    }
+    if (m.recording) {
+        json r = {{"active", m.recording->active},
+                  {"path", m.recording->path},
+                  {"bytes", m.recording->bytes}};
+        if (!m.recording->stopped.empty()) {
+            r["stopped"] = m.recording->stopped;
+        }
+        j["recording"] = std::move(r);
+    }
+    return j;
 }
 
 json to_json(const Poll& m) {

@@ -10,7 +10,6 @@
 
 #include <fcntl.h>
 #include <poll.h>
-#include <spawn.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
@@ -19,12 +18,11 @@
 
 #include <gtest/gtest.h>
 
+#include "process.hpp"
 #include "socket_client.hpp"
 #include "test_util.hpp"
 
 #include <nlohmann/json.hpp>
-
-extern char** environ;
 
 namespace zstar {
 namespace {
@@ -32,70 +30,8 @@ namespace {
 using namespace std::chrono_literals;
 using nlohmann::json;
 
-/// A child process; SIGTERM then SIGKILL on destruction if still running.
-class Process {
-public:
-    /// `extra_env` ("NAME=value") is added to this process's environment for the child.
-    explicit Process(std::vector<std::string> argv,
-                     const std::string& output = "/dev/null",
-                     std::vector<std::string> extra_env = {}) {
-        posix_spawn_file_actions_t actions;
-        posix_spawn_file_actions_init(&actions);
-        posix_spawn_file_actions_addopen(
-            &actions, 1, output.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-        posix_spawn_file_actions_adddup2(&actions, 1, 2);
-        std::vector<char*> args;
-        for (auto& a : argv) {
-            args.push_back(a.data());
-        }
-        args.push_back(nullptr);
-        std::vector<char*> env;
-        for (char** e = environ; *e != nullptr; ++e) {
-            env.push_back(*e);
-        }
-        for (auto& e : extra_env) {
-            env.push_back(e.data());
-        }
-        env.push_back(nullptr);
-        if (::posix_spawnp(&pid_, args[0], &actions, nullptr, args.data(), env.data()) != 0) {
-            pid_ = -1;
-        }
-        posix_spawn_file_actions_destroy(&actions);
-    }
-    ~Process() {
-        if (pid_ > 0 && !exited_) {
-            ::kill(pid_, SIGKILL);
-            int status = 0;
-            ::waitpid(pid_, &status, 0);
-        }
-    }
-    Process(const Process&) = delete;
-    Process& operator=(const Process&) = delete;
-    [[nodiscard]] bool started() const { return pid_ > 0; }
-    void signal(int sig) const { ::kill(pid_, sig); }
-    /// Exit code (or 128 + signal) if the process ends within `timeout`.
-    std::optional<int> wait(std::chrono::milliseconds timeout) {
-        int status = 0;
-        const bool done =
-            test::wait_until([&] { return ::waitpid(pid_, &status, WNOHANG) == pid_; }, timeout);
-        if (!done) {
-            return std::nullopt;
-        }
-        exited_ = true;
-        return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    }
-
-private:
-    pid_t pid_ = -1;
-    bool exited_ = false;
-};
-
-std::string slurp(const std::string& path) {
-    std::ifstream in(path);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
+using test::Process;
+using test::slurp;
 
 /// Waits until zstard accepts connections (the socket file appears at bind(), a moment before
 /// listen()), then returns a connected client.

@@ -28,6 +28,8 @@ public:
     std::optional<std::string> read_class(const std::string& cls,
                                           std::chrono::milliseconds timeout);
     [[nodiscard]] bool closed_by_peer() const noexcept { return eof_; }
+    /// The socket itself, for tests that shut down one direction.
+    [[nodiscard]] int fd() const noexcept { return fd_; }
     void close();
 
 private:

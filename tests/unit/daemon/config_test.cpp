@@ -16,11 +16,11 @@ namespace {
 
 TEST(ConfigTest, ParsesSectionsAndComments) {
     const auto f = ConfigFile::parse(
-        "# top\n[pipeline]\nmethod = thesis  # inline\n\n[device]\npath=/dev/x\n", "t.ini");
+        "# top\n[pipeline]\nmethod = thesis  # inline\n\n[daemon]\ndevice=/dev/x\n", "t.ini");
     ASSERT_EQ(f.entries.size(), 2U);
     EXPECT_EQ(f.entries.at("pipeline.method").value, "thesis");
     EXPECT_EQ(f.entries.at("pipeline.method").line, 3);
-    EXPECT_EQ(f.entries.at("device.path").value, "/dev/x");
+    EXPECT_EQ(f.entries.at("daemon.device").value, "/dev/x");
 }
 
 TEST(ConfigTest, AppliesPipelineKeys) {
@@ -141,6 +141,25 @@ TEST(ConfigTest, AppliesDaemonAndReceiverKeys) {
     bad("[receiver]\nbutton_bits = 1 2\n", "three bit numbers");
     bad("[receiver]\nindex_encoding = hex\n", "raw or ascii");
     bad("[daemon]\nmax_clients = 0\n", "between 1 and 65536");
+}
+
+TEST(ConfigTest, KeysOutsideAKnownSectionAreErrors) {
+    auto expect_parse_error = [](const std::string& text, const std::string& fragment) {
+        try {
+            static_cast<void>(ConfigFile::parse(text, "s.ini"));
+            ADD_FAILURE() << "no error for " << text;
+        } catch (const ConfigError& e) {
+            EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+        }
+    };
+    expect_parse_error("# zstard\ndevice = /dev/zstar3\n",
+                       "s.ini:2: 'device' comes before any [section] header");
+    expect_parse_error("[daemon]\ndevice = x\n[Daemon]\n",
+                       "s.ini:3: unknown section [Daemon] (known: daemon, receiver, igtl, "
+                       "pipeline, default, thesis)");
+    for (const char* section : {"daemon", "receiver", "igtl", "pipeline", "default", "thesis"}) {
+        EXPECT_NO_THROW(static_cast<void>(ConfigFile::parse(std::string("[") + section + "]\n", "s.ini")));
+    }
 }
 
 TEST(ConfigTest, AppliesOpenIgtlinkKeysAndChecksDeviceNames) {

@@ -208,6 +208,9 @@ TEST(CaptureTest, WriterOpenFailureThrowsWithPath) {
     } catch (const std::system_error& e) {
         EXPECT_EQ(e.code(), std::errc::no_such_file_or_directory);
         EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("directory /nonexistent-dir-zstar does not exist"),
+                  std::string::npos)
+            << e.what();
     }
     EXPECT_FALSE(w.is_open());
 }
@@ -236,20 +239,6 @@ TEST(CaptureTest, AppendReportsErrorsWithoutThrowing) {
     EXPECT_EQ(ec, std::errc::invalid_argument);
     w.append(static_cast<Direction>(7), nanoseconds{0}, to_bytes("x"), ec);
     EXPECT_EQ(ec, std::errc::invalid_argument);
-}
-
-TEST(CaptureTest, AppendReportsAFullDisk) {
-    if (!std::filesystem::exists("/dev/full")) {
-        GTEST_SKIP() << "/dev/full not available";
-    }
-    CaptureWriter w;
-    try {
-        w.open("/dev/full", {});
-        FAIL() << "writing the header to /dev/full succeeded";
-    } catch (const std::system_error& e) {
-        EXPECT_EQ(e.code(), std::errc::no_space_on_device) << e.what();
-        EXPECT_NE(std::string(e.what()).find("/dev/full"), std::string::npos);
-    }
 }
 
 TEST(CaptureTest, FileWithoutMagicIsRawReceiverOutput) {
@@ -303,7 +292,7 @@ TEST(CaptureTest, DirectoryIsAnOsErrorNotAnEmptyCapture) {
     }
 }
 
-TEST(CaptureTest, EveryTruncationPointGivesAPrefixOrACleanError) {
+TEST(CaptureTest, EveryTruncationPointGivesAPrefixATailReportOrACleanError) {
     CaptureBuilder b("device: /dev/ttyACM0\nrecorded: 2024-05-01T12:30:00Z\n");
     b.record(1, 0, "R").record(0, 1000, "N").record(0, 2000, "").record(0, 3000, "[0102]");
     const auto& full = b.bytes();
@@ -315,15 +304,39 @@ TEST(CaptureTest, EveryTruncationPointGivesAPrefixOrACleanError) {
         const auto at = std::find(boundaries.begin(), boundaries.end(), cut);
         if (at != boundaries.end()) {
             // No record count in the format: a cut between records is a shorter valid capture.
-            const Capture c = Capture::parse(prefix, "test.cap");
-            EXPECT_FALSE(c.raw);
-            EXPECT_EQ(c.records.size(), static_cast<std::size_t>(at - boundaries.begin()));
-        } else {
+            for (const TailPolicy policy : {TailPolicy::Accept, TailPolicy::Strict}) {
+                const Capture c = Capture::parse(prefix, "test.cap", policy);
+                EXPECT_FALSE(c.raw);
+                EXPECT_EQ(c.records.size(), static_cast<std::size_t>(at - boundaries.begin()));
+                EXPECT_FALSE(c.truncated_tail);
+            }
+        } else if (cut < boundaries.front()) {
+            // Inside the header or the metadata: there is no record to keep.
             expect_bad(prefix, "truncated");
+        } else {
+            // Inside a record: the complete ones before it, and a report of the rest.
+            const auto next = std::upper_bound(boundaries.begin(), boundaries.end(), cut);
+            const std::size_t start = *(next - 1);
+            const Capture c = Capture::parse(prefix, "test.cap");
+            EXPECT_EQ(c.records.size(), static_cast<std::size_t>(next - 1 - boundaries.begin()));
+            ASSERT_TRUE(c.truncated_tail);
+            EXPECT_EQ(c.truncated_tail->offset, start);
+            EXPECT_EQ(c.truncated_tail->bytes, cut - start);
+            EXPECT_NE(c.truncated_tail->reason.find("truncated"), std::string::npos);
+            // Strict: the old behaviour, an error naming the offset.
+            try {
+                (void)Capture::parse(prefix, "test.cap", TailPolicy::Strict);
+                ADD_FAILURE() << "strict parse accepted a truncated record";
+            } catch (const std::system_error& e) {
+                EXPECT_EQ(e.code(), make_error_code(Errc::BadCapture)) << e.what();
+                EXPECT_NE(std::string(e.what()).find("truncated"), std::string::npos);
+            }
         }
     }
     const Capture c = Capture::parse(full, "test.cap");
     EXPECT_EQ(c.records.size(), full_records);
+    EXPECT_FALSE(c.truncated_tail);
+    EXPECT_EQ(c.truncation_warning("test.cap"), "");
 }
 
 TEST(CaptureTest, UnknownVersionIsRejected) {
@@ -354,13 +367,39 @@ TEST(CaptureTest, MetadataLengthPastTheEndIsRejected) {
     expect_bad(bytes, "truncated metadata");
 }
 
-TEST(CaptureTest, RecordLengthBeyondTheFileIsRejected) {
+TEST(CaptureTest, RecordLengthNoCaptureCouldHoldIsDamageNotATruncatedTail) {
     CaptureBuilder b("");
     b.record(0, 0, "ok").record_with_length(0, 10, 0xFFFFFFFFU, "short");
     expect_bad(b.bytes(), "runs past the end");
+    expect_bad(b.bytes(), "damaged record");
+}
+
+TEST(CaptureTest, RecordLengthJustPastTheEndIsATruncatedTail) {
     CaptureBuilder b2("");
-    b2.record_with_length(0, 10, 6, "short");  // off by one
-    expect_bad(b2.bytes(), "byte offset 25");
+    b2.record_with_length(0, 10, 6, "short");  // one byte missing: a cut, as far as anyone can tell
+    const Capture c = Capture::parse(b2.bytes(), "test.cap");
+    EXPECT_TRUE(c.records.empty());
+    ASSERT_TRUE(c.truncated_tail);
+    EXPECT_EQ(c.truncated_tail->offset, 16U);
+    EXPECT_EQ(c.truncated_tail->bytes, 13U + 5U);
+    EXPECT_NE(c.truncated_tail->reason.find("length 6 runs past the end"), std::string::npos);
+    try {
+        (void)Capture::parse(b2.bytes(), "test.cap", TailPolicy::Strict);
+        ADD_FAILURE() << "strict parse accepted it";
+    } catch (const std::system_error& e) {
+        EXPECT_NE(std::string(e.what()).find("byte offset 25"), std::string::npos) << e.what();
+    }
+}
+
+TEST(CaptureTest, DamageInAShortTailIsStillAnError) {
+    // A cut last record is only forgiven if what there is of it is well formed.
+    auto bytes = CaptureBuilder("").record(0, 0, "ok").bytes();
+    bytes.push_back(std::byte{7});  // direction 7, then the file ends
+    expect_bad(bytes, "direction 7");
+    auto bytes2 = CaptureBuilder("").record(0, 0, "ok").bytes();
+    bytes2.push_back(std::byte{0});
+    put_le(bytes2, 0x8000000000000000ULL, 8);  // time out of range, length missing
+    expect_bad(bytes2, "time out of range");
 }
 
 TEST(CaptureTest, InvalidDirectionIsRejectedWithItsOffset) {

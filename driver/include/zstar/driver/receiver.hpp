@@ -29,8 +29,27 @@ struct ReceiverOptions {
     std::chrono::milliseconds backoff_max{2000};      ///< cap of the doubling back-off
     std::chrono::milliseconds min_wake_interval{50};  ///< wake() never rescans faster than this
     bool watch_path = true;                           ///< inotify on the device path's directory
-    std::string record_path;                          ///< capture file ("" = none)
+    std::string record_path;  ///< capture file ("" = none); never overwritten (CAPTURE.md)
     CaptureMetadata record_metadata;
+    /// A dirty capture buffer is written out this long after it became dirty, even when no
+    /// more bytes arrive (with CaptureWriter's own 500 ms age check on append: at most 0.5 s
+    /// of recording is only in memory).
+    std::chrono::milliseconds record_flush_interval{250};
+};
+
+/// What the receiver's recording (ReceiverOptions::record_path) is doing.
+struct RecordingState {
+    /// Recording is on: a capture file is open, or (after reopen_recording()) a new one will
+    /// be created on the next bytes. False without record_path, or once recording stopped.
+    bool active = false;
+    /// The file being (or last) written; may differ from record_path, which is never
+    /// overwritten. "" before the first file.
+    std::string path;
+    std::uint64_t bytes = 0;     ///< bytes in `path` written out (header included)
+    std::uint64_t buffered = 0;  ///< bytes waiting in memory (written within 0.5 s)
+    /// Why recording stopped ("No space left on device; the file ends at byte ..."); ""
+    /// while active or when not recording.
+    std::string stopped_reason;
 };
 
 /// Protocol events plus the link's comings and goings. Called on the receiver's executor.
@@ -55,7 +74,9 @@ struct ReceiverStats {
 
 /// Owns the port and runs the session on `executor` (single-threaded use: call every method
 /// from that executor, or before run()). Never throws from handlers; reconnects forever with a
-/// capped back-off until stop(). A failure to open the capture file throws from start().
+/// capped back-off until stop(). A failure to open the capture file throws from start(); a
+/// write failure later stops the recording at a record boundary (recording() says why) and
+/// streaming goes on.
 class Receiver : private ProtocolListener {
 public:
     using StreamOpener =
@@ -87,6 +108,13 @@ public:
     [[nodiscard]] const ReceiverProtocol& protocol() const noexcept { return protocol_; }
     [[nodiscard]] const std::string& port() const noexcept { return port_; }
 
+    /// The recording's state, for STATUS (cheap: a few strings copied).
+    [[nodiscard]] RecordingState recording() const;
+    /// For SIGHUP: flushes and closes the current capture; the next bytes go to a new file,
+    /// chosen by the same no-clobber rule from record_path (so usually `name.N.ext`). Also
+    /// resumes a recording that a write error stopped. A no-op without record_path.
+    void reopen_recording();
+
 private:
     // ProtocolListener: forwarded to the user's listener after the receiver's own bookkeeping.
     void on_state(LinkState state, std::string_view reason) override;
@@ -104,6 +132,10 @@ private:
     void disconnect(const std::error_code& ec, std::string_view reason);
     void set_link_state(LinkState state, std::string_view reason);
     void record(Direction direction, std::span<const std::byte> bytes) noexcept;
+    void open_recording();  ///< throws, as CaptureWriter::open
+    void flush_recording() noexcept;
+    void stop_recording(const std::error_code& ec) noexcept;
+    void arm_record_timer() noexcept;
 
     boost::asio::any_io_executor executor_;
     std::unique_ptr<DeviceLocator> locator_;
@@ -115,6 +147,10 @@ private:
     PathWatcher watcher_;
     CaptureWriter capture_;
     Clock::time_point capture_start_{};
+    boost::asio::steady_timer record_timer_;
+    bool record_timer_armed_ = false;
+    bool record_reopen_pending_ = false;  ///< reopen_recording(): a new file on the next bytes
+    std::string record_stopped_reason_;
 
     std::shared_ptr<ByteStream> stream_;
     std::uint64_t generation_ = 0;  ///< bumps on every close: late handlers of old ports return

@@ -12,7 +12,7 @@
 namespace zstar::proto {
 
 inline constexpr int kProtoMajor = 1;
-inline constexpr int kProtoMinor = 0;
+inline constexpr int kProtoMinor = 1;  ///< 1.1: STATUS recording, igtl_clients
 
 struct Version {
     std::string release;
@@ -109,6 +109,14 @@ struct ClientStatus {
     std::uint64_t queued_bytes = 0;
 };
 
+/// The daemon's capture file (--record), in STATUS.
+struct Recording {
+    bool active = false;  ///< writing (false once stopped, e.g. by a full disk)
+    std::string path;     ///< the file written (never an existing file: see driver/CAPTURE.md)
+    std::uint64_t bytes = 0;
+    std::string stopped;  ///< why it stopped ("" while active)
+};
+
 struct Status {
     std::uint64_t frames = 0;
     std::uint64_t samples = 0;
@@ -121,6 +129,8 @@ struct Status {
     std::uint64_t clients = 0;
     std::uint64_t clients_dropped = 0;  ///< disconnected for overflow or bad requests
     std::vector<ClientStatus> per_client;
+    std::optional<std::uint64_t> igtl_clients;  ///< OpenIGTLink clients, when it is on (1.1)
+    std::optional<Recording> recording;          ///< when recording is configured (1.1)
 };
 
 /// Latest sample and live position per sensor (?POLL;).
