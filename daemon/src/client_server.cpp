@@ -13,7 +13,6 @@
 #include <array>
 #include <cerrno>
 #include <cmath>
-#include <deque>
 #include <limits>
 #include <stdexcept>
 #include <system_error>
@@ -21,7 +20,6 @@
 
 #include <sys/socket.h>
 #include <sys/stat.h>
-#include <sys/uio.h>
 #include <sys/un.h>
 #include <unistd.h>
 
@@ -30,6 +28,9 @@
 #include "zstar/proto/codec.hpp"
 #include "zstar/proto/requests.hpp"
 
+#include "log_limiter.hpp"
+#include "outbound_queue.hpp"
+
 namespace zstar::daemon {
 namespace {
 
@@ -37,8 +38,6 @@ namespace asio = boost::asio;
 using Protocol = asio::local::stream_protocol;
 using Clock = std::chrono::steady_clock;
 
-/// Lines gathered into one write.
-constexpr std::size_t kMaxGather = 128;
 /// How long a closing client gets to take its last lines (farewell, final ERROR).
 constexpr std::chrono::milliseconds kFlushTimeout{250};
 /// Pause before accepting again after an accept error (EMFILE...), so it does not spin.
@@ -59,31 +58,6 @@ std::size_t slot_of(int sensor) noexcept {
 std::shared_ptr<const std::string> encode_shared(const proto::Message& m) {
     return std::make_shared<const std::string>(proto::encode(m));
 }
-
-/// At most one log line per interval; the rest are counted and summarised in the next one.
-class LogLimiter {
-public:
-    explicit LogLimiter(std::chrono::milliseconds interval)
-        : interval_(interval) {}
-    /// True if a line may be logged now; `suppressed` is how many were skipped before it.
-    bool allow(std::uint64_t& suppressed) {
-        const auto now = Clock::now();
-        if (logged_ && now - last_ < interval_) {
-            ++suppressed_;
-            return false;
-        }
-        last_ = now;
-        logged_ = true;
-        suppressed = std::exchange(suppressed_, 0);
-        return true;
-    }
-
-private:
-    std::chrono::milliseconds interval_;
-    Clock::time_point last_{};
-    bool logged_ = false;
-    std::uint64_t suppressed_ = 0;
-};
 
 }  // namespace
 
@@ -208,7 +182,7 @@ public:
                 ++skipped_;
                 return;
             }
-            if (queued_bytes_ >= server_->options.soft_queue_bytes) {
+            if (queue_.bytes() >= server_->options.soft_queue_bytes) {
                 ++dropped_;  // the oldest queued data stays: lines are never cut or reordered
                 return;
             }
@@ -227,12 +201,11 @@ public:
         if (closed_ || line->empty()) {
             return;  // an empty line would give write() a send of 0 bytes that never ends
         }
-        if (queued_bytes_ + line->size() > server_->options.max_queue_bytes) {
+        if (queue_.bytes() + line->size() > server_->options.max_queue_bytes) {
             overflow(line->size());
             return;
         }
-        queued_bytes_ += line->size();
-        queue_.push_back(line);
+        queue_.push(line);
         ++sent_;
         schedule_write();
     }
@@ -259,9 +232,8 @@ public:
             return;
         }
         if (line && !line->empty() &&
-            queued_bytes_ + line->size() <= server_->options.max_queue_bytes) {
-            queued_bytes_ += line->size();
-            queue_.push_back(line);
+            queue_.bytes() + line->size() <= server_->options.max_queue_bytes) {
+            queue_.push(line);
             write();
         }
         close_after_flush();
@@ -278,7 +250,6 @@ public:
         socket_.close(ec);
         timer_.cancel();
         queue_.clear();
-        queued_bytes_ = 0;
         if (server_ != nullptr) {
             server_->logger->debug("client {} closed ({} sent, {} dropped, {} bad requests)",
                                    id_,
@@ -301,7 +272,7 @@ public:
 
     [[nodiscard]] bool closed() const noexcept { return closed_; }
     [[nodiscard]] proto::ClientStatus status() const {
-        return {id_, sent_, dropped_, skipped_, queued_bytes_};
+        return {id_, sent_, dropped_, skipped_, queue_.bytes()};
     }
 
 private:
@@ -311,7 +282,7 @@ private:
             "client {} disconnected: overflow ({} bytes queued, {} more would pass the {} byte "
             "limit; {} lines dropped before)",
             id_,
-            queued_bytes_,
+            queue_.bytes(),
             line_bytes,
             server_->options.max_queue_bytes,
             dropped_);
@@ -465,63 +436,27 @@ private:
 
     void enqueue_reply(const proto::Message& m) { enqueue(encode_shared(m)); }
 
-    /// Sends what the queue holds, straight from the loop: one sendmsg gathers up to
-    /// kMaxGather lines (Asio's async_write would split them into 16-buffer calls and post a
-    /// completion for each). Only when the socket is full does it wait for POLLOUT.
+    /// Sends what the queue holds, straight from the loop (OutboundQueue: one sendmsg for up
+    /// to 128 lines). Only when the socket is full does it wait for POLLOUT.
     void write() {
         if (writing_ || closed_) {
             return;
         }
-        const int fd = socket_.native_handle();
-        while (!queue_.empty()) {
-            std::array<iovec, kMaxGather> iov{};
-            const std::size_t n = std::min(queue_.size(), kMaxGather);
-            for (std::size_t i = 0; i < n; ++i) {
-                const std::string& line = *queue_[i];
-                const std::size_t skip = i == 0 ? front_written_ : 0;
-                // NOLINTNEXTLINE(cppcoreguidelines-pro-type-const-cast): iovec is not const
-                iov[i].iov_base = const_cast<char*>(line.data() + skip);
-                iov[i].iov_len = line.size() - skip;
-            }
-            msghdr msg{};
-            msg.msg_iov = iov.data();
-            msg.msg_iovlen = n;
-            // MSG_NOSIGNAL: a client that went away gives EPIPE, never SIGPIPE.
-            const ssize_t sent = ::sendmsg(fd, &msg, MSG_DONTWAIT | MSG_NOSIGNAL);
-            if (sent < 0) {
-                const int err = errno;
-                if (err == EINTR) {
-                    continue;
-                }
-                if (err == EAGAIN) {  // == EWOULDBLOCK on Linux
-                    wait_writable();
-                    return;
-                }
+        int err = 0;
+        switch (queue_.send(socket_.native_handle(), err)) {
+            case OutboundQueue::SendResult::WouldBlock:
+                wait_writable();
+                return;
+            case OutboundQueue::SendResult::Failed:
                 server_->logger->debug(
                     "client {}: write: {}", id_, std::generic_category().message(err));
                 close_now();
                 return;
-            }
-            consume(static_cast<std::size_t>(sent));
+            case OutboundQueue::SendResult::Drained:
+                break;
         }
         if (closing_) {
             finish_close();
-        }
-    }
-
-    /// Drops the lines a send took whole, and remembers how far into the next one it got:
-    /// the rest of a line always goes out before anything else, so no client sees a cut line.
-    void consume(std::size_t bytes) {
-        while (bytes > 0 && !queue_.empty()) {
-            const std::size_t left = queue_.front()->size() - front_written_;
-            if (bytes < left) {
-                front_written_ += bytes;
-                return;
-            }
-            bytes -= left;
-            queued_bytes_ -= queue_.front()->size();
-            queue_.pop_front();
-            front_written_ = 0;
         }
     }
 
@@ -552,9 +487,7 @@ private:
     bool watched_ = false;  ///< WATCH enable:true was seen once
     proto::LineDecoder decoder_{proto::kMaxRequestBytes};
     std::array<char, 4096> rx_{};
-    std::deque<std::shared_ptr<const std::string>> queue_;  ///< not yet fully written
-    std::size_t front_written_ = 0;  ///< bytes of queue_.front() already sent
-    std::size_t queued_bytes_ = 0;
+    OutboundQueue queue_;  ///< not yet fully written
     bool writing_ = false;  ///< waiting for the socket to take more
     bool closing_ = false;  ///< no more reads or messages; closes when the queue is written
     bool closed_ = false;

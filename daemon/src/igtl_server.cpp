@@ -8,16 +8,17 @@
 #include <algorithm>
 #include <cerrno>
 #include <array>
-#include <deque>
 #include <optional>
 #include <system_error>
 #include <utility>
 #include <vector>
 
 #include <sys/socket.h>
-#include <sys/uio.h>
 
 #include <spdlog/sinks/null_sink.h>
+
+#include "log_limiter.hpp"
+#include "outbound_queue.hpp"
 
 namespace zstar::daemon {
 namespace {
@@ -26,13 +27,11 @@ namespace asio = boost::asio;
 using Tcp = asio::ip::tcp;
 using Clock = std::chrono::steady_clock;
 
-/// Messages gathered into one sendmsg (a frame's four TRANSFORMs, TDATA, a STRING ...).
-constexpr std::size_t kMaxGather = 64;
 constexpr std::chrono::milliseconds kFlushTimeout{250};
 constexpr std::chrono::milliseconds kAcceptRetry{100};
 /// Queue slots of replaceable messages: one TRANSFORM per tool, then one TDATA.
 constexpr int kTdataSlot = static_cast<int>(IgtlServer::kMaxTools);
-constexpr int kReliable = -1;
+constexpr int kReliable = OutboundQueue::kReliable;
 
 using Bytes = std::shared_ptr<const std::string>;
 
@@ -45,27 +44,6 @@ igtl::Timestamp wall_now() {
         std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch())
             .count());
 }
-
-/// At most one log line per interval; the rest are counted and summarised in the next one.
-class LogLimiter {
-public:
-    bool allow(std::uint64_t& suppressed) {
-        const auto now = Clock::now();
-        if (logged_ && now - last_ < std::chrono::seconds(1)) {
-            ++suppressed_;
-            return false;
-        }
-        last_ = now;
-        logged_ = true;
-        suppressed = std::exchange(suppressed_, 0);
-        return true;
-    }
-
-private:
-    Clock::time_point last_{};
-    bool logged_ = false;
-    std::uint64_t suppressed_ = 0;
-};
 
 }  // namespace
 
@@ -164,30 +142,18 @@ public:
             return;
         }
         if (slot != kReliable) {
-            // A client whose socket is full gets the newest pose, not a backlog: replace an
-            // unsent message of the same slot, as long as no reliable message was queued after
-            // it (that would reorder the new one before it). A client that keeps up gets every
-            // message: its queue is written out each loop turn.
-            if (blocked_) {
-                for (std::size_t i = queue_.size(); i-- > 0;) {
-                    if (queue_[i].slot == kReliable || (i == 0 && front_written_ > 0)) {
-                        break;
-                    }
-                    if (queue_[i].slot == slot) {
-                        queued_bytes_ -= queue_[i].bytes->size();
-                        queued_bytes_ += message->size();
-                        queue_[i].bytes = message;
-                        ++server_->stats.tracking_replaced;
-                        return;
-                    }
-                }
+            // A client whose socket is full gets the newest pose, not a backlog. A client that
+            // keeps up gets every message: its queue is written out each loop turn.
+            if (blocked_ && queue_.replace_unsent(slot, message)) {
+                ++server_->stats.tracking_replaced;
+                return;
             }
-            if (queued_bytes_ + message->size() > server_->options.soft_queue_bytes) {
+            if (queue_.bytes() + message->size() > server_->options.soft_queue_bytes) {
                 ++server_->stats.tracking_dropped;
                 ++dropped_;
                 return;
             }
-        } else if (queued_bytes_ + message->size() > server_->options.max_queue_bytes) {
+        } else if (queue_.bytes() + message->size() > server_->options.max_queue_bytes) {
             ++server_->stats.disconnected_overflow;
             std::uint64_t suppressed = 0;
             if (server_->fault_log.allow(suppressed)) {
@@ -198,13 +164,12 @@ public:
                     peer_,
                     server_->options.max_queue_bytes,
                     dropped_,
-                    suppressed != 0 ? fmt::format(" [{} similar suppressed]", suppressed) : "");
+                    LogLimiter::suffix(suppressed));
             }
             close_now();
             return;
         }
-        queue_.push_back(Entry{message, slot});
-        queued_bytes_ += message->size();
+        queue_.push(message, slot);
         ++server_->stats.messages_queued;
         if (!blocked_ && !write_scheduled_) {
             write_scheduled_ = true;
@@ -252,9 +217,6 @@ public:
         socket_.close(ec);
         timer_.cancel();
         queue_.clear();
-        queue_ = {};
-        queued_bytes_ = 0;
-        front_written_ = 0;
         if (server_ != nullptr) {
             server_->logger->debug("OpenIGTLink client {} ({}) closed", id_, peer_);
             asio::post(server_->executor, [w = std::weak_ptr<int>(server_->life), s = server_] {
@@ -269,11 +231,6 @@ public:
     [[nodiscard]] bool closed() const noexcept { return closed_; }
 
 private:
-    struct Entry {
-        Bytes bytes;
-        int slot = kReliable;
-    };
-
     void read() {
         socket_.async_read_some(
             asio::buffer(buffer_),
@@ -296,59 +253,26 @@ private:
             });
     }
 
-    /// Sends the queue straight from the loop: one sendmsg gathers up to kMaxGather messages.
-    /// Only when the socket is full does it wait for POLLOUT (and the client counts as blocked).
+    /// Sends the queue straight from the loop (OutboundQueue: one sendmsg for everything a
+    /// loop turn queued). Only when the socket is full does it wait for POLLOUT; meanwhile the
+    /// client counts as blocked and tracking messages replace each other.
     void write() {
         if (blocked_ || closed_) {
             return;
         }
-        const int fd = socket_.native_handle();
-        while (!queue_.empty()) {
-            std::array<iovec, kMaxGather> iov{};
-            const std::size_t n = std::min(queue_.size(), kMaxGather);
-            for (std::size_t i = 0; i < n; ++i) {
-                const std::string& m = *queue_[i].bytes;
-                const std::size_t skip = i == 0 ? front_written_ : 0;
-                // NOLINTNEXTLINE(cppcoreguidelines-pro-type-const-cast): iovec is not const
-                iov[i].iov_base = const_cast<char*>(m.data() + skip);
-                iov[i].iov_len = m.size() - skip;
-            }
-            msghdr msg{};
-            msg.msg_iov = iov.data();
-            msg.msg_iovlen = n;
-            const ssize_t sent = ::sendmsg(fd, &msg, MSG_DONTWAIT | MSG_NOSIGNAL);
-            if (sent < 0) {
-                const int err = errno;
-                if (err == EINTR) {
-                    continue;
-                }
-                if (err == EAGAIN) {  // == EWOULDBLOCK on Linux
-                    wait_writable();
-                    return;
-                }
+        int err = 0;
+        switch (queue_.send(socket_.native_handle(), err)) {
+            case OutboundQueue::SendResult::WouldBlock:
+                wait_writable();
+                return;
+            case OutboundQueue::SendResult::Failed:
                 close_now();
                 return;
-            }
-            consume(static_cast<std::size_t>(sent));
+            case OutboundQueue::SendResult::Drained:
+                break;
         }
         if (closing_) {
             close_now();
-        }
-    }
-
-    /// Drops the messages a send took whole and remembers how far into the next one it got:
-    /// the rest of a message always goes out before anything else.
-    void consume(std::size_t bytes) {
-        while (bytes > 0 && !queue_.empty()) {
-            const std::size_t left = queue_.front().bytes->size() - front_written_;
-            if (bytes < left) {
-                front_written_ += bytes;
-                return;
-            }
-            bytes -= left;
-            queued_bytes_ -= queue_.front().bytes->size();
-            queue_.pop_front();
-            front_written_ = 0;
         }
     }
 
@@ -380,9 +304,7 @@ private:
     std::uint64_t id_;
     std::string peer_;
     std::array<std::uint8_t, 4096> buffer_{};
-    std::deque<Entry> queue_;
-    std::size_t front_written_ = 0;  ///< bytes of queue_.front() already sent
-    std::size_t queued_bytes_ = 0;
+    OutboundQueue queue_;
     bool blocked_ = false;  ///< the socket was full: waiting for POLLOUT
     bool write_scheduled_ = false;
     bool closing_ = false;
@@ -426,8 +348,7 @@ void IgtlServer::Impl::Session::on_request(const igtl::Request& request) {
                            peer_,
                            s.options.max_requests_per_s,
                            request.type_name,
-                           suppressed != 0 ? fmt::format(" [{} similar suppressed]", suppressed)
-                                           : "");
+                           LogLimiter::suffix(suppressed));
         }
         return;
     }
@@ -497,7 +418,7 @@ void IgtlServer::Impl::Session::on_error(igtl::ReadError error, std::string_view
                        igtl::to_string(error),
                        detail,
                        fatal ? "; disconnecting" : "; ignored",
-                       suppressed != 0 ? fmt::format(" [{} similar suppressed]", suppressed) : "");
+                       LogLimiter::suffix(suppressed));
     }
     if (fatal) {
         ++s.stats.disconnected_bad;
