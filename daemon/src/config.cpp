@@ -460,7 +460,7 @@ void apply_daemon_config(const ConfigFile& file, ServiceOptions& o, std::string&
             continue;
         }
         try {
-            static_cast<void>(igtl_device_name(it->second.value, 15));
+            static_cast<void>(igtl::expand_device_name(it->second.value, 15));
         } catch (const std::invalid_argument& e) {
             fail(file, &it->second, key, e.what());
         }

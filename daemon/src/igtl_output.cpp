@@ -56,21 +56,6 @@ igtl::Status status_of(driver::LinkState state, bool connected) {
 
 }  // namespace
 
-std::string igtl_device_name(const std::string& pattern, unsigned sensor) {
-    std::string name = pattern;
-    const std::string key = "{sensor}";
-    for (auto at = name.find(key); at != std::string::npos; at = name.find(key, at)) {
-        const std::string index = std::to_string(sensor);
-        name.replace(at, key.size(), index);
-        at += index.size();
-    }
-    if (!igtl::valid_device_name(name)) {
-        throw std::invalid_argument("OpenIGTLink device name '" + name + "' (from '" + pattern +
-                                    "') must be 1-20 printable ASCII characters without spaces");
-    }
-    return name;
-}
-
 IgtlOutput::IgtlOutput(boost::asio::any_io_executor executor,
                        IgtlServer& server,
                        IgtlOutputOptions options)
@@ -79,8 +64,8 @@ IgtlOutput::IgtlOutput(boost::asio::any_io_executor executor,
     , options_(std::move(options))
     , resend_timer_(executor_) {
     for (unsigned i = 0; i < sensors_.size(); ++i) {
-        sensors_[i].tool = igtl_device_name(options_.tool_name, i);
-        sensors_[i].stroke = igtl_device_name(options_.stroke_name, i);
+        sensors_[i].tool = igtl::expand_device_name(options_.tool_name, i);
+        sensors_[i].stroke = igtl::expand_device_name(options_.stroke_name, i);
     }
 }
 

@@ -31,10 +31,6 @@ struct IgtlOutputOptions {
     std::chrono::milliseconds resend_interval{1000};
 };
 
-/// `pattern` with "{sensor}" replaced. Throws std::invalid_argument if the result is not a valid
-/// device name (the message says why).
-[[nodiscard]] std::string igtl_device_name(const std::string& pattern, unsigned sensor);
-
 /// Single-threaded, on the service's executor.
 class IgtlOutput {
 public:

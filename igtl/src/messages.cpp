@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <stdexcept>
 #include <utility>
 
 #include <igtlCapabilityMessage.h>
@@ -127,6 +128,21 @@ double to_seconds(Timestamp ts) noexcept {
 bool valid_device_name(std::string_view name) noexcept {
     return !name.empty() && name.size() <= kDeviceNameSize &&
            std::all_of(name.begin(), name.end(), [](char c) { return c > 0x20 && c < 0x7F; });
+}
+
+std::string expand_device_name(const std::string& pattern, unsigned sensor) {
+    std::string name = pattern;
+    const std::string key = "{sensor}";
+    for (auto at = name.find(key); at != std::string::npos; at = name.find(key, at)) {
+        const std::string index = std::to_string(sensor);
+        name.replace(at, key.size(), index);
+        at += index.size();
+    }
+    if (!valid_device_name(name)) {
+        throw std::invalid_argument("OpenIGTLink device name '" + name + "' (from '" + pattern +
+                                    "') must be 1-20 printable ASCII characters without spaces");
+    }
+    return name;
 }
 
 std::string encode_transform(std::string_view device, const Pose& pose, Timestamp ts) {

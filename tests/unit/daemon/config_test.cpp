@@ -176,8 +176,8 @@ TEST(ConfigTest, AppliesOpenIgtlinkKeysAndChecksDeviceNames) {
     EXPECT_EQ(o.igtl.port, 18944);
     EXPECT_EQ(o.igtl.bind_address, "0.0.0.0");
     EXPECT_EQ(o.igtl_output.tool_name, "Stylus{sensor}");
-    EXPECT_EQ(igtl_device_name(o.igtl_output.tool_name, 12), "Stylus12");
-    EXPECT_EQ(igtl_device_name(o.igtl_output.stroke_name, 3), "Stylus3Result");
+    EXPECT_EQ(igtl::expand_device_name(o.igtl_output.tool_name, 12), "Stylus12");
+    EXPECT_EQ(igtl::expand_device_name(o.igtl_output.stroke_name, 3), "Stylus3Result");
     EXPECT_DOUBLE_EQ(o.igtl_output.rate_hz, 30.0);
     EXPECT_EQ(o.igtl.max_clients, 8U);
     EXPECT_DOUBLE_EQ(o.igtl.max_requests_per_s, 50.0);

@@ -65,6 +65,11 @@ struct Tool {
 /// True if `name` fits a header's device-name field: 1-20 printable ASCII characters.
 [[nodiscard]] bool valid_device_name(std::string_view name) noexcept;
 
+/// `pattern` with every "{sensor}" replaced by the sensor index (a configured name such as
+/// "Pointer{sensor}ToReference"). Throws std::invalid_argument, saying why, if the result is not
+/// a valid device name.
+[[nodiscard]] std::string expand_device_name(const std::string& pattern, unsigned sensor);
+
 /// Each function returns one complete message. Names longer than the field are cut (callers
 /// validate configured names with valid_device_name()).
 [[nodiscard]] std::string encode_transform(std::string_view device, const Pose& pose, Timestamp ts);
