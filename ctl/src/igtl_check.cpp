@@ -24,7 +24,9 @@
 #include <igtlStringMessage.h>
 #include <igtlTrackingDataMessage.h>
 #include <igtlTransformMessage.h>
+#include <igtl_capability.h>
 #include <igtl_header.h>
+#include <igtl_util.h>
 
 namespace zstar::ctl {
 namespace {
@@ -296,11 +298,21 @@ int run_igtl_check(const IgtlCheckOptions& options, Io& io) {
                     line << " " << text;
                 }
             } else if (type == "CAPABILITY") {
-                if (auto m = unpack(::igtl::CapabilityMessage::New())) {
-                    for (const auto& t : m->GetTypes()) {
-                        line << " " << t;
+                // Through the library's C layer: CapabilityMessage::UnpackBody() (1.11) never
+                // frees what it allocates.
+                std::string body = buffer.substr(kHeaderSize, static_cast<std::size_t>(raw.body_size));
+                auto* bytes = reinterpret_cast<unsigned char*>(body.data());
+                igtl_capability_info info;
+                igtl_capability_init_info(&info);
+                if (crc64(bytes, body.size(), crc64(nullptr, 0, 0ULL)) != raw.crc) {
+                    ++crc_errors;
+                    line << " (CRC error)";
+                } else if (igtl_capability_unpack(bytes, &info, body.size()) != 0) {
+                    for (igtlUint32 i = 0; i < info.ntypes; ++i) {
+                        line << " " << reinterpret_cast<const char*>(info.typenames[i]);
                     }
                 }
+                igtl_capability_free_info(&info);
             } else if (type == "RTS_TDATA") {
                 if (auto m = unpack(::igtl::RTSTrackingDataMessage::New())) {
                     line << (m->GetStatus() == 0 ? " started/stopped" : " refused");

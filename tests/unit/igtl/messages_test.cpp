@@ -13,6 +13,8 @@
 #include <vector>
 
 #include <igtlCapabilityMessage.h>
+#include <igtl_util.h>
+#include <igtl_capability.h>
 #include <igtlMessageHeader.h>
 #include <igtlStatusMessage.h>
 #include <igtlStringMessage.h>
@@ -446,17 +448,37 @@ TEST(RtsTdataTest, StatusOkAndError) {
 
 // --- CAPABILITY --------------------------------------------------------------------------------
 
+/// The type names of a CAPABILITY message, read by the library's C layer (CRC checked):
+/// CapabilityMessage::UnpackBody() of 1.11 never frees what it allocates, which LeakSanitizer
+/// reports, so the C++ class is not used to read it.
+std::vector<std::string> capability_types(const std::string& wire) {
+    igtl_header h;
+    std::memcpy(&h, wire.data(), kHeaderSize);
+    igtl_header_convert_byte_order(&h);
+    // Copied out: the header struct is packed, its fields may not be bound to references.
+    const std::uint64_t body_size = h.body_size;
+    const std::uint64_t header_crc = h.crc;
+    EXPECT_EQ(body_size, wire.size() - kHeaderSize);
+    std::string body = wire.substr(kHeaderSize);
+    auto* bytes = reinterpret_cast<unsigned char*>(body.data());
+    EXPECT_EQ(crc64(bytes, body.size(), crc64(nullptr, 0, 0ULL)), header_crc);
+    igtl_capability_info info;
+    igtl_capability_init_info(&info);
+    std::vector<std::string> types;
+    if (igtl_capability_unpack(bytes, &info, body.size()) != 0) {
+        for (igtl_uint32 i = 0; i < info.ntypes; ++i) {
+            types.emplace_back(reinterpret_cast<const char*>(info.typenames[i]));
+        }
+    }
+    igtl_capability_free_info(&info);
+    return types;
+}
+
 TEST(CapabilityTest, LibraryReadsServerCapabilities) {
     const std::string wire = encode_capability("zstard", server_capabilities(), kTs);
     EXPECT_EQ(wire.size(), kHeaderSize + 12 * server_capabilities().size());
-    auto m = decode<::igtl::CapabilityMessage>(wire);
-    expect_header(m, "CAPABILITY", "zstard", kTs);
-    ASSERT_EQ(m->GetNumberOfTypes(), static_cast<int>(server_capabilities().size()));
-    std::vector<std::string> types;
-    for (int i = 0; i < m->GetNumberOfTypes(); ++i) {
-        types.emplace_back(m->GetType(i));
-    }
-    EXPECT_EQ(types, server_capabilities());
+    EXPECT_EQ(type_name_of(wire), "CAPABILITY");
+    EXPECT_EQ(capability_types(wire), server_capabilities());
 }
 
 TEST(CapabilityTest, ServerCapabilitiesListsWhatZstardSendsAndAnswers) {
@@ -484,11 +506,7 @@ TEST(CapabilityTest, NamesAreNulPaddedAndCutTo12) {
     EXPECT_EQ(wire.substr(kHeaderSize, 12), std::string("TDATA") + std::string(7, '\0'));
     EXPECT_EQ(wire.substr(kHeaderSize + 12, 12), "ABCDEFGHIJKL");
     EXPECT_EQ(wire.substr(kHeaderSize + 24, 12), std::string("X") + std::string(11, '\0'));
-    auto m = decode<::igtl::CapabilityMessage>(wire);
-    ASSERT_EQ(m->GetNumberOfTypes(), 3);
-    EXPECT_STREQ(m->GetType(0), "TDATA");
-    EXPECT_STREQ(m->GetType(1), "ABCDEFGHIJKL");
-    EXPECT_STREQ(m->GetType(2), "X");
+    EXPECT_EQ(capability_types(wire), (std::vector<std::string>{"TDATA", "ABCDEFGHIJKL", "X"}));
     // Output is deterministic.
     EXPECT_EQ(wire, encode_capability("d", {"TDATA", "ABCDEFGHIJKLMNOP", "X"}, kTs));
 }
