@@ -12,7 +12,6 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
-BUILD_DIR=${BUILD_DIR:-build}
 JOBS=${JOBS:-$(nproc)}
 
 PACKAGES=(
@@ -60,62 +59,60 @@ stage() {
     echo "run.sh: stage '$name' took $((SECONDS - start)) s"
 }
 
+# The presets of CMakePresets.json are the one place where build directories, build types, flags,
+# targets and test filters are set; run.sh adds only ccache and the job count.
 configure_build() {
-    local dir=$1
-    shift
-    cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo "${launcher[@]}" "$@" >/dev/null
-    cmake --build "$dir" -j "$JOBS" ${BUILD_TARGETS:+--target $BUILD_TARGETS}
+    cmake --preset "$1" "${launcher[@]}" >/dev/null
+    cmake --build --preset "$1" -j "$JOBS"
+}
+
+run_tests() {
+    ctest --preset "$1" -j "$JOBS"
 }
 
 fuzz_smoke() {
-    # The frame, request and configuration parsers under libFuzzer (clang): seed corpus, then a
-    # short run.
-    # Only the fuzz targets (and the libraries the config target links) are built with clang; the
-    # rest of the tree is tested by the gcc build.
-    CXX=clang++ cmake -S . -B "$BUILD_DIR-fuzz" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-        "${launcher[@]}" -DZSTAR_FUZZ=ON -DZSTAR_BUILD_TESTS=ON >/dev/null
-    stage "fuzz build" cmake --build "$BUILD_DIR-fuzz" -j "$JOBS" --target zstar_framer_fuzz \
-        zstar_requests_fuzz zstar_config_fuzz zstar_igtl_requests_fuzz
+    # The frame, request, configuration and OpenIGTLink parsers under libFuzzer (clang): seed
+    # corpus, then a short run. Only the fuzz targets (and the libraries they link) are built
+    # with clang; the rest of the tree is tested by the gcc build.
+    stage "fuzz build" configure_build fuzz
     # Each bounded run takes ZSTAR_FUZZ_SECONDS whatever the machine: run them side by side.
-    stage "fuzz runs" ctest --test-dir "$BUILD_DIR-fuzz" -L fuzz --output-on-failure -j "$JOBS"
+    stage "fuzz runs" run_tests fuzz
 }
 
 case "${1:-}" in
     demo)
         deps
-        configure_build "$BUILD_DIR" -DZSTAR_WERROR=ON
+        configure_build dev
         sock=$(mktemp -u /tmp/zstard-demo.XXXXXX.sock)
-        "$BUILD_DIR/daemon/zstard" --simulate --socket "$sock" --log-level warn &
+        build/daemon/zstard --simulate --socket "$sock" --log-level warn &
         daemon=$!
         trap 'kill "$daemon" 2>/dev/null; wait "$daemon" 2>/dev/null' EXIT
         for _ in $(seq 50); do [ -S "$sock" ] && break; sleep 0.1; done
         echo "run.sh: zstard --simulate is serving $sock; zstarctl watch for ${DURATION:-20} s"
-        timeout --foreground "${DURATION:-20}" "$BUILD_DIR/ctl/zstarctl" watch --socket "$sock" || [ $? -eq 124 ]
+        timeout --foreground "${DURATION:-20}" build/ctl/zstarctl watch --socket "$sock" || [ $? -eq 124 ]
         ;;
     test)
         stage "packages" deps
-        stage "build" configure_build "$BUILD_DIR" -DZSTAR_WERROR=ON
-        stage "tests" ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" -LE fuzz
+        stage "build" configure_build dev
+        stage "tests" run_tests dev
         fuzz_smoke
         ;;
     asan)
         stage "packages" deps
-        # No -Werror here: GCC warns differently with sanitizer instrumentation.
-        stage "asan build" configure_build "$BUILD_DIR-asan" -DZSTAR_SANITIZE=address,undefined
-        ASAN_OPTIONS=halt_on_error=1:detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
-            stage "asan tests" ctest --test-dir "$BUILD_DIR-asan" --output-on-failure -j "$JOBS" -LE fuzz
+        # Every suite and the programs it runs, at -Og (no -Werror: GCC warns differently with
+        # sanitizer instrumentation).
+        stage "asan build" configure_build asan
+        stage "asan tests" run_tests asan
         ;;
     tsan)
         stage "packages" deps
         # Only the suites where threads meet (labels `*_threads`, tests/CMakeLists.txt).
-        BUILD_TARGETS=zstar_threaded_tests stage "tsan build" configure_build "$BUILD_DIR-tsan" \
-            -DZSTAR_SANITIZE=thread
-        TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
-            stage "tsan tests" ctest --test-dir "$BUILD_DIR-tsan" --output-on-failure -j "$JOBS" -L threads
+        stage "tsan build" configure_build tsan
+        stage "tsan tests" run_tests tsan
         ;;
     build)
         deps
-        configure_build "$BUILD_DIR" -DZSTAR_WERROR=ON
+        configure_build dev
         ;;
     *)
         sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'

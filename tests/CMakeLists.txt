@@ -28,6 +28,7 @@ set(ZSTAR_THREADED_SUITES
 
 function(zstar_add_test_suite name label)
   add_executable(${name} ${ARGN})
+  set_property(GLOBAL APPEND PROPERTY ZSTAR_TEST_SUITES ${name})
   target_link_libraries(${name} PRIVATE zstar_test_support GTest::gtest_main)
   zstar_target_warnings(${name})
   # One label per test: gtest_discover_tests flattens a list of labels into its PROPERTIES.
@@ -167,6 +168,7 @@ if(ZSTAR_WITH_LIBUSB)
   find_program(ZSTAR_UMOCKDEV_WRAPPER umockdev-wrapper)
   if(umockdev_FOUND AND ZSTAR_UMOCKDEV_WRAPPER)
     add_executable(zstar_usb_tests unit/driver/usb_locator_test.cpp)
+    set_property(GLOBAL APPEND PROPERTY ZSTAR_TEST_SUITES zstar_usb_tests)
     target_link_libraries(zstar_usb_tests PRIVATE zstar_test_support GTest::gtest_main
                           PkgConfig::umockdev)
     zstar_target_warnings(zstar_usb_tests)
@@ -192,8 +194,11 @@ add_test(NAME zstar_systemd_units
          COMMAND ${PROJECT_SOURCE_DIR}/systemd/check-units.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(zstar_systemd_units PROPERTIES LABELS unit SKIP_RETURN_CODE 77 TIMEOUT 60)
 
-# What `./run.sh tsan` builds: the suites labelled `*_threads` and the programs they run.
+# What `./run.sh tsan` builds: the suites labelled `*_threads` and the programs they run; what
+# `./run.sh asan` builds: every suite and the programs they run (not the benchmarks).
 add_custom_target(zstar_threaded_tests DEPENDS ${ZSTAR_THREADED_SUITES})
+get_property(_zstar_suites GLOBAL PROPERTY ZSTAR_TEST_SUITES)
+add_custom_target(zstar_all_tests DEPENDS ${_zstar_suites})
 
 if(ZSTAR_FUZZ)
   add_subdirectory(fuzz)

@@ -19,6 +19,7 @@ set(ZSTAR_FUZZ_SECONDS 20 CACHE STRING "Duration of the bounded fuzz run in ctes
 function(zstar_fuzz_target name)
   cmake_parse_arguments(F "" "CORPUS;DICT;MAX_LEN" "SOURCES" ${ARGN})
   add_executable(${name} ${F_SOURCES})
+  set_property(GLOBAL APPEND PROPERTY ZSTAR_FUZZ_TARGETS ${name})
   target_compile_options(${name} PRIVATE ${_zstar_fuzz_flags})
   target_link_options(${name} PRIVATE ${_zstar_fuzz_flags})
   zstar_target_warnings(${name})
@@ -73,3 +74,7 @@ target_link_libraries(zstar_igtl_requests_fuzz PRIVATE OpenIGTLink::OpenIGTLink)
 # ASan's quarantine is kept small so that the bounded run stays under the RSS limit.
 set_tests_properties(zstar_igtl_requests_fuzz_corpus zstar_igtl_requests_fuzz_bounded PROPERTIES
   ENVIRONMENT "ASAN_OPTIONS=quarantine_size_mb=32")
+
+# What `./run.sh test` builds with clang: the fuzzers and what they link, nothing else.
+get_property(_zstar_fuzzers GLOBAL PROPERTY ZSTAR_FUZZ_TARGETS)
+add_custom_target(zstar_fuzz_targets DEPENDS ${_zstar_fuzzers})
