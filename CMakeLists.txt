@@ -22,6 +22,7 @@ include(GNUInstallDirs)
 include(ZstarWarnings)
 include(ZstarSanitizers)
 include(ZstarClangTidy)
+include(ZstarDependencyRules)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Boost 1.74 REQUIRED)
@@ -34,7 +35,15 @@ if(ZSTAR_WITH_LIBUSB)
   pkg_check_modules(libusb REQUIRED IMPORTED_TARGET libusb-1.0)
 endif()
 
+# The one version string: zstar/version.hpp (zstar::kRelease), for the programs (not the
+# libraries: driver, core and proto know nothing of releases).
+configure_file(cmake/version.hpp.in ${PROJECT_BINARY_DIR}/generated/zstar/version.hpp @ONLY)
+add_library(zstar_version INTERFACE)
+add_library(zstar::version ALIAS zstar_version)
+target_include_directories(zstar_version INTERFACE ${PROJECT_BINARY_DIR}/generated)
+
 # Libraries in dependency order (see README "Architecture").
+add_subdirectory(common)
 add_subdirectory(driver)
 add_subdirectory(core)
 add_subdirectory(proto)
@@ -46,6 +55,11 @@ add_subdirectory(daemon)
 add_subdirectory(ctl)
 add_subdirectory(bench)
 add_subdirectory(systemd)
+# The tests break the rule on purpose (ZSTAR_DEPENDENCY_RULES_SELFTEST) to see the check fail.
+if(ZSTAR_DEPENDENCY_RULES_SELFTEST)
+  target_link_libraries(zstar_core PRIVATE zstar::driver)
+endif()
+zstar_check_dependency_rules()
 
 if(ZSTAR_BUILD_TESTS)
   enable_testing()

@@ -20,7 +20,8 @@ PACKAGES=(
     libgtest-dev libgmock-dev nlohmann-json3-dev libcli11-dev
     libopenigtlink-dev openigtlink-examples # OpenIGTLink server; Debian's example client (tests)
     umockdev libumockdev-dev            # USB discovery tests (emulated sysfs/usbfs)
-    clang libclang-rt-14-dev            # libFuzzer target
+    clang libclang-rt-14-dev            # libFuzzer targets
+    clang-format                        # the formatting check (tools/dev/check-format.sh)
     python3 python3-numpy python3-scipy # cross-check against ../shared/sim (skipped if absent)
     systemd                             # systemd-analyze verify, systemd-socket-activate (tests)
 )
@@ -71,8 +72,9 @@ run_tests() {
 }
 
 fuzz_smoke() {
-    # The frame, request, configuration and OpenIGTLink parsers under libFuzzer (clang): seed
-    # corpus, then a short run. Only the fuzz targets (and the libraries they link) are built
+    # The parsers of hostile input under libFuzzer (clang): receiver bytes, client requests,
+    # configuration files, OpenIGTLink requests, and the client library's decoder; seed corpus,
+    # then a short run. Only the fuzz targets (and the libraries they link) are built
     # with clang; the rest of the tree is tested by the gcc build.
     stage "fuzz build" configure_build fuzz
     # Each bounded run takes ZSTAR_FUZZ_SECONDS whatever the machine: run them side by side.

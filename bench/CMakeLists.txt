@@ -4,5 +4,13 @@ target_link_libraries(zstar-bench-throughput PRIVATE zstar::daemon_lib zstar::fa
 zstar_target_warnings(zstar-bench-throughput)
 
 add_executable(zstar-bench-daemon daemon_latency.cpp)
-target_link_libraries(zstar-bench-daemon PRIVATE zstar::fake CLI11::CLI11 Threads::Threads)
+target_link_libraries(zstar-bench-daemon PRIVATE zstar::fake zstar::version CLI11::CLI11
+                      Threads::Threads)
 zstar_target_warnings(zstar-bench-daemon)
+
+# The soak (README "Benchmarks"): zstard for minutes or hours under churn, replugs and floods,
+# with pass/fail thresholds; CI runs it for two minutes.
+add_executable(zstar-soak soak.cpp)
+target_link_libraries(zstar-soak PRIVATE zstar::fake zstar::version CLI11::CLI11
+                      nlohmann_json::nlohmann_json Threads::Threads)
+zstar_target_warnings(zstar-soak)

@@ -17,12 +17,10 @@
 
 #include <fcntl.h>
 #include <poll.h>
-#include <sys/epoll.h>
 #include <pty.h>
 #include <signal.h>
 #include <spawn.h>
-#include <arpa/inet.h>
-#include <netinet/in.h>
+#include <sys/epoll.h>
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <sys/wait.h>
@@ -33,18 +31,24 @@
 
 #include "zstar/fake/sources.hpp"
 #include "zstar/fake/stick_emulator.hpp"
+#include "zstar/sensors.hpp"
+#include "zstar/version.hpp"
 
-extern char** environ;
+#include "daemon_harness.hpp"
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
 
 namespace {
 namespace fake = zstar::fake;
+using zstar::bench::free_port;
+using zstar::bench::now_s;
+using zstar::bench::proc_stats;
+using zstar::bench::ProcStats;
+using zstar::bench::spawn_daemon;
 
 using Clock = std::chrono::steady_clock;
 using namespace std::chrono_literals;
-
-double now_s() {
-    return std::chrono::duration<double>(Clock::now().time_since_epoch()).count();
-}
 
 /// The emulated stick on a pty master: answers the daemon, then writes one period every 33.3 ms
 /// and notes when the last byte of each sensor's frame was written.
@@ -271,9 +275,9 @@ bool held(std::size_t sample) {
     return i >= kPress && i < kRelease;
 }
 fake::SampleSource held_button_source() {
-    auto counts = std::make_shared<std::vector<std::size_t>>(16, 0);
+    auto counts = std::make_shared<std::vector<std::size_t>>(zstar::kMaxSensors, 0);
     return [counts](unsigned sensor) -> std::optional<fake::SensorSample> {
-        const std::size_t n = (*counts)[sensor % 16]++;
+        const std::size_t n = (*counts)[sensor % zstar::kMaxSensors]++;
         return fake::SensorSample{{0, 0, 63}, static_cast<std::uint8_t>(held(n) ? 1 : 0)};
     };
 }
@@ -357,8 +361,8 @@ private:
                 while (c.buffer.size() - at >= kHeader) {
                     std::uint64_t body = 0;
                     for (int b = 0; b < 8; ++b) {
-                        body = (body << 8) |
-                               static_cast<unsigned char>(c.buffer[at + 42 + static_cast<std::size_t>(b)]);
+                        body = (body << 8) | static_cast<unsigned char>(
+                                                 c.buffer[at + 42 + static_cast<std::size_t>(b)]);
                     }
                     if (c.buffer.size() - at < kHeader + body) {
                         break;
@@ -377,81 +381,6 @@ private:
     std::atomic<bool> stop_{false};
     std::thread thread_;
 };
-
-/// A TCP port that was free a moment ago (the daemon binds it next).
-std::uint16_t free_port() {
-    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
-    socklen_t len = sizeof a;
-    ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
-    ::close(fd);
-    return ntohs(a.sin_port);
-}
-
-struct ProcStats {
-    double cpu_s = 0;
-    long rss_kib = 0;
-    long hwm_kib = 0;
-};
-
-/// CPU time of every thread of `pid`, from schedstat (nanoseconds; /proc/PID/stat counts in
-/// 10 ms ticks, too coarse for a daemon that uses a few ms per second).
-double cpu_seconds(pid_t pid) {
-    const std::filesystem::path tasks = "/proc/" + std::to_string(pid) + "/task";
-    std::error_code ec;
-    double total = 0;
-    for (const auto& task : std::filesystem::directory_iterator(tasks, ec)) {
-        std::ifstream in(task.path() / "schedstat");
-        unsigned long long on_cpu_ns = 0;
-        if (in >> on_cpu_ns) {
-            total += static_cast<double>(on_cpu_ns) * 1e-9;
-        }
-    }
-    return total;
-}
-
-ProcStats proc_stats(pid_t pid) {
-    ProcStats s;
-    s.cpu_s = cpu_seconds(pid);
-    std::ifstream status("/proc/" + std::to_string(pid) + "/status");
-    std::string line;
-    while (std::getline(status, line)) {
-        if (line.rfind("VmRSS:", 0) == 0) {
-            s.rss_kib = std::stol(line.substr(6));
-        } else if (line.rfind("VmHWM:", 0) == 0) {
-            s.hwm_kib = std::stol(line.substr(6));
-        }
-    }
-    return s;
-}
-
-pid_t spawn_daemon(const std::string& exe,
-                   const std::string& device,
-                   const std::string& socket,
-                   std::uint16_t igtl_port = 0) {
-    std::vector<std::string> argv{
-        exe, "--device", device, "--socket", socket, "--log-level", "warn"};
-    if (igtl_port != 0) {
-        argv.insert(argv.end(), {"--igtl-port", std::to_string(igtl_port)});
-    }
-    std::vector<char*> args;
-    for (auto& a : argv) {
-        args.push_back(a.data());
-    }
-    args.push_back(nullptr);
-    pid_t pid = -1;
-    if (::posix_spawn(&pid, exe.c_str(), nullptr, nullptr, args.data(), environ) != 0) {
-        std::perror("posix_spawn zstard");
-        std::exit(1);
-    }
-    for (int i = 0; i < 500 && ::access(socket.c_str(), F_OK) != 0; ++i) {
-        std::this_thread::sleep_for(10ms);
-    }
-    return pid;
-}
 
 struct Result {
     std::vector<double> latencies_ms;
@@ -472,6 +401,7 @@ int main(int argc, char** argv) {
     std::string zstard = "daemon/zstard";
     double seconds = 8;
     CLI::App app{"zstar-bench-daemon: zstard latency (pty write -> client SAMPLE), CPU and memory"};
+    app.set_version_flag("--version", std::string("zstar-bench-daemon ") + zstar::kRelease);
     app.add_option("--zstard",
                    zstard,
                    "Path of the zstard binary (default: daemon/zstard, from the build dir)");
@@ -485,7 +415,7 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(1, 128));
     app.add_flag("--no-igtl", skip_igtl, "Skip the OpenIGTLink scenarios");
     app.add_option("--sensors", sensor_counts, "Sensor counts to measure latency with")
-        ->check(CLI::Range(1, 16));
+        ->check(CLI::Range(1, static_cast<int>(zstar::kMaxSensors)));
     app.add_option("--clients", client_counts, "Client counts to measure latency with")
         ->check(CLI::Range(1, 256));  // zstard's default client limit
     app.add_flag("--no-cpu", skip_cpu, "Skip the CPU and memory scenario");
@@ -551,10 +481,16 @@ int main(int argc, char** argv) {
     // A frame's four samples give four TRANSFORMs in one burst; the burst's last arrival before
     // the next frame is written is that frame's. Frames at the press (debounce) are left out.
     if (!skip_igtl) {
-        std::printf("\nlatency: last byte of a frame written to the pty -> its last OpenIGTLink "
-                    "TRANSFORM at a client (button held)\n");
-        std::printf("%8s %8s %10s %10s %10s %8s\n", "sensors", "igtl", "p50 ms", "p99 ms",
-                    "max ms", "missing");
+        std::printf(
+            "\nlatency: last byte of a frame written to the pty -> its last OpenIGTLink "
+            "TRANSFORM at a client (button held)\n");
+        std::printf("%8s %8s %10s %10s %10s %8s\n",
+                    "sensors",
+                    "igtl",
+                    "p50 ms",
+                    "p99 ms",
+                    "max ms",
+                    "missing");
         for (const unsigned nclients : igtl_counts) {
             BenchStick stick(1, periods, held_button_source());
             const std::uint16_t port = free_port();
@@ -620,12 +556,13 @@ int main(int argc, char** argv) {
             std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
             const ProcStats b = proc_stats(pid);
             const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
-            std::printf("zstard, 1 sensor at 120 Hz, 10 clients watching samples, %2u OpenIGTLink "
-                        "clients: CPU %.2f %% of one core, RSS %.1f MiB (peak %.1f MiB)\n",
-                        igtl_clients,
-                        100.0 * (b.cpu_s - a.cpu_s) / wall,
-                        static_cast<double>(b.rss_kib) / 1024.0,
-                        static_cast<double>(b.hwm_kib) / 1024.0);
+            std::printf(
+                "zstard, 1 sensor at 120 Hz, 10 clients watching samples, %2u OpenIGTLink "
+                "clients: CPU %.2f %% of one core, RSS %.1f MiB (peak %.1f MiB)\n",
+                igtl_clients,
+                100.0 * (b.cpu_s - a.cpu_s) / wall,
+                static_cast<double>(b.rss_kib) / 1024.0,
+                static_cast<double>(b.hwm_kib) / 1024.0);
             stick.stop();
             igtl.reset();
             clients.reset();

@@ -15,6 +15,7 @@
 #include "zstar/driver/capture_decoder.hpp"
 #include "zstar/fake/sources.hpp"
 #include "zstar/fake/stick_emulator.hpp"
+#include "zstar/version.hpp"
 
 #include "adapters.hpp"
 
@@ -71,6 +72,7 @@ int main(int argc, char** argv) {
     std::string method = "default";
     CLI::App app{
         "zstar-bench-throughput: replay throughput of parser + pipeline on a simulated recording"};
+    app.set_version_flag("--version", std::string("zstar-bench-throughput ") + zstar::kRelease);
     app.add_option("--hours", hours, "Length of the simulated recording");
     app.add_option("--seed", seed, "Simulator seed");
     app.add_option("--repeats", repeats, "Timed runs (the best is reported)");

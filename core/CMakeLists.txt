@@ -11,5 +11,5 @@ add_library(zstar_core STATIC
 )
 add_library(zstar::core ALIAS zstar_core)
 target_include_directories(zstar_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(zstar_core PUBLIC Eigen3::Eigen)
+target_link_libraries(zstar_core PUBLIC zstar::common Eigen3::Eigen)
 zstar_target_warnings(zstar_core)

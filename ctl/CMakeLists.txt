@@ -6,7 +6,6 @@ add_library(zstar_ctl_lib STATIC
   src/calibrate.cpp
   src/commands.cpp
   src/connection.cpp
-  src/decode.cpp
   src/format.cpp
   src/igtl_check.cpp
   src/stillness.cpp
@@ -15,8 +14,7 @@ add_library(zstar_ctl_lib STATIC
 add_library(zstar::ctl_lib ALIAS zstar_ctl_lib)
 target_include_directories(zstar_ctl_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(zstar_ctl_lib PUBLIC zstar::proto zstar::core nlohmann_json::nlohmann_json
-                      PRIVATE OpenIGTLink::OpenIGTLink Threads::Threads)
-target_compile_definitions(zstar_ctl_lib PRIVATE ZSTAR_RELEASE="${PROJECT_VERSION}")
+                      PRIVATE zstar::version OpenIGTLink::OpenIGTLink Threads::Threads)
 zstar_target_warnings(zstar_ctl_lib)
 
 add_executable(zstarctl src/main.cpp)

@@ -13,7 +13,7 @@ add_library(zstar_daemon_lib STATIC
 add_library(zstar::daemon_lib ALIAS zstar_daemon_lib)
 target_include_directories(zstar_daemon_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(zstar_daemon_lib PUBLIC zstar::driver zstar::core zstar::proto zstar::igtl zstar::fake
-                      spdlog::spdlog CLI11::CLI11)
+                      zstar::version spdlog::spdlog CLI11::CLI11)
 zstar_target_warnings(zstar_daemon_lib)
 
 add_executable(zstar-replay src/replay_main.cpp)

@@ -1,6 +1,11 @@
 # Test suites: unit (per library), integration (real ptys), replay (captures vs golden), usb (umockdev).
 include(GoogleTest)
 
+# Test code (not the libraries it tests) may be compiled with other options: the presets build
+# it at -O0, which takes a quarter less compile time than -O2 (test bodies are thin; the code
+# under test keeps the preset's optimisation).
+set(ZSTAR_TEST_COMPILE_OPTIONS "" CACHE STRING "Extra compile options for test code only (e.g. -O0)")
+
 # Where the optional cross-checks find ../shared (datasets, zfake.py). Tests skip when absent.
 set(ZSTAR_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "shared/ folder for cross-checks")
 
@@ -13,6 +18,7 @@ add_library(zstar_test_support STATIC
 )
 target_include_directories(zstar_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_link_libraries(zstar_test_support PUBLIC zstar::driver GTest::gmock nlohmann_json::nlohmann_json)
+target_compile_options(zstar_test_support PRIVATE ${ZSTAR_TEST_COMPILE_OPTIONS})
 target_compile_definitions(zstar_test_support PUBLIC
   ZSTAR_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
   ZSTAR_SHARED_DIR="${ZSTAR_SHARED_DIR}")
@@ -30,6 +36,7 @@ function(zstar_add_test_suite name label)
   add_executable(${name} ${ARGN})
   set_property(GLOBAL APPEND PROPERTY ZSTAR_TEST_SUITES ${name})
   target_link_libraries(${name} PRIVATE zstar_test_support GTest::gtest_main)
+  target_compile_options(${name} PRIVATE ${ZSTAR_TEST_COMPILE_OPTIONS})
   zstar_target_warnings(${name})
   # One label per test: gtest_discover_tests flattens a list of labels into its PROPERTIES.
   # `ctest -L` matches a regular expression, so `-L unit` still selects `unit_threads`.
@@ -66,7 +73,13 @@ target_link_libraries(zstar_core_tests PRIVATE zstar::core)
 zstar_add_test_suite(zstar_core_property_tests unit unit/core/pipeline_property_test.cpp)
 target_link_libraries(zstar_core_property_tests PRIVATE zstar::core zstar::sim)
 
-zstar_add_test_suite(zstar_proto_tests unit unit/proto/codec_test.cpp unit/proto/requests_test.cpp)
+zstar_add_test_suite(zstar_proto_tests unit
+  unit/proto/codec_test.cpp
+  unit/proto/decode_test.cpp
+  unit/proto/request_encode_test.cpp
+  unit/proto/requests_test.cpp
+  unit/proto/socket_path_test.cpp
+)
 target_link_libraries(zstar_proto_tests PRIVATE zstar::proto)
 
 # OpenIGTLink messages and the request reader, decoded back with Debian's library.
@@ -171,6 +184,7 @@ if(ZSTAR_WITH_LIBUSB)
     set_property(GLOBAL APPEND PROPERTY ZSTAR_TEST_SUITES zstar_usb_tests)
     target_link_libraries(zstar_usb_tests PRIVATE zstar_test_support GTest::gtest_main
                           PkgConfig::umockdev)
+    target_compile_options(zstar_usb_tests PRIVATE ${ZSTAR_TEST_COMPILE_OPTIONS})
     zstar_target_warnings(zstar_usb_tests)
     add_test(NAME zstar_usb_tests COMMAND ${ZSTAR_UMOCKDEV_WRAPPER} $<TARGET_FILE:zstar_usb_tests>)
     # libusb's hot-plug thread runs beside the locator.
@@ -194,11 +208,31 @@ add_test(NAME zstar_systemd_units
          COMMAND ${PROJECT_SOURCE_DIR}/systemd/check-units.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(zstar_systemd_units PROPERTIES LABELS unit SKIP_RETURN_CODE 77 TIMEOUT 60)
 
+# Every C++ file is formatted as .clang-format says (tools/dev/check-format.sh --fix mends it).
+add_test(NAME zstar_format COMMAND ${PROJECT_SOURCE_DIR}/tools/dev/check-format.sh)
+set_tests_properties(zstar_format PROPERTIES LABELS unit TIMEOUT 120 SKIP_RETURN_CODE 77)
+
+# The dependency-direction check of the configure step (cmake/ZstarDependencyRules.cmake) fails
+# when a library breaks the rule: configure a copy of the tree that does.
+add_test(NAME zstar_dependency_rules
+         COMMAND ${CMAKE_COMMAND} -S ${PROJECT_SOURCE_DIR} -B ${CMAKE_CURRENT_BINARY_DIR}/dependency-rules
+                 -G Ninja -DZSTAR_BUILD_TESTS=OFF -DZSTAR_DEPENDENCY_RULES_SELFTEST=ON)
+set_tests_properties(zstar_dependency_rules PROPERTIES LABELS unit TIMEOUT 120
+  PASS_REGULAR_EXPRESSION "zstar_core links zstar::driver")
+
 # What `./run.sh tsan` builds: the suites labelled `*_threads` and the programs they run; what
 # `./run.sh asan` builds: every suite and the programs they run (not the benchmarks).
 add_custom_target(zstar_threaded_tests DEPENDS ${ZSTAR_THREADED_SUITES})
+# Every program prints the one version string (project(VERSION), zstar/version.hpp).
+set(_zstar_programs zstard zstarctl zstar-fake zstar-dump zstar-replay)
+foreach(program IN LISTS _zstar_programs)
+  add_test(NAME zstar_version_${program} COMMAND ${program} --version)
+  string(REPLACE "." "\\." _version_re "${PROJECT_VERSION}")
+  set_tests_properties(zstar_version_${program} PROPERTIES LABELS unit TIMEOUT 30
+    PASS_REGULAR_EXPRESSION "^${program} ${_version_re}")
+endforeach()
 get_property(_zstar_suites GLOBAL PROPERTY ZSTAR_TEST_SUITES)
-add_custom_target(zstar_all_tests DEPENDS ${_zstar_suites})
+add_custom_target(zstar_all_tests DEPENDS ${_zstar_suites} ${_zstar_programs})
 
 if(ZSTAR_FUZZ)
   add_subdirectory(fuzz)

@@ -20,6 +20,7 @@
 #include "zstar/driver/usb_locator.hpp"
 #include "zstar/fake/pty_stick.hpp"
 #include "zstar/fake/sources.hpp"
+#include "zstar/version.hpp"
 
 namespace {
 
@@ -261,6 +262,7 @@ int main(int argc, char** argv) {
         "discovery)\n"
         "  zstar-dump FILE...                    decode captures or raw receiver byte files",
         "zstar-dump"};
+    app.set_version_flag("--version", std::string("zstar-dump ") + zstar::kRelease);
     app.add_option(
         "files", opt.files, "Capture (.cap) or raw receiver byte files to decode offline");
     app.add_option(

@@ -1,4 +1,4 @@
-// The `default` stroke method (ALGORITHM.md B.0-B.10): zero-phase FIR, boundaries refined from
+// The `default` stroke method (docs/ALGORITHM.md B.0-B.10): zero-phase FIR, boundaries refined from
 // the acceleration (widen only), gravity directions from the rest next to the refined window,
 // slerp across the window by motion progress, linear velocity de-drift, trapezoid integration.
 #include <algorithm>
@@ -296,48 +296,43 @@ void integrate_pass(std::span<const Eigen::Vector3d> f,
     integrate(config.integrator, pos.first(m), pos.first(m), dt_s);
 }
 
-}  // namespace
+/// Confidence factors of the default method: each weakness multiplies the confidence (in [0, 1])
+/// by its factor. Documented with DefaultMethodConfig in stroke_solver.hpp.
+constexpr double kSignalBoost = 1.25;        ///< a_rel^2 / (1 + a_rel^2), scaled, capped at 1
+constexpr double kShortRestFactor = 0.5;     ///< a rest shorter than min_rest_s on that side
+constexpr double kNoRestFactor = 0.2;        ///< no usable rest at all on that side
+constexpr double kMotionInRestFactor = 0.5;  ///< a rest window moved, or its 1 g check failed
+constexpr double kLostFramesSlope = 2.0;     ///< 1 - slope x (interpolated / window samples)...
+constexpr double kLostFramesFloor = 0.2;     ///< ...but never below this
+constexpr double kSaturationFactor = 0.3;    ///< counts at the sensor's limits
+constexpr double kTimeLimitFactor = 0.3;     ///< finalised by the time limit
+constexpr double kTooShortCeiling = 0.05;    ///< too few samples for a stroke
+/// A rest mean outside this range (in g) is no gravity direction (free fall, a broken record).
+constexpr double kMinRestNormG = 0.5;
+constexpr double kMaxRestNormG = 2.0;
 
-StrokeResult solve_default(const StrokeInput& input,
-                           const DefaultMethodConfig& config,
-                           SolverScratch& scratch) {
-    StrokeResult result;
-    result.sensor = input.sensor;
-    result.stroke = input.stroke;
-    const std::span<const BufferedSample> s = input.samples;
-    const std::size_t n = s.size();
-    const double dt = input.dt_s > 0 && std::isfinite(input.dt_s) ? input.dt_s : 1.0 / 120.0;
-    const double lsb = input.lsb_g > 0 && std::isfinite(input.lsb_g) ? input.lsb_g : 1.0 / 63.0;
-    if (input.by_time_limit) {
-        result.reasons |= kTimeLimit;
-    }
-    if (n == 0) {
-        result.reasons |= kTooShort | kShortPreRest | kShortPostRest;
-        return result;
-    }
+/// Phase 2 (B.1): the integration window [w0, w1], refined from the acceleration and widened
+/// only, with the reference slices and motion thresholds on both sides.
+struct Window {
+    Slice ref_a;  ///< still reference before the press (may be invalid)
+    Slice ref_b;  ///< still reference after the release (may be invalid)
+    double tau_a = 0;
+    double tau_b = 0;
+    std::size_t w0 = 0;
+    std::size_t w1 = 0;
+    [[nodiscard]] std::size_t size() const noexcept { return w1 - w0 + 1; }
+};
 
-    // Button window [press, last_pressed], inclusive, inside the record.
-    const std::size_t press = std::min(input.press, n - 1);
-    const std::size_t release = std::clamp(input.release, press, n);
-    const std::size_t last_pressed = release > press ? release - 1 : press;
-    result.press_t = s[press].t_s;
-    result.release_t = s[std::min(release, n - 1)].t_s;
-    if (release <= press + 1) {
-        result.reasons |= kTooShort;
-    }
-
-    // Raw (non-finite readings zeroed so nothing downstream can turn NaN) and zero-phase filtered.
-    scratch.a.resize(n);
-    scratch.b.resize(n);
-    scratch.c.resize(n);
-    scratch.d.resize(n);
-    for (std::size_t k = 0; k < n; ++k) {
-        scratch.a[k] = s[k].accel_g.allFinite() ? s[k].accel_g : Eigen::Vector3d{0, 0, 1};
-    }
-    const std::size_t guard = filter_centred(config.fir, scratch, scratch.a, scratch.b);
-    const std::span<const Eigen::Vector3d> f = scratch.b;
-
-    // B.1 reference slices, well away from the button edges (the button is +-150 ms off).
+Window refine_window(std::span<const Eigen::Vector3d> f,
+                     std::size_t press,
+                     std::size_t release,
+                     std::size_t last_pressed,
+                     const DefaultMethodConfig& config,
+                     double dt,
+                     double lsb) {
+    const std::size_t n = f.size();
+    Window w;
+    // Reference slices, well away from the button edges (the button is +-150 ms off).
     const std::size_t near_n = to_samples(config.ref_slice_near_s, dt);
     const std::size_t len_n =
         std::max(to_samples(config.ref_slice_far_s - config.ref_slice_near_s, dt), kMinMeanSamples);
@@ -346,18 +341,18 @@ StrokeResult solve_default(const StrokeInput& input,
     const auto ir = static_cast<std::ptrdiff_t>(release);
     const auto inear = static_cast<std::ptrdiff_t>(near_n);
     const auto ilen = static_cast<std::ptrdiff_t>(len_n);
-    Slice ref_a = find_reference(f, 0, ip - inear - ilen, ip - inear - ilen, len_n, quiet_g);
-    if (!ref_a.valid()) {
+    w.ref_a = find_reference(f, 0, ip - inear - ilen, ip - inear - ilen, len_n, quiet_g);
+    if (!w.ref_a.valid()) {
         // Short record before the press: any slice before it, however close.
-        ref_a = find_reference(f, 0, ip - ilen, ip - ilen, len_n, quiet_g);
+        w.ref_a = find_reference(f, 0, ip - ilen, ip - ilen, len_n, quiet_g);
     }
-    Slice ref_b =
+    w.ref_b =
         find_reference(f, ir + inear, static_cast<std::ptrdiff_t>(n), ir + inear, len_n, quiet_g);
-    if (!ref_b.valid()) {
-        ref_b = find_reference(f, ir, static_cast<std::ptrdiff_t>(n), ir, len_n, quiet_g);
+    if (!w.ref_b.valid()) {
+        w.ref_b = find_reference(f, ir, static_cast<std::ptrdiff_t>(n), ir, len_n, quiet_g);
     }
-    const double tau_a = motion_threshold(ref_a, config, lsb);
-    const double tau_b = motion_threshold(ref_b, config, lsb);
+    w.tau_a = motion_threshold(w.ref_a, config, lsb);
+    w.tau_b = motion_threshold(w.ref_b, config, lsb);
 
     // Widen only: the window covers the button window and every detected motion next to it.
     const unsigned run = std::max(config.consecutive, 1U);
@@ -366,16 +361,16 @@ StrokeResult solve_default(const StrokeInput& input,
     // to zero (the crossing is late by the same time again for a fraction of 1/2).
     const double frac = std::clamp(config.trace_fraction, 0.0, 0.95);
     std::size_t onset = press;
-    if (ref_a.valid()) {
+    if (w.ref_a.valid()) {
         // Only motion that can belong to this stroke: from `near` before the press on (a
         // reference slice moved further out must not pull in an earlier, unrelated motion).
-        const std::size_t from = std::max(ref_a.end, press > near_n ? press - near_n : 0);
+        const std::size_t from = std::max(w.ref_a.end, press > near_n ? press - near_n : 0);
         const std::size_t k =
-            scan_forward(f, ref_a.mean, tau_a, from, last_pressed + 1, last_pressed + run, run);
+            scan_forward(f, w.ref_a.mean, w.tau_a, from, last_pressed + 1, last_pressed + run, run);
         if (k != kNone) {
             std::size_t j = k;
             if (frac > 0) {
-                while (j > from && (f[j - 1] - ref_a.mean).norm() > frac * tau_a) {
+                while (j > from && (f[j - 1] - w.ref_a.mean).norm() > frac * w.tau_a) {
                     --j;
                 }
             }
@@ -387,13 +382,13 @@ StrokeResult solve_default(const StrokeInput& input,
         }
     }
     std::size_t offset = last_pressed;
-    if (ref_b.valid()) {
-        const std::size_t to = std::min(ref_b.begin, release + near_n);
-        const std::size_t k = scan_backward(f, ref_b.mean, tau_b, to, press, run);
+    if (w.ref_b.valid()) {
+        const std::size_t to = std::min(w.ref_b.begin, release + near_n);
+        const std::size_t k = scan_backward(f, w.ref_b.mean, w.tau_b, to, press, run);
         if (k != kNone) {
             std::size_t j = k;
             if (frac > 0) {
-                while (j + 1 < to && (f[j + 1] - ref_b.mean).norm() > frac * tau_b) {
+                while (j + 1 < to && (f[j + 1] - w.ref_b.mean).norm() > frac * w.tau_b) {
                     ++j;
                 }
             }
@@ -405,75 +400,113 @@ StrokeResult solve_default(const StrokeInput& input,
         }
     }
     const std::size_t margin_n = to_samples(config.margin_s, dt);
-    const std::size_t w0 = onset > margin_n ? onset - margin_n : 0;
-    const std::size_t w1 = std::min(offset + margin_n, n - 1);
-    const std::size_t m = w1 - w0 + 1;
-    result.t_start = s[w0].t_s;
-    result.t_end = s[w1].t_s;
+    w.w0 = onset > margin_n ? onset - margin_n : 0;
+    w.w1 = std::min(offset + margin_n, n - 1);
+    return w;
+}
 
-    // Rest windows next to the refined window, minus the FIR guard (B.1-5).
+/// Phase 3 (B.1-5): the gravity directions from the rests next to the window, minus the FIR
+/// guard, and what is wrong with them.
+struct Gravity {
+    Slice pre;                    ///< the rest before (or what stands in for it)
+    Slice post;                   ///< the rest after
+    Eigen::Vector3d g1{0, 0, 1};  ///< unit gravity direction before, body frame
+    Eigen::Vector3d g2{0, 0, 1};  ///< after
+    double norm1 = 1;             ///< |rest mean| before, g
+    double norm2 = 1;
+    bool pre_has_rest = false;  ///< a rest of at least kMinMeanSamples was found before
+    bool post_has_rest = false;
+    ReasonSet reasons;
+};
+
+Gravity gravity_from_rests(std::span<const Eigen::Vector3d> f,
+                           const Window& w,
+                           std::size_t guard,
+                           const DefaultMethodConfig& config,
+                           double dt) {
+    Gravity g;
     const std::size_t rest_n = std::max(to_samples(config.rest_window_s, dt), kMinMeanSamples);
-    const std::size_t min_rest_n = to_samples(config.min_rest_s, dt);
-    Rest pre = rest_before(f, w0, guard, rest_n, ref_a, tau_a);
-    Rest post = rest_after(f, w1, guard, rest_n, ref_b, tau_b);
-    if (pre.slice.size() < std::max(min_rest_n, kMinMeanSamples) || !pre.guarded) {
-        result.reasons |= kShortPreRest;
+    const std::size_t min_rest_n = std::max(to_samples(config.min_rest_s, dt), kMinMeanSamples);
+    Rest pre = rest_before(f, w.w0, guard, rest_n, w.ref_a, w.tau_a);
+    Rest post = rest_after(f, w.w1, guard, rest_n, w.ref_b, w.tau_b);
+    if (pre.slice.size() < min_rest_n || !pre.guarded) {
+        g.reasons |= ConfidenceReason::ShortPreRest;
     }
-    if (post.slice.size() < std::max(min_rest_n, kMinMeanSamples) || !post.guarded) {
-        result.reasons |= kShortPostRest;
+    if (post.slice.size() < min_rest_n || !post.guarded) {
+        g.reasons |= ConfidenceReason::ShortPostRest;
     }
     if (pre.moved || post.moved) {
-        result.reasons |= kMotionInRest;
+        g.reasons |= ConfidenceReason::MotionInRest;
     }
-    const bool pre_has_rest = pre.slice.size() >= kMinMeanSamples;
-    const bool post_has_rest = post.slice.size() >= kMinMeanSamples;
+    g.pre_has_rest = pre.slice.size() >= kMinMeanSamples;
+    g.post_has_rest = post.slice.size() >= kMinMeanSamples;
     // No rest at all on a side: borrow the other side's, or the window's own ends.
-    if (pre.slice.size() < kMinMeanSamples) {
-        pre.slice = post.slice.size() >= kMinMeanSamples
+    if (!g.pre_has_rest) {
+        pre.slice = g.post_has_rest
                         ? post.slice
-                        : make_slice(f, w0, std::min(w0 + kMinMeanSamples, w1 + 1));
+                        : make_slice(f, w.w0, std::min(w.w0 + kMinMeanSamples, w.w1 + 1));
     }
     if (post.slice.size() < kMinMeanSamples) {
         post.slice = pre.slice;
     }
-    Eigen::Vector3d g1 = pre.slice.mean;
-    Eigen::Vector3d g2 = post.slice.mean;
-    double norm1 = g1.norm();
-    double norm2 = g2.norm();
-    // A rest reading far from 1 g is no gravity direction (free fall, a broken record).
-    if (!(norm1 > 0.5 && norm1 < 2.0) || !(norm2 > 0.5 && norm2 < 2.0)) {
-        result.reasons |= kMotionInRest;
-        g1 = g2 = Eigen::Vector3d{0, 0, 1};
-        norm1 = norm2 = 1.0;
+    g.pre = pre.slice;
+    g.post = post.slice;
+    g.g1 = pre.slice.mean;
+    g.g2 = post.slice.mean;
+    g.norm1 = g.g1.norm();
+    g.norm2 = g.g2.norm();
+    const auto plausible = [](double norm) {
+        return norm > kMinRestNormG && norm < kMaxRestNormG;
+    };
+    if (!plausible(g.norm1) || !plausible(g.norm2)) {
+        g.reasons |= ConfidenceReason::MotionInRest;
+        g.g1 = g.g2 = Eigen::Vector3d{0, 0, 1};
+        g.norm1 = g.norm2 = 1.0;
     }
-    g1 /= norm1;
-    g2 /= norm2;
+    g.g1 /= g.norm1;
+    g.g2 /= g.norm2;
+    return g;
+}
 
-    // Lost frames and saturation inside the window (and saturation in the rest windows).
+/// Phase 4: samples filled in for lost frames inside the window, and saturation inside the
+/// window or its rests.
+struct Defects {
     std::size_t interpolated = 0;
     bool saturated = false;
-    for (std::size_t k = w0; k <= w1; ++k) {
-        interpolated += s[k].interpolated ? 1U : 0U;
-        saturated = saturated || s[k].saturated;
-    }
-    for (std::size_t k = pre.slice.begin; k < post.slice.end && k < n; ++k) {
-        saturated = saturated || s[k].saturated;
-    }
-    if (interpolated > 0) {
-        result.reasons |= kLostFrames;
-    }
-    if (saturated) {
-        result.reasons |= kSaturation;
-    }
+};
 
-    // Pass 1: tilt interpolated linearly in time; further passes by motion progress (B.3).
-    const std::span<Eigen::Vector3d> u_store{scratch.a.data(), m};  // raw not needed any more
-    const std::span<Eigen::Vector3d> acc_nav{scratch.c.data(), m};
-    const std::span<Eigen::Vector3d> pos{scratch.d.data(), m};
+Defects inspect(std::span<const BufferedSample> s, const Window& w, const Gravity& g) {
+    Defects d;
+    for (std::size_t k = w.w0; k <= w.w1; ++k) {
+        d.interpolated += s[k].interpolated ? 1U : 0U;
+        d.saturated = d.saturated || s[k].saturated;
+    }
+    for (std::size_t k = g.pre.begin; k < g.post.end && k < s.size(); ++k) {
+        d.saturated = d.saturated || s[k].saturated;
+    }
+    return d;
+}
+
+/// Phase 5 (B.3, B.5-B.7): pass 1 interpolates the tilt linearly in time, further passes by
+/// motion progress. Leaves the navigation-frame acceleration in `acc_nav` and the positions in
+/// `pos` (window-relative indices); `u_store` is working space.
+void integrate_window(std::span<const Eigen::Vector3d> f,
+                      const Window& w,
+                      const Gravity& g,
+                      const DefaultMethodConfig& config,
+                      double dt,
+                      std::span<Eigen::Vector3d> u_store,
+                      std::span<Eigen::Vector3d> acc_nav,
+                      std::span<Eigen::Vector3d> pos) {
+    const std::size_t m = w.size();
+    const auto pass = [&] {
+        integrate_pass(
+            f, w.w0, w.w1, g.g1, g.g2, g.norm1, g.norm2, u_store, config, dt, acc_nav, pos);
+    };
     for (std::size_t i = 0; i < m; ++i) {
         u_store[i].x() = m > 1 ? static_cast<double>(i) / static_cast<double>(m - 1) : 0.0;
     }
-    integrate_pass(f, w0, w1, g1, g2, norm1, norm2, u_store, config, dt, acc_nav, pos);
+    pass();
     // Each progress pass is a fixed-point step u <- progress(p(u)). It converges fast when the
     // path is mostly real motion; when gravity leak dominates (a weak stroke with rotation) it
     // can run away. A pass after the first progress pass is kept only if it moved the endpoint
@@ -482,7 +515,7 @@ StrokeResult solve_default(const StrokeInput& input,
     const unsigned passes = config.progress_interpolation ? std::max(config.passes, 1U) : 1U;
     Eigen::Vector3d end_prev = pos[m - 1];
     double last_move = std::numeric_limits<double>::infinity();
-    for (unsigned pass = 1; pass < passes; ++pass) {
+    for (unsigned k = 1; k < passes; ++k) {
         const Eigen::Vector2d chord = pos[m - 1].head<2>();
         const double c2 = chord.squaredNorm();
         if (!(std::sqrt(c2) >= config.progress_min_chord_m)) {
@@ -496,18 +529,119 @@ StrokeResult solve_default(const StrokeInput& input,
             u_store[i].x() = run_max;
         }
         u_store[m - 1].x() = 1.0;
-        integrate_pass(f, w0, w1, g1, g2, norm1, norm2, u_store, config, dt, acc_nav, pos);
+        pass();
         const double move = (pos[m - 1] - end_prev).norm();
-        if (pass >= 2 && !(move <= config.pass_contraction * last_move)) {
+        if (k >= 2 && !(move <= config.pass_contraction * last_move)) {
             for (std::size_t i = 0; i < m; ++i) {
                 u_store[i].x() = u_store[i].y();
             }
-            integrate_pass(f, w0, w1, g1, g2, norm1, norm2, u_store, config, dt, acc_nav, pos);
+            pass();
             break;
         }
         last_move = move;
         end_prev = pos[m - 1];
     }
+}
+
+/// Phase 6: the confidence, a product of one factor per weakness (kSignalBoost and the
+/// factors above).
+double confidence_of(const StrokeResult& result,
+                     const Gravity& g,
+                     const Defects& d,
+                     std::size_t window_samples,
+                     const DefaultMethodConfig& config) {
+    const double a_rel = result.peak_accel_lsb / std::max(config.low_signal_lsb, 1e-9);
+    double conf = a_rel * a_rel / (1.0 + a_rel * a_rel);  // 0.5 at the low-signal level
+    conf = std::min(1.0, conf * kSignalBoost);
+    if (result.reasons.has(ConfidenceReason::ShortPreRest)) {
+        conf *= g.pre_has_rest ? kShortRestFactor : kNoRestFactor;
+    }
+    if (result.reasons.has(ConfidenceReason::ShortPostRest)) {
+        conf *= g.post_has_rest ? kShortRestFactor : kNoRestFactor;
+    }
+    if (result.reasons.has(ConfidenceReason::MotionInRest)) {
+        conf *= kMotionInRestFactor;
+    }
+    if (d.interpolated > 0) {
+        conf *= std::max(kLostFramesFloor,
+                         1.0 - kLostFramesSlope * static_cast<double>(d.interpolated) /
+                                   static_cast<double>(window_samples));
+    }
+    if (d.saturated) {
+        conf *= kSaturationFactor;
+    }
+    if (result.reasons.has(ConfidenceReason::TimeLimit)) {
+        conf *= kTimeLimitFactor;
+    }
+    if (result.reasons.has(ConfidenceReason::TooShort)) {
+        conf = std::min(conf, kTooShortCeiling);
+    }
+    return std::isfinite(conf) ? std::clamp(conf, 0.0, 1.0) : 0.0;
+}
+
+}  // namespace
+
+StrokeResult solve_default(const StrokeInput& input,
+                           const DefaultMethodConfig& config,
+                           SolverScratch& scratch) {
+    StrokeResult result;
+    result.sensor = input.sensor;
+    result.stroke = input.stroke;
+    const std::span<const BufferedSample> s = input.samples;
+    const std::size_t n = s.size();
+    const double dt = input.dt_s > 0 && std::isfinite(input.dt_s) ? input.dt_s : 1.0 / 120.0;
+    const double lsb = input.lsb_g > 0 && std::isfinite(input.lsb_g) ? input.lsb_g : 1.0 / 63.0;
+    if (input.by_time_limit) {
+        result.reasons |= ConfidenceReason::TimeLimit;
+    }
+    if (n == 0) {
+        result.reasons |= ConfidenceReason::TooShort | ConfidenceReason::ShortPreRest |
+                          ConfidenceReason::ShortPostRest;
+        return result;
+    }
+
+    // Phase 1: the button window [press, last_pressed], inclusive, inside the record; the raw
+    // record (non-finite readings replaced, so nothing downstream can turn NaN), zero-phase
+    // filtered (B.2).
+    const std::size_t press = std::min(input.press, n - 1);
+    const std::size_t release = std::clamp(input.release, press, n);
+    const std::size_t last_pressed = release > press ? release - 1 : press;
+    result.press_t = s[press].t_s;
+    result.release_t = s[std::min(release, n - 1)].t_s;
+    if (release <= press + 1) {
+        result.reasons |= ConfidenceReason::TooShort;
+    }
+    scratch.a.resize(n);
+    scratch.b.resize(n);
+    scratch.c.resize(n);
+    scratch.d.resize(n);
+    for (std::size_t k = 0; k < n; ++k) {
+        scratch.a[k] = s[k].accel_g.allFinite() ? s[k].accel_g : Eigen::Vector3d{0, 0, 1};
+    }
+    const std::size_t guard = filter_centred(config.fir, scratch, scratch.a, scratch.b);
+    const std::span<const Eigen::Vector3d> f = scratch.b;
+
+    const Window w = refine_window(f, press, release, last_pressed, config, dt, lsb);
+    const std::size_t m = w.size();
+    result.t_start = s[w.w0].t_s;
+    result.t_end = s[w.w1].t_s;
+
+    const Gravity g = gravity_from_rests(f, w, guard, config, dt);
+    result.reasons |= g.reasons;
+
+    const Defects d = inspect(s, w, g);
+    if (d.interpolated > 0) {
+        result.reasons |= ConfidenceReason::LostFrames;
+    }
+    if (d.saturated) {
+        result.reasons |= ConfidenceReason::Saturation;
+    }
+
+    // The raw record is not needed any more: its storage holds the progress parameter.
+    const std::span<Eigen::Vector3d> u_store{scratch.a.data(), m};
+    const std::span<Eigen::Vector3d> acc_nav{scratch.c.data(), m};
+    const std::span<Eigen::Vector3d> pos{scratch.d.data(), m};
+    integrate_window(f, w, g, config, dt, u_store, acc_nav, pos);
 
     const Eigen::Vector3d disp = pos[m - 1];
     if (disp.allFinite()) {
@@ -520,41 +654,14 @@ StrokeResult solve_default(const StrokeInput& input,
     }
     result.peak_accel_lsb = std::isfinite(peak) ? peak / (kGravityMps2 * lsb) : 0.0;
     if (result.peak_accel_lsb < config.low_signal_lsb) {
-        result.reasons |= kLowSignal;
+        result.reasons |= ConfidenceReason::LowSignal;
     }
-
-    // Confidence: a product of factors in [0, 1], one per weakness (documented in the header).
-    const double a_rel = result.peak_accel_lsb / std::max(config.low_signal_lsb, 1e-9);
-    double conf = a_rel * a_rel / (1.0 + a_rel * a_rel);  // 0.5 at the low-signal level
-    conf = std::min(1.0, conf * 1.25);
-    if ((result.reasons & kShortPreRest) != 0U) {
-        conf *= pre_has_rest ? 0.5 : 0.2;
-    }
-    if ((result.reasons & kShortPostRest) != 0U) {
-        conf *= post_has_rest ? 0.5 : 0.2;
-    }
-    if ((result.reasons & kMotionInRest) != 0U) {
-        conf *= 0.5;
-    }
-    if (interpolated > 0) {
-        conf *=
-            std::max(0.2, 1.0 - 2.0 * static_cast<double>(interpolated) / static_cast<double>(m));
-    }
-    if (saturated) {
-        conf *= 0.3;
-    }
-    if (input.by_time_limit) {
-        conf *= 0.3;
-    }
-    if ((result.reasons & kTooShort) != 0U) {
-        conf = std::min(conf, 0.05);
-    }
-    result.confidence = std::isfinite(conf) ? std::clamp(conf, 0.0, 1.0) : 0.0;
+    result.confidence = confidence_of(result, g, d, m, config);
 
     if (input.want_path) {
         result.path.resize(m);
         for (std::size_t i = 0; i < m; ++i) {
-            result.path[i].t_s = s[w0 + i].t_s;
+            result.path[i].t_s = s[w.w0 + i].t_s;
             result.path[i].position_m = pos[i].allFinite() ? pos[i] : Eigen::Vector3d{0, 0, 0};
         }
     }

@@ -102,10 +102,6 @@ Pipeline::~Pipeline() = default;
 Pipeline::Pipeline(Pipeline&&) noexcept = default;
 Pipeline& Pipeline::operator=(Pipeline&&) noexcept = default;
 
-std::size_t Pipeline::filter_delay_samples() const noexcept {
-    return config_.fir.order / 2;
-}
-
 Pipeline::SensorState& Pipeline::state(std::uint8_t sensor) {
     auto& slot = sensors_[sensor & 0x0FU];
     if (!slot) {
@@ -150,10 +146,13 @@ void Pipeline::push(const RawSample& raw, EventSink& sink) noexcept {
         }
         const std::uint64_t missing = raw.seq - s.last_seq - 1;
         if (missing > kMaxFillSamples) {
-            // Too long to bridge: finish what is pending and start the sensor afresh.
+            // Too long to bridge: finish what is pending, say what was lost, and start the
+            // sensor afresh (its stroke numbers go on).
             ++stats_.gaps_too_long;
+            const std::uint64_t first_seq = s.last_seq + 1;
             flush_sensor(s, sensor, sink);
             reset_sensor(sensor);
+            sink.on_event(GapFilled{sensor, first_seq, missing, false});
             push(raw, sink);
             return;
         }
@@ -276,7 +275,7 @@ void Pipeline::on_press(SensorState& s,
     s.phase = SensorState::Phase::InStroke;
     s.press = edge;
     s.cut = false;
-    ++s.stroke;
+    s.stroke = ++last_stroke_[sensor];
     sink.on_event(StrokeStarted{sensor, s.stroke, s.at(edge).t_s});
 
     // Live cursor: attitude from the rest just before the press, gravity removed, integrated

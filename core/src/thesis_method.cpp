@@ -1,4 +1,4 @@
-// The `thesis` stroke method: the 2010 thesis's chapter 3 as written (ALGORITHM.md section 1,
+// The `thesis` stroke method: the 2010 thesis's chapter 3 as written (docs/ALGORITHM.md section 1,
 // steps 3-8), with the choices it leaves open taken from the reference implementation.
 #include <algorithm>
 #include <cmath>
@@ -56,7 +56,7 @@ StrokeResult solve_thesis(const StrokeInput& input,
         result.release_t = result.t_end;
     }
     if (input.by_time_limit) {
-        result.reasons |= kTimeLimit;
+        result.reasons |= ConfidenceReason::TimeLimit;
     }
 
     // Rest windows: everything before the press, everything from the release on.
@@ -64,15 +64,16 @@ StrokeResult solve_thesis(const StrokeInput& input,
     const std::size_t pre_rest = std::min(input.press, size);
     const std::size_t post_rest = input.release < size ? size - input.release : 0U;
     if (pre_rest < min_rest) {
-        result.reasons |= kShortPreRest;
+        result.reasons |= ConfidenceReason::ShortPreRest;
     }
     if (post_rest < min_rest) {
-        result.reasons |= kShortPostRest;
+        result.reasons |= ConfidenceReason::ShortPostRest;
     }
     if (input.release <= input.press) {
-        result.reasons |= kTooShort;
+        result.reasons |= ConfidenceReason::TooShort;
     }
-    if ((result.reasons & (kShortPreRest | kShortPostRest | kTooShort)) != 0U) {
+    if (result.reasons.has_any(ConfidenceReason::ShortPreRest | ConfidenceReason::ShortPostRest |
+                               ConfidenceReason::TooShort)) {
         result.confidence = 0.0;
         return result;
     }
@@ -134,15 +135,15 @@ StrokeResult solve_thesis(const StrokeInput& input,
 
     double confidence = 1.0;
     if (result.peak_accel_lsb < kLowSignalLsb) {
-        result.reasons |= kLowSignal;
+        result.reasons |= ConfidenceReason::LowSignal;
         confidence *= kLowSignalFactor;
     }
     if (lost) {
-        result.reasons |= kLostFrames;
+        result.reasons |= ConfidenceReason::LostFrames;
         confidence *= kLostFramesFactor;
     }
     if (saturated) {
-        result.reasons |= kSaturation;
+        result.reasons |= ConfidenceReason::Saturation;
         confidence *= kSaturationFactor;
     }
     if (input.by_time_limit) {

@@ -20,12 +20,16 @@
 #include <stdexcept>
 #include <thread>
 #include <utility>
+#include <variant>
 #include <vector>
 
 #include <Eigen/Dense>
 
 #include "zstar/core/calibration.hpp"
 #include "zstar/core/types.hpp"
+#include "zstar/proto/codec.hpp"
+#include "zstar/proto/messages.hpp"
+#include "zstar/proto/requests.hpp"
 
 #include "commands.hpp"
 #include "format.hpp"
@@ -110,24 +114,24 @@ private:
             if (r != Connection::Read::Line) {
                 continue;
             }
-            const std::optional<ServerLine> line = parse_server_line(text);
-            if (!line) {
+            const proto::Decoded decoded = proto::decode(text);
+            const auto* message = std::get_if<proto::Message>(&decoded);
+            if (message == nullptr) {
                 continue;
             }
-            if (line->cls == "SAMPLE") {
-                const proto::Sample s = decode_sample(line->json);
-                if (s.sensor != sensor_) {
+            if (const auto* s = std::get_if<proto::Sample>(message)) {
+                if (s->sensor != sensor_) {
                     continue;
                 }
                 const std::lock_guard lock(mutex_);
-                queue_.push_back(s);
+                queue_.push_back(*s);
                 if (queue_.size() > kMaxQueued) {
                     queue_.pop_front();
                 }
                 cv_.notify_all();
-            } else if (line->cls == "ERROR") {
+            } else if (const auto* error = std::get_if<proto::Error>(message)) {
                 const std::lock_guard lock(mutex_);
-                errors_.push_back(decode_error(line->json).message);
+                errors_.push_back(error->message);
             }
         }
     }
@@ -312,12 +316,14 @@ int run_calibrate(const std::string& socket_path, const CalibrateOptions& option
             return 1;
         }
     }
-    WatchFlags flags;
-    flags.samples = true;
-    flags.positions = false;
-    flags.strokes = false;
-    flags.sensor = options.sensor;
-    std::optional<Connection> conn = connect_and_watch(socket_path, flags, io);
+    const proto::WatchRequest watch{.enable = true,
+                                    .samples = true,
+                                    .positions = false,
+                                    .strokes = false,
+                                    .sensor = options.sensor,
+                                    .rate = std::nullopt,
+                                    .path = false};
+    std::optional<Connection> conn = connect_and_watch(socket_path, watch, io);
     if (!conn) {
         return 1;
     }

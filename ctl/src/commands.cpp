@@ -6,22 +6,23 @@
 #include <istream>
 #include <ostream>
 #include <utility>
+#include <variant>
 #include <vector>
 
+#include "zstar/proto/codec.hpp"
 #include "zstar/proto/messages.hpp"
+#include "zstar/proto/requests.hpp"
+#include "zstar/version.hpp"
 
 #include "connection.hpp"
-#include "decode.hpp"
 #include "format.hpp"
 #include "session.hpp"
 #include "svg_plot.hpp"
 
-#include <nlohmann/json.hpp>
-
 namespace zstar::ctl {
 
 const char* release() {
-    return ZSTAR_RELEASE;
+    return kRelease;
 }
 
 std::optional<Connection> connect_or_report(const std::string& socket_path, Io& io) {
@@ -34,14 +35,14 @@ std::optional<Connection> connect_or_report(const std::string& socket_path, Io& 
 }
 
 std::optional<Connection> connect_and_watch(const std::string& socket_path,
-                                            const WatchFlags& flags,
+                                            const proto::WatchRequest& watch,
                                             Io& io) {
     std::optional<Connection> conn = connect_or_report(socket_path, io);
     if (!conn) {
         return std::nullopt;
     }
     try {
-        conn->send(watch_request(flags));
+        conn->send(proto::encode(watch));
     } catch (const std::exception& e) {
         io.err << "zstarctl: " << e.what() << "\n";
         return std::nullopt;
@@ -49,23 +50,7 @@ std::optional<Connection> connect_and_watch(const std::string& socket_path,
     return conn;
 }
 
-std::string watch_request(const WatchFlags& flags) {
-    nlohmann::ordered_json j = {{"enable", true},
-                                {"samples", flags.samples},
-                                {"positions", flags.positions},
-                                {"strokes", flags.strokes},
-                                {"path", flags.path}};
-    if (flags.sensor) {
-        j["sensor"] = *flags.sensor;
-    }
-    if (flags.rate_hz) {
-        j["rate"] = *flags.rate_hz;
-    }
-    return "?WATCH=" + j.dump() + ";\n";
-}
-
-void check_version(const ServerLine& line, Io& io) {
-    const proto::Version v = decode_version(line.json);
+void check_version(const proto::Version& v, Io& io) {
     if (v.proto_major != proto::kProtoMajor) {
         io.err << "zstarctl: warning: zstard " << v.release << " speaks protocol " << v.proto_major
                << "." << v.proto_minor << ", this zstarctl protocol " << proto::kProtoMajor
@@ -115,19 +100,20 @@ PumpEnd pump(Connection& conn,
 PumpEnd pump_messages(
     Connection& conn,
     Io& io,
-    const std::function<bool(const ServerLine& line, const std::string& text)>& on_message,
+    const std::function<bool(const proto::Message& message, const std::string& text)>& on_message,
     std::optional<std::chrono::steady_clock::time_point> deadline,
     const std::function<void()>& on_tick) {
     const auto on_line = [&](const std::string& text) {
-        const std::optional<ServerLine> line = parse_server_line(text);
-        if (!line) {
+        const proto::Decoded decoded = proto::decode(text);
+        const auto* message = std::get_if<proto::Message>(&decoded);
+        if (message == nullptr) {
+            return true;  // not a JSON object, or a newer daemon's class
+        }
+        if (const auto* version = std::get_if<proto::Version>(message)) {
+            check_version(*version, io);
             return true;
         }
-        if (line->cls == "VERSION") {
-            check_version(*line, io);
-            return true;
-        }
-        return on_message(*line, text);
+        return on_message(*message, text);
     };
     return pump(conn, io, on_line, deadline, on_tick);
 }
@@ -135,12 +121,14 @@ PumpEnd pump_messages(
 // --- watch -------------------------------------------------------------------------------------
 
 int run_watch(const std::string& socket_path, const WatchOptions& options, Io& io) {
-    WatchFlags flags;
-    flags.samples = options.samples;
-    flags.path = options.path;
-    flags.sensor = options.sensor;
-    flags.rate_hz = options.rate_hz;
-    std::optional<Connection> conn = connect_and_watch(socket_path, flags, io);
+    const proto::WatchRequest watch{.enable = true,
+                                    .samples = options.samples,
+                                    .positions = true,
+                                    .strokes = true,
+                                    .sensor = options.sensor,
+                                    .rate = options.rate_hz,
+                                    .path = options.path};
+    std::optional<Connection> conn = connect_and_watch(socket_path, watch, io);
     if (!conn) {
         return 1;
     }
@@ -163,48 +151,41 @@ int run_watch(const std::string& socket_path, const WatchOptions& options, Io& i
         io.out << text << '\n' << std::flush;
         return true;
     };
-    const auto on_message = [&](const ServerLine& line, const std::string&) {
-        const std::string& cls = line.cls;
-        if (cls == "DEVICE") {
+    const auto on_message = [&](const proto::Message& message, const std::string&) {
+        if (const auto* d = std::get_if<proto::Device>(&message)) {
             clear_cursor();
-            io.out << format_device_event(decode_device(line.json)) << '\n';
-        } else if (cls == "DEVICES") {
-            if (const auto it = line.json.find("devices");
-                it != line.json.end() && it->is_array()) {
-                for (const auto& d : *it) {
-                    if (d.is_object()) {
-                        clear_cursor();
-                        io.out << format_device_event(decode_device(d)) << '\n';
-                    }
-                }
-            }
-        } else if (cls == "STROKE_START") {
-            if (io.out_is_tty) {
-                const proto::StrokeStart s = decode_stroke_start(line.json);
+            io.out << format_device_event(*d) << '\n';
+        } else if (const auto* list = std::get_if<proto::Devices>(&message)) {
+            for (const proto::Device& device : list->devices) {
                 clear_cursor();
-                draw_cursor(proto::Position{s.sensor, s.stroke, s.t, {}, true});
+                io.out << format_device_event(device) << '\n';
             }
-        } else if (cls == "POSITION") {
-            const proto::Position p = decode_position(line.json);
-            if (io.out_is_tty && throttle.due(p.sensor, p.stroke, p.t)) {
-                draw_cursor(p);
+        } else if (const auto* start = std::get_if<proto::StrokeStart>(&message)) {
+            if (io.out_is_tty) {
+                clear_cursor();
+                draw_cursor(proto::Position{start->sensor, start->stroke, start->t, {}, true});
             }
-        } else if (cls == "STROKE") {
+        } else if (const auto* p = std::get_if<proto::Position>(&message)) {
+            if (io.out_is_tty && throttle.due(p->sensor, p->stroke, p->t)) {
+                draw_cursor(*p);
+            }
+        } else if (const auto* stroke = std::get_if<proto::Stroke>(&message)) {
             clear_cursor();
-            io.out << format_stroke(decode_stroke(line.json)) << '\n';
-        } else if (cls == "SAMPLE") {
+            io.out << format_stroke(*stroke) << '\n';
+        } else if (const auto* sample = std::get_if<proto::Sample>(&message)) {
             if (options.samples) {
                 clear_cursor();
-                io.out << format_sample(decode_sample(line.json)) << '\n';
+                io.out << format_sample(*sample) << '\n';
             }
-        } else if (cls == "GAP") {
+        } else if (const auto* gap = std::get_if<proto::Gap>(&message)) {
             clear_cursor();
-            io.out << format_gap(decode_gap(line.json)) << '\n';
-        } else if (cls == "ERROR") {
+            io.out << format_gap(*gap) << '\n';
+        } else if (const auto* error = std::get_if<proto::Error>(&message)) {
             clear_cursor();
-            io.err << "zstard: error: " << decode_error(line.json).message << '\n';
+            io.err << "zstard: error: " << error->message << '\n';
         }
-        // WATCH (the echo of our policy) and classes this client does not know: ignored.
+        // WATCH (the echo of our policy), replies nobody asked for, and classes this client does
+        // not know (never passed on): ignored.
         io.out << std::flush;
         return true;
     };
@@ -224,37 +205,39 @@ int run_watch(const std::string& socket_path, const WatchOptions& options, Io& i
 
 namespace {
 
-/// Sends `request` and waits for the first line of class `cls`; prints it with `format`.
+/// Sends `request` and waits for the first `Reply`; prints it with `format` (given the reply and
+/// the line it came in), or the line itself with `json`.
+template <typename Reply>
 int ask(const std::string& socket_path,
-        const char* request,
-        const char* cls,
+        const proto::Request& request,
         bool json,
-        const std::function<std::string(const nlohmann::ordered_json&)>& format,
+        const std::function<std::string(const Reply&, const std::string& text)>& format,
         Io& io) {
+    const char* const cls = proto::class_name(proto::Message{Reply{}});
     std::optional<Connection> conn = connect_or_report(socket_path, io);
     if (!conn) {
         return 1;
     }
     try {
-        conn->send(request);
+        conn->send(proto::encode(request));
     } catch (const std::exception& e) {
         io.err << "zstarctl: " << e.what() << "\n";
         return 1;
     }
     int rc = 1;
     bool answered = false;
-    const auto on_message = [&](const ServerLine& line, const std::string& text) {
-        if (line.cls == cls) {
+    const auto on_message = [&](const proto::Message& message, const std::string& text) {
+        if (const auto* reply = std::get_if<Reply>(&message)) {
             if (json) {
                 io.out << text << '\n';
             } else {
-                io.out << format(line.json);
+                io.out << format(*reply, text);
             }
             answered = true;
             rc = 0;
             return false;
-        } else if (line.cls == "ERROR") {
-            io.err << "zstard: error: " << decode_error(line.json).message << '\n';
+        } else if (const auto* error = std::get_if<proto::Error>(&message)) {
+            io.err << "zstard: error: " << error->message << '\n';
             answered = true;
             return false;
         }
@@ -279,11 +262,22 @@ int ask(const std::string& socket_path,
 }  // namespace
 
 int run_status(const std::string& socket_path, bool json, Io& io) {
-    return ask(socket_path, "?STATUS;\n", "STATUS", json, format_status, io);
+    // The table is drawn from the line itself: it shows counters this zstarctl does not know.
+    return ask<proto::Status>(
+        socket_path,
+        proto::StatusRequest{},
+        json,
+        [](const proto::Status&, const std::string& text) { return format_status(text); },
+        io);
 }
 
 int run_devices(const std::string& socket_path, bool json, Io& io) {
-    return ask(socket_path, "?DEVICES;\n", "DEVICES", json, format_devices, io);
+    return ask<proto::Devices>(
+        socket_path,
+        proto::DevicesRequest{},
+        json,
+        [](const proto::Devices& devices, const std::string&) { return format_devices(devices); },
+        io);
 }
 
 // --- record ------------------------------------------------------------------------------------
@@ -294,11 +288,14 @@ int run_record(const std::string& socket_path, const RecordOptions& options, Io&
         io.err << "zstarctl: cannot write " << options.file << "\n";
         return 1;
     }
-    WatchFlags flags;
-    flags.samples = true;
-    flags.path = true;
-    flags.sensor = options.sensor;
-    std::optional<Connection> conn = connect_and_watch(socket_path, flags, io);
+    const proto::WatchRequest watch{.enable = true,
+                                    .samples = true,
+                                    .positions = true,
+                                    .strokes = true,
+                                    .sensor = options.sensor,
+                                    .rate = std::nullopt,
+                                    .path = true};
+    std::optional<Connection> conn = connect_and_watch(socket_path, watch, io);
     if (!conn) {
         return 1;
     }
@@ -319,11 +316,14 @@ int run_record(const std::string& socket_path, const RecordOptions& options, Io&
         // but fall back to a parse for any other layout.
         if (text.rfind(R"({"class":"SAMPLE")", 0) == 0) {
             ++samples;
-        } else if (const auto line = parse_server_line(text)) {
-            samples += line->cls == "SAMPLE" ? 1U : 0U;
-            strokes += line->cls == "STROKE" ? 1U : 0U;
-            if (line->cls == "ERROR") {
-                io.err << "zstard: error: " << decode_error(line->json).message << '\n';
+        } else {
+            const proto::Decoded decoded = proto::decode(text);
+            if (const auto* message = std::get_if<proto::Message>(&decoded)) {
+                samples += std::holds_alternative<proto::Sample>(*message) ? 1U : 0U;
+                strokes += std::holds_alternative<proto::Stroke>(*message) ? 1U : 0U;
+                if (const auto* error = std::get_if<proto::Error>(message)) {
+                    io.err << "zstard: error: " << error->message << '\n';
+                }
             }
         }
         return true;
@@ -403,12 +403,11 @@ int run_plot(const std::string& socket_path, const PlotOptions& options, Io& io)
         }
         std::string text;
         while (std::getline(file, text)) {
-            const std::optional<ServerLine> line = parse_server_line(text);
-            if (line && line->cls == "STROKE") {
-                const proto::Stroke s = decode_stroke(line->json);
-                if (wanted(s, options.sensor)) {
-                    keep(s);
-                }
+            const proto::Decoded decoded = proto::decode(text);
+            const auto* message = std::get_if<proto::Message>(&decoded);
+            const auto* s = message != nullptr ? std::get_if<proto::Stroke>(message) : nullptr;
+            if (s != nullptr && wanted(*s, options.sensor)) {
+                keep(*s);
             }
         }
         if (strokes.empty()) {
@@ -420,27 +419,29 @@ int run_plot(const std::string& socket_path, const PlotOptions& options, Io& io)
             v, "Last " + std::to_string(v.size()) + " strokes of " + options.from, options.out, io);
     }
 
-    WatchFlags flags;
-    flags.positions = false;
-    flags.path = true;
-    flags.sensor = options.sensor;
-    std::optional<Connection> conn = connect_and_watch(socket_path, flags, io);
+    const proto::WatchRequest watch{.enable = true,
+                                    .samples = false,
+                                    .positions = false,
+                                    .strokes = true,
+                                    .sensor = options.sensor,
+                                    .rate = std::nullopt,
+                                    .path = true};
+    std::optional<Connection> conn = connect_and_watch(socket_path, watch, io);
     if (!conn) {
         return 1;
     }
     io.out << "waiting for " << last << (last == 1 ? " stroke" : " strokes")
            << " (Ctrl-C draws those that have arrived)\n"
            << std::flush;
-    const auto on_message = [&](const ServerLine& line, const std::string&) {
-        if (line.cls == "STROKE") {
-            const proto::Stroke s = decode_stroke(line.json);
-            if (wanted(s, options.sensor)) {
-                keep(s);
-                io.out << "[" << strokes.size() << "/" << last << "] " << format_stroke(s) << "\n"
+    const auto on_message = [&](const proto::Message& message, const std::string&) {
+        if (const auto* s = std::get_if<proto::Stroke>(&message)) {
+            if (wanted(*s, options.sensor)) {
+                keep(*s);
+                io.out << "[" << strokes.size() << "/" << last << "] " << format_stroke(*s) << "\n"
                        << std::flush;
             }
-        } else if (line.cls == "ERROR") {
-            io.err << "zstard: error: " << decode_error(line.json).message << '\n';
+        } else if (const auto* error = std::get_if<proto::Error>(&message)) {
+            io.err << "zstard: error: " << error->message << '\n';
         }
         return strokes.size() < last;
     };

@@ -3,7 +3,6 @@
 
 #include <array>
 #include <cerrno>
-#include <cstdlib>
 #include <cstring>
 #include <system_error>
 #include <utility>
@@ -21,13 +20,6 @@ namespace {
 constexpr std::size_t kMaxLineBytes = 16U * 1024U * 1024U;
 
 }  // namespace
-
-std::string default_socket_path() {
-    if (const char* env = std::getenv("ZSTARD_SOCKET"); env != nullptr && *env != '\0') {
-        return env;
-    }
-    return "/run/zstard/zstard.sock";
-}
 
 std::string connect_error_message(const std::string& path, int err) {
     switch (err) {

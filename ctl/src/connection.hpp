@@ -10,9 +10,6 @@
 
 namespace zstar::ctl {
 
-/// The socket a client uses when none is given: $ZSTARD_SOCKET, else /run/zstard/zstard.sock.
-std::string default_socket_path();
-
 /// What to tell the user when connect() on `path` failed with `err` (an errno value), e.g.
 /// "zstard is not running (no socket at PATH); start it with `zstard` or `systemctl start zstard`".
 std::string connect_error_message(const std::string& path, int err);

@@ -9,9 +9,9 @@
 #include <string_view>
 #include <vector>
 
-#include "zstar/core/types.hpp"
+#include <nlohmann/json.hpp>
 
-#include "decode.hpp"
+#include "zstar/core/types.hpp"
 
 namespace zstar::ctl {
 
@@ -147,7 +147,11 @@ std::string format_gap(const proto::Gap& gap) {
            "), interpolated";
 }
 
-std::string format_status(const json& status) {
+std::string format_status(std::string_view status_line) {
+    const json status = json::parse(status_line, nullptr, /*allow_exceptions=*/false);
+    if (!status.is_object()) {
+        return "zstard status\n";  // not an object: no fields to show
+    }
     std::size_t width = 0;
     for (const auto& [key, value] : status.items()) {
         if (key != "class" && !value.is_structured()) {
@@ -218,17 +222,12 @@ std::string format_status(const json& status) {
     return out;
 }
 
-std::string format_devices(const json& devices) {
-    const auto it = devices.find("devices");
-    if (it == devices.end() || !it->is_array() || it->empty()) {
+std::string format_devices(const proto::Devices& devices) {
+    if (devices.devices.empty()) {
         return "no receiver known to zstard (it waits for one to be plugged in)\n";
     }
     std::string out;
-    for (const json& entry : *it) {
-        if (!entry.is_object()) {
-            continue;
-        }
-        const proto::Device d = decode_device(entry);
+    for (const proto::Device& d : devices.devices) {
         out += (d.path.empty() ? std::string("(no path)") : d.path) + "  " +
                (d.activated ? "active" : "inactive") +
                (d.state.empty() ? std::string() : "  state " + d.state) + "\n";

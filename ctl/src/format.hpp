@@ -4,10 +4,9 @@
 
 #include <cstdint>
 #include <string>
+#include <string_view>
 
 #include "zstar/proto/messages.hpp"
-
-#include <nlohmann/json.hpp>
 
 namespace zstar::ctl {
 
@@ -34,12 +33,13 @@ std::string format_sample(const proto::Sample& sample);
 /// "sensor 0: 4 samples lost by the radio (from seq 1532), interpolated".
 std::string format_gap(const proto::Gap& gap);
 
-/// A two-column table of every scalar field of a STATUS message (in the daemon's order), then
-/// a table per array of objects (per_client). Unknown fields are shown as they come.
-std::string format_status(const nlohmann::ordered_json& status);
+/// A two-column table of every scalar field of a STATUS line (in the daemon's order), then a
+/// table per array of objects (per_client). It reads the line's JSON, not proto::Status, so that
+/// fields this zstarctl does not know are shown as they come.
+std::string format_status(std::string_view status_line);
 
 /// One block per receiver of a DEVICES message, or a line saying there is none.
-std::string format_devices(const nlohmann::ordered_json& devices);
+std::string format_devices(const proto::Devices& devices);
 
 /// Limits the live cursor to about `max_hz` redraws per second of device time; a new stroke is
 /// always drawn.

@@ -13,11 +13,6 @@
 #include <vector>
 
 #include <fcntl.h>
-#include <netdb.h>
-#include <poll.h>
-#include <sys/socket.h>
-#include <unistd.h>
-
 #include <igtlCapabilityMessage.h>
 #include <igtlMessageHeader.h>
 #include <igtlStatusMessage.h>
@@ -27,6 +22,10 @@
 #include <igtl_capability.h>
 #include <igtl_header.h>
 #include <igtl_util.h>
+#include <netdb.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 namespace zstar::ctl {
 namespace {
@@ -43,16 +42,26 @@ double wall_now() {
 }
 
 const char* status_name(int code) {
-    static const char* const kNames[] = {"INVALID",        "OK",
-                                         "UNKNOWN_ERROR",  "PANIC",
-                                         "NOT_FOUND",      "ACCESS_DENIED",
-                                         "BUSY",           "TIME_OUT",
-                                         "OVERFLOW",       "CHECKSUM_ERROR",
-                                         "CONFIG_ERROR",   "RESOURCE_ERROR",
-                                         "UNKNOWN_INSTRUCTION", "NOT_READY",
-                                         "MANUAL_MODE",    "DISABLED",
-                                         "NOT_PRESENT",    "UNKNOWN_VERSION",
-                                         "HARDWARE_FAILURE", "SHUT_DOWN"};
+    static const char* const kNames[] = {"INVALID",
+                                         "OK",
+                                         "UNKNOWN_ERROR",
+                                         "PANIC",
+                                         "NOT_FOUND",
+                                         "ACCESS_DENIED",
+                                         "BUSY",
+                                         "TIME_OUT",
+                                         "OVERFLOW",
+                                         "CHECKSUM_ERROR",
+                                         "CONFIG_ERROR",
+                                         "RESOURCE_ERROR",
+                                         "UNKNOWN_INSTRUCTION",
+                                         "NOT_READY",
+                                         "MANUAL_MODE",
+                                         "DISABLED",
+                                         "NOT_PRESENT",
+                                         "UNKNOWN_VERSION",
+                                         "HARDWARE_FAILURE",
+                                         "SHUT_DOWN"};
     return code >= 0 && code < 20 ? kNames[code] : "?";
 }
 
@@ -76,8 +85,8 @@ public:
         }
         std::string why = "no address";
         for (addrinfo* a = list; a != nullptr && fd_ < 0; a = a->ai_next) {
-            const int fd = ::socket(a->ai_family, a->ai_socktype | SOCK_NONBLOCK | SOCK_CLOEXEC,
-                                    a->ai_protocol);
+            const int fd = ::socket(
+                a->ai_family, a->ai_socktype | SOCK_NONBLOCK | SOCK_CLOEXEC, a->ai_protocol);
             if (fd < 0) {
                 why = std::strerror(errno);
                 continue;
@@ -166,7 +175,8 @@ std::string fixed(double v, int precision) {
 int run_igtl_check(const IgtlCheckOptions& options, Io& io) {
     Connection connection;
     const std::string where = options.host + ":" + std::to_string(options.port);
-    if (const std::string why = connection.open(options.host, options.port, options.connect_timeout_s);
+    if (const std::string why =
+            connection.open(options.host, options.port, options.connect_timeout_s);
         !why.empty()) {
         io.err << "igtl-check: cannot connect to " << where << ": " << why << "\n";
         if (why.find("refused") != std::string::npos) {
@@ -300,7 +310,8 @@ int run_igtl_check(const IgtlCheckOptions& options, Io& io) {
             } else if (type == "CAPABILITY") {
                 // Through the library's C layer: CapabilityMessage::UnpackBody() (1.11) never
                 // frees what it allocates.
-                std::string body = buffer.substr(kHeaderSize, static_cast<std::size_t>(raw.body_size));
+                std::string body =
+                    buffer.substr(kHeaderSize, static_cast<std::size_t>(raw.body_size));
                 auto* bytes = reinterpret_cast<unsigned char*>(body.data());
                 igtl_capability_info info;
                 igtl_capability_init_info(&info);
@@ -356,8 +367,8 @@ int run_igtl_check(const IgtlCheckOptions& options, Io& io) {
         return 3;
     }
     if (messages == 0) {
-        io.out << "verdict: FAIL: connected, but nothing arrived in " << fixed(options.duration_s, 1)
-               << " s\n";
+        io.out << "verdict: FAIL: connected, but nothing arrived in "
+               << fixed(options.duration_s, 1) << " s\n";
         return 3;
     }
     if (last_status && *last_status != 1) {

@@ -15,12 +15,12 @@ namespace zstar::ctl {
 struct IgtlCheckOptions {
     std::string host = "127.0.0.1";
     std::uint16_t port = 18944;
-    double duration_s = 5.0;           ///< listen this long, then summarise
+    double duration_s = 5.0;  ///< listen this long, then summarise
     double connect_timeout_s = 3.0;
-    bool requests = true;               ///< send GET_STATUS and GET_CAPABIL first
-    std::optional<int> tdata_ms;        ///< send STT_TDATA with this resolution
-    bool quiet = false;                 ///< summary only
-    double print_rate_hz = 2.0;         ///< TRANSFORM/TDATA lines per device and second
+    bool requests = true;         ///< send GET_STATUS and GET_CAPABIL first
+    std::optional<int> tdata_ms;  ///< send STT_TDATA with this resolution
+    bool quiet = false;           ///< summary only
+    double print_rate_hz = 2.0;   ///< TRANSFORM/TDATA lines per device and second
 };
 
 /// Exit codes: 0 messages arrived (and STATUS, if one came, is OK); 1 cannot connect (or

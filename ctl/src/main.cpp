@@ -11,9 +11,10 @@
 #include <CLI/CLI.hpp>
 
 #include "zstar/proto/messages.hpp"
+#include "zstar/proto/socket_path.hpp"
+#include "zstar/sensors.hpp"
 
 #include "commands.hpp"
-#include "connection.hpp"
 #include "igtl_check.hpp"
 
 namespace {
@@ -47,7 +48,7 @@ int main(int argc, char** argv) {
                              std::to_string(zstar::proto::kProtoMinor) + ")");
     app.require_subcommand(1);
 
-    std::string socket = default_socket_path();
+    std::string socket = zstar::proto::default_socket_path();
     auto add_socket = [&socket](CLI::App* cmd) {
         cmd->add_option("--socket",
                         socket,
@@ -69,7 +70,7 @@ int main(int argc, char** argv) {
     cmd_watch->add_flag("--json", watch.json, "pass the daemon's JSON lines through (for jq)");
     cmd_watch->add_flag("--path", watch.path, "ask for stroke trajectories (useful with --json)");
     cmd_watch->add_option("--sensor", watch.sensor, "only this sensor (default: all)")
-        ->check(CLI::Range(0, 15));
+        ->check(CLI::Range(0, zstar::kMaxSensorIndex));
     cmd_watch->add_option("--rate", watch.rate_hz, "limit SAMPLE/POSITION to HZ per second")
         ->check(CLI::PositiveNumber);
 
@@ -97,7 +98,7 @@ int main(int argc, char** argv) {
     cmd_record->add_option("--duration", record.duration_s, "stop after S seconds")
         ->check(CLI::PositiveNumber);
     cmd_record->add_option("--sensor", record.sensor, "only this sensor (default: all)")
-        ->check(CLI::Range(0, 15));
+        ->check(CLI::Range(0, zstar::kMaxSensorIndex));
 
     CalibrateOptions calibrate;
     CLI::App* cmd_calibrate =
@@ -122,7 +123,7 @@ int main(int argc, char** argv) {
                             "more fit the cross-axis terms too)");
     cmd_calibrate->add_option("--sensor", calibrate.sensor, "sensor to calibrate")
         ->capture_default_str()
-        ->check(CLI::Range(0, 15));
+        ->check(CLI::Range(0, zstar::kMaxSensorIndex));
     cmd_calibrate
         ->add_option("--threshold",
                      calibrate.threshold_g,
@@ -150,11 +151,12 @@ int main(int argc, char** argv) {
     cmd_plot->add_option("--from", plot.from, "a recording from `zstarctl record` (ndjson)")
         ->check(CLI::ExistingFile);
     cmd_plot->add_option("--sensor", plot.sensor, "only this sensor (default: all)")
-        ->check(CLI::Range(0, 15));
+        ->check(CLI::Range(0, zstar::kMaxSensorIndex));
 
     IgtlCheckOptions igtl_check;
     CLI::App* cmd_igtl = app.add_subcommand(
-        "igtl-check", "Connect as an OpenIGTLink client (as 3D Slicer would) and show what arrives");
+        "igtl-check",
+        "Connect as an OpenIGTLink client (as 3D Slicer would) and show what arrives");
     cmd_igtl->footer(
         "Asks for STATUS and CAPABILITY, then prints the devices and messages received (tracking\n"
         "messages a few times per second) and a summary with rates and time-stamp lag.\n"
@@ -166,7 +168,8 @@ int main(int argc, char** argv) {
     cmd_igtl->add_option("--duration", igtl_check.duration_s, "seconds to listen")
         ->check(CLI::PositiveNumber)
         ->capture_default_str();
-    cmd_igtl->add_option("--tdata", igtl_check.tdata_ms, "also ask for TDATA every MS ms (STT_TDATA)")
+    cmd_igtl
+        ->add_option("--tdata", igtl_check.tdata_ms, "also ask for TDATA every MS ms (STT_TDATA)")
         ->check(CLI::Range(0, 60000));
     cmd_igtl->add_flag("--quiet", igtl_check.quiet, "print the summary only");
     bool igtl_no_requests = false;

@@ -1,4 +1,4 @@
-// Helpers shared by the subcommands: connect with the user-facing error, build WATCH requests,
+// Helpers shared by the subcommands: connect with the user-facing error, send the WATCH request,
 // and the read loop with Ctrl-C, deadline and end-of-stream handling.
 #pragma once
 
@@ -7,34 +7,26 @@
 #include <optional>
 #include <string>
 
+#include "zstar/proto/messages.hpp"
+#include "zstar/proto/requests.hpp"
+
 #include "commands.hpp"
 #include "connection.hpp"
-#include "decode.hpp"
 
 namespace zstar::ctl {
 
 /// A connection, or nullopt after printing "zstarctl: <why>" to io.err.
 std::optional<Connection> connect_or_report(const std::string& socket_path, Io& io);
 
-/// What a ?WATCH asks for (PROTOCOL.md requests).
-struct WatchFlags {
-    bool samples = false;
-    bool positions = true;
-    bool strokes = true;
-    bool path = false;
-    std::optional<int> sensor;
-    std::optional<double> rate_hz;
-};
-
-/// connect_or_report(), then the ?WATCH request for `flags`; nullopt after printing why.
+/// connect_or_report(), then `watch` (proto::encode); nullopt after printing why. The
+/// subcommands state enable, samples, positions, strokes and path every time, so that what
+/// arrives never depends on the daemon's defaults.
 std::optional<Connection> connect_and_watch(const std::string& socket_path,
-                                            const WatchFlags& flags,
+                                            const proto::WatchRequest& watch,
                                             Io& io);
-/// "?WATCH={"enable":true,...};\n"
-std::string watch_request(const WatchFlags& flags);
 
 /// Warns on io.err when the daemon's protocol major differs from ours.
-void check_version(const ServerLine& line, Io& io);
+void check_version(const proto::Version& version, Io& io);
 
 enum class PumpEnd {
     Finished,  ///< on_line returned false
@@ -50,12 +42,13 @@ PumpEnd pump(Connection& conn,
              std::optional<std::chrono::steady_clock::time_point> deadline = std::nullopt,
              const std::function<void()>& on_tick = {});
 
-/// pump() for the daemon's messages: lines that are not a JSON object with a "class" are
-/// skipped, and VERSION banners are checked (check_version) without reaching `on_message`.
+/// pump() for the daemon's messages (proto::decode): lines that are not a message this zstarctl
+/// knows (not a JSON object, or a class it does not know) are skipped, and VERSION banners are
+/// checked (check_version) without reaching `on_message`.
 PumpEnd pump_messages(
     Connection& conn,
     Io& io,
-    const std::function<bool(const ServerLine& line, const std::string& text)>& on_message,
+    const std::function<bool(const proto::Message& message, const std::string& text)>& on_message,
     std::optional<std::chrono::steady_clock::time_point> deadline = std::nullopt,
     const std::function<void()>& on_tick = {});
 

@@ -27,19 +27,11 @@ core::GapEvent to_core(const driver::Gap& g) noexcept {
     return core::GapEvent{g.sensor, g.first_lost_seq, g.lost_samples};
 }
 
-std::vector<std::string> reason_names(std::uint32_t reasons) {
-    static constexpr std::array<const char*, 8> kNames{"low_signal",
-                                                       "short_pre_rest",
-                                                       "short_post_rest",
-                                                       "lost_frames",
-                                                       "motion_in_rest",
-                                                       "saturation",
-                                                       "time_limit",
-                                                       "too_short"};
+std::vector<std::string> reason_names(core::ReasonSet reasons) {
     std::vector<std::string> names;
-    for (unsigned bit = 0; bit < kNames.size(); ++bit) {
-        if ((reasons >> bit) & 1U) {
-            names.emplace_back(kNames[bit]);
+    for (const auto& r : core::kConfidenceReasons) {
+        if (reasons.has(r.reason)) {
+            names.emplace_back(r.name);
         }
     }
     return names;
@@ -69,7 +61,7 @@ std::optional<proto::Message> to_proto(const core::Event& event, const EventSele
         if (!sel.gaps) {
             return std::nullopt;
         }
-        return proto::Gap{g->sensor, g->first_seq, g->samples};
+        return proto::Gap{g->sensor, g->first_seq, g->samples, g->filled};
     }
     const auto& r = std::get<core::StrokeEnded>(event).result;
     if (!sel.strokes) {

@@ -12,14 +12,15 @@
 #include "zstar/core/types.hpp"
 #include "zstar/driver/sample_decoder.hpp"
 #include "zstar/proto/messages.hpp"
+#include "zstar/sensors.hpp"
 
 namespace zstar::daemon {
 
 [[nodiscard]] core::RawSample to_core(const driver::Sample& sample) noexcept;
 [[nodiscard]] core::GapEvent to_core(const driver::Gap& gap) noexcept;
 
-/// Names of the ConfidenceReason bits, in bit order ("low_signal", "short_pre_rest", ...).
-[[nodiscard]] std::vector<std::string> reason_names(std::uint32_t reasons);
+/// The wire names of a stroke's reasons, in core::kConfidenceReasons order ("low_signal", ...).
+[[nodiscard]] std::vector<std::string> reason_names(core::ReasonSet reasons);
 
 struct EventSelection {
     bool samples = false;
@@ -47,7 +48,7 @@ public:
 private:
     core::Pipeline& pipeline_;
     core::EventSink& sink_;
-    std::array<std::uint32_t, 16> epochs_{};
+    std::array<std::uint32_t, kMaxSensors> epochs_{};
 };
 
 }  // namespace zstar::daemon

@@ -1,26 +1,18 @@
 // Command line of zstard (CLI11).
 #include "cli.hpp"
 
-#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 
 #include <CLI/CLI.hpp>
 
+#include "zstar/proto/socket_path.hpp"
+#include "zstar/sensors.hpp"
+
 #include "config.hpp"
 #include "logging.hpp"
 
 namespace zstar::daemon {
-
-std::string default_socket_path() {
-    const char* runtime = std::getenv("RUNTIME_DIRECTORY");
-    if (runtime != nullptr && *runtime != '\0') {
-        std::string dir(runtime);
-        dir = dir.substr(0, dir.find(':'));  // systemd may list several directories
-        return dir + "/zstard.sock";
-    }
-    return "/run/zstard/zstard.sock";
-}
 
 namespace {
 
@@ -31,7 +23,7 @@ std::string not_empty(const std::string& value) {
 }
 std::string not_negative(const std::string& value) {
     return !value.empty() && value.front() == '-' ? std::string("must be 0 or more")
-                                                   : std::string();
+                                                  : std::string();
 }
 
 }  // namespace
@@ -51,19 +43,20 @@ std::optional<DaemonSettings> parse_command_line(int argc, char** argv, int& exi
         "zstard"};
     app.set_version_flag("-V,--version", std::string("zstard ") + s.service.release);
     app.add_option(
-        "-d,--device",
-        device,
-        "Receiver tty (prefer /dev/serial/by-id/... or the udev link /dev/zstar3), or 'auto' "
-        "for USB discovery (default: auto)")
+           "-d,--device",
+           device,
+           "Receiver tty (prefer /dev/serial/by-id/... or the udev link /dev/zstar3), or 'auto' "
+           "for USB discovery (default: auto)")
         ->check(not_empty, "PATH");
     app.add_option("-s,--socket",
                    socket,
                    "Client socket path (default: $RUNTIME_DIRECTORY/zstard.sock, else "
                    "/run/zstard/zstard.sock; ignored under socket activation)")
         ->check(not_empty, "PATH");
-    app.add_option("-c,--config",
-                   config,
-                   "Configuration file (see CONFIG.md): [daemon], [receiver], [igtl], [pipeline] ...")
+    app.add_option(
+           "-c,--config",
+           config,
+           "Configuration file (see CONFIG.md): [daemon], [receiver], [igtl], [pipeline] ...")
         ->check(not_empty, "FILE");  // missing or unreadable: a configuration error (exit 78)
     app.add_option("--record",
                    record,
@@ -79,7 +72,7 @@ std::optional<DaemonSettings> parse_command_line(int argc, char** argv, int& exi
                    "Simulated strokes: replica (3 cm) or full (1-10 cm)")
         ->check(CLI::IsMember({"replica", "full"}));
     app.add_option("--sensors", s.service.simulate.sensors, "Simulated sensor boards")
-        ->check(CLI::Range(1, 16));
+        ->check(CLI::Range(1, static_cast<int>(kMaxSensors)));
     int igtl_port = -1;
     app.add_option("--igtl-port",
                    igtl_port,
@@ -87,10 +80,11 @@ std::optional<DaemonSettings> parse_command_line(int argc, char** argv, int& exi
                    "[igtl] bind (default 127.0.0.1). 0: off (the default)")
         ->check(CLI::Range(0, 65535));
     app.add_option("--log-level", log_level, "trace, debug, info (default), warn, error or off");
-    app.footer("Exit codes: 0 after a normal stop (SIGTERM, SIGINT, SIGQUIT), 64 a bad command line,\n"
-               "78 a bad or missing configuration file, 1 any other failure to start.\n"
-               "Signals: SIGHUP re-reads --config (log level applied, the recording reopened,\n"
-               "other changes logged as needing a restart); SIGUSR1 logs a status line.");
+    app.footer(
+        "Exit codes: 0 after a normal stop (SIGTERM, SIGINT, SIGQUIT), 64 a bad command line,\n"
+        "78 a bad or missing configuration file, 1 any other failure to start.\n"
+        "Signals: SIGHUP re-reads --config (log level applied, the recording reopened,\n"
+        "other changes logged as needing a restart); SIGUSR1 logs a status line.");
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
@@ -98,7 +92,7 @@ std::optional<DaemonSettings> parse_command_line(int argc, char** argv, int& exi
         exit_code = e.get_exit_code() == 0 ? 0 : kExitUsage;
         return std::nullopt;
     }
-    s.service.clients.socket_path = default_socket_path();
+    s.service.clients.socket_path = proto::default_socket_path(proto::SocketUser::Daemon);
     s.service.runtime_directory =
         std::filesystem::path(s.service.clients.socket_path).parent_path().string();
     if (!config.empty()) {

@@ -27,7 +27,4 @@ struct DaemonSettings {
 /// file.
 std::optional<DaemonSettings> parse_command_line(int argc, char** argv, int& exit_code);
 
-/// The default socket path: $RUNTIME_DIRECTORY/zstard.sock, else /run/zstard/zstard.sock.
-std::string default_socket_path();
-
 }  // namespace zstar::daemon

@@ -22,14 +22,19 @@
 #include <sys/stat.h>
 #include <sys/un.h>
 #include <unistd.h>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 
 #include <spdlog/sinks/null_sink.h>
 
 #include "zstar/proto/codec.hpp"
 #include "zstar/proto/requests.hpp"
+#include "zstar/sensors.hpp"
 
 #include "log_limiter.hpp"
 #include "outbound_queue.hpp"
+#include "token_bucket.hpp"
 
 namespace zstar::daemon {
 namespace {
@@ -48,11 +53,26 @@ constexpr double kRateEpsilon = 1e-4;
 /// A client still inside one overlong request line after this many bytes is disconnected
 /// (the line itself was answered with ERROR once, at the 4 KiB cap).
 constexpr std::uint64_t kMaxOverlongBytes = 64 * 1024;
-/// Rate-limit slots: sensors 0..15, plus one for messages about no particular sensor.
-constexpr std::size_t kSensorSlots = 17;
+/// Rate-limit slots: one per sensor, plus one for messages about no particular sensor.
+constexpr std::size_t kSensorSlots = kMaxSensors + 1;
+/// ?STATUS={"clients":true}; costs one request more per this many clients connected: its work
+/// and size grow with them, its cost to the asking client's budget grows alike.
+constexpr std::size_t kClientsPerRequestToken = 16;
+/// Requests one client gets answered before the others (and the device) have their turn.
+constexpr unsigned kRequestsPerTurn = 4;
+/// A STATUS listing every client is encoded once for all who ask within this time.
+constexpr std::chrono::milliseconds kFullStatusMaxAge{100};
+/// Memory is given back after a burst of disconnects: once the clients have fallen to half
+/// their peak, and by at least kTrimAfterDisconnects, or once this many bytes of queued replies
+/// were freed; kTrimDelay after that (one malloc_trim per burst, not one per client, and none
+/// for the steady coming and going of clients, whose memory is reused anyway).
+constexpr std::chrono::seconds kTrimDelay{1};
+constexpr std::size_t kTrimAfterDisconnects = 16;
+constexpr std::size_t kTrimAfterReplyBytes = 256 * 1024;
 
 std::size_t slot_of(int sensor) noexcept {
-    return sensor >= 0 && sensor < 16 ? static_cast<std::size_t>(sensor) : kSensorSlots - 1;
+    return sensor >= 0 && sensor <= kMaxSensorIndex ? static_cast<std::size_t>(sensor)
+                                                    : kSensorSlots - 1;
 }
 
 std::shared_ptr<const std::string> encode_shared(const proto::Message& m) {
@@ -88,9 +108,14 @@ struct ClientServer::Impl {
     void schedule_flush(std::shared_ptr<Session> session);
     void flush() noexcept;
     void reap();
+    void note_disconnect(std::size_t reply_bytes);
+    void trim_memory();
     void unlink_socket() noexcept;
     [[nodiscard]] std::size_t live_clients() const noexcept;
     [[nodiscard]] std::vector<proto::ClientStatus> client_status() const;
+    [[nodiscard]] std::uint64_t queued_bytes() const noexcept;
+    [[nodiscard]] proto::Status status();
+    [[nodiscard]] std::shared_ptr<const std::string> full_status();
 
     asio::any_io_executor executor;
     ClientServerOptions options;
@@ -112,6 +137,16 @@ struct ClientServer::Impl {
     LogLimiter refuse_log{std::chrono::seconds(1)};
     LogLimiter accept_log{std::chrono::seconds(1)};
     LogLimiter fault_log{std::chrono::seconds(1)};
+    LogLimiter overflow_log{std::chrono::seconds(1)};
+    LogLimiter rate_log{std::chrono::seconds(1)};
+    asio::steady_timer trim_timer{executor};
+    bool trim_pending = false;
+    std::size_t peak_clients = 0;  ///< most clients connected since the last trim
+    std::size_t reply_bytes_since_trim = 0;
+    /// The last STATUS with every client, shared by all who ask within kFullStatusMaxAge: one
+    /// encoding and one copy in memory, however many clients ask at once.
+    std::shared_ptr<const std::string> full_status_line;
+    Clock::time_point full_status_at{};
     /// Server-level handlers hold a weak_ptr to this and do nothing once it has expired.
     std::shared_ptr<int> life = std::make_shared<int>(0);
 };
@@ -122,7 +157,8 @@ public:
         : server_(&server)
         , socket_(std::move(socket))
         , timer_(server.executor)
-        , id_(id) {
+        , id_(id)
+        , requests_(server.options.max_requests_per_s, server.options.request_burst) {
         last_t_[0].fill(std::numeric_limits<double>::quiet_NaN());
         last_t_[1].fill(std::numeric_limits<double>::quiet_NaN());
     }
@@ -182,7 +218,8 @@ public:
                 ++skipped_;
                 return;
             }
-            if (queue_.bytes() >= server_->options.soft_queue_bytes) {
+            if (queue_.bytes() >= server_->options.soft_queue_bytes ||
+                queue_.size() >= server_->options.max_queue_messages) {
                 ++dropped_;  // the oldest queued data stays: lines are never cut or reordered
                 return;
             }
@@ -196,16 +233,43 @@ public:
         }
     }
 
-    /// Queues a whole line, or disconnects if it would take the queue past the hard cap.
-    void enqueue(const std::shared_ptr<const std::string>& line) {
+    /// Queues a whole line, or disconnects if it would take the queue past a hard bound: bytes
+    /// or messages for any line, and for a reply (made for this client alone) the reply bounds.
+    void enqueue(const std::shared_ptr<const std::string>& line, bool reply = false) {
         if (closed_ || line->empty()) {
             return;  // an empty line would give write() a send of 0 bytes that never ends
         }
-        if (queue_.bytes() + line->size() > server_->options.max_queue_bytes) {
-            overflow(line->size());
+        const ClientServerOptions& o = server_->options;
+        const auto bound_passed = [&]() -> const char* {
+            if (queue_.bytes() + line->size() > o.max_queue_bytes ||
+                queue_.size() >= o.max_queue_messages) {
+                return "overflow";
+            }
+            // The only reply queued may be longer than the bound (a STATUS listing every
+            // client): one reply per client is still a bound per client.
+            if (reply && queue_.replies() > 0 &&
+                (queue_.reply_bytes() + line->size() > o.max_reply_bytes ||
+                 queue_.replies() >= o.max_replies)) {
+                return "replies";
+            }
+            return nullptr;
+        };
+        const char* reason = bound_passed();
+        if (reason != nullptr && !writing_) {
+            // What the socket takes at once is not held here: write before judging. Otherwise
+            // the answers to one read's worth of requests, all queued before the posted flush,
+            // would disconnect a client that reads them as fast as they come.
+            write();
+            if (closed_) {
+                return;
+            }
+            reason = bound_passed();
+        }
+        if (reason != nullptr) {
+            overflow(reason, line->size());
             return;
         }
-        queue_.push(line);
+        queue_.push(line, OutboundQueue::kReliable, reply);
         ++sent_;
         schedule_write();
     }
@@ -249,13 +313,17 @@ public:
         socket_.shutdown(Protocol::socket::shutdown_both, ec);
         socket_.close(ec);
         timer_.cancel();
+        const std::size_t reply_bytes = queue_.reply_bytes();
         queue_.clear();
         if (server_ != nullptr) {
-            server_->logger->debug("client {} closed ({} sent, {} dropped, {} bad requests)",
-                                   id_,
-                                   sent_,
-                                   dropped_,
-                                   bad_requests_);
+            server_->logger->debug(
+                "client {} closed ({} sent, {} dropped, {} bad requests, {} over the request rate)",
+                id_,
+                sent_,
+                dropped_,
+                bad_requests_,
+                requests_limited_);
+            server_->note_disconnect(reply_bytes);
             if (!server_->iterating_sessions) {
                 server_->reap();
             }
@@ -276,16 +344,32 @@ public:
     }
 
 private:
-    void overflow(std::size_t line_bytes) {
-        ++server_->stats.disconnected_overflow;
-        server_->logger->warn(
-            "client {} disconnected: overflow ({} bytes queued, {} more would pass the {} byte "
-            "limit; {} lines dropped before)",
-            id_,
-            queue_.bytes(),
-            line_bytes,
-            server_->options.max_queue_bytes,
-            dropped_);
+    /// Disconnects for a queue bound; `reason` is "overflow" (the whole queue) or "replies"
+    /// (its own replies). Rate-limited: a flood of hostile clients can hit the bounds together.
+    void overflow(const char* reason, std::size_t line_bytes) {
+        Impl& s = *server_;
+        ++s.stats.disconnected_overflow;
+        std::uint64_t suppressed = 0;
+        if (s.overflow_log.allow(suppressed)) {
+            const ClientServerOptions& o = s.options;
+            s.logger->warn(
+                "client {} disconnected: {} ({} bytes in {} lines queued, {} bytes in {} of them "
+                "replies; a {} byte line would pass a bound: {} bytes / {} lines, replies {} "
+                "bytes / {}; {} lines dropped before){}",
+                id_,
+                reason,
+                queue_.bytes(),
+                queue_.size(),
+                queue_.reply_bytes(),
+                queue_.replies(),
+                line_bytes,
+                o.max_queue_bytes,
+                o.max_queue_messages,
+                o.max_reply_bytes,
+                o.max_replies,
+                dropped_,
+                LogLimiter::suffix(suppressed));
+        }
         close_now();
     }
 
@@ -339,7 +423,24 @@ private:
             return;
         }
         decoder_.feed(std::span<const char>(rx_.data(), n));
+        process();
+    }
+
+    /// Answers the requests received, at most kRequestsPerTurn of them before letting the loop
+    /// run (the device, the other clients): a crowd flooding at once then delays the device by
+    /// a few requests each, not by every burst of all of them. Reads again once all are done, so
+    /// the socket holds the rest meanwhile.
+    void process() {
+        unsigned answered = 0;
         while (!closed_ && !closing_) {
+            if (answered == kRequestsPerTurn) {
+                asio::post(server_->executor, [self = shared_from_this()] {
+                    if (self->server_ != nullptr && !self->closed_) {
+                        self->process();
+                    }
+                });
+                return;
+            }
             auto item = decoder_.next();
             if (!item) {
                 break;
@@ -353,7 +454,20 @@ private:
                 continue;  // blank lines are ignored
             }
             try {
-                handle(proto::parse_request(item->line));
+                // Over the limit, a line is not even parsed: ignoring must cost less than
+                // answering.
+                if (!requests_.has(1.0)) {
+                    rate_limited();
+                    continue;
+                }
+                const proto::Request request = proto::parse_request(item->line);
+                if (!requests_.take(cost(request))) {
+                    rate_limited();
+                    continue;
+                }
+                limited_ = false;
+                ++answered;
+                handle(request);
             } catch (const std::exception& e) {
                 // A failing RequestHandler must not unwind io_context::run().
                 server_->logger->error("client {}: request failed: {}", id_, e.what());
@@ -379,12 +493,17 @@ private:
             enqueue_reply(proto::Message{watch_});
         } else if (std::holds_alternative<proto::DevicesRequest>(request)) {
             enqueue_reply(proto::Message{s.handler.devices()});
-        } else if (std::holds_alternative<proto::StatusRequest>(request)) {
-            proto::Status status = s.handler.status();
-            status.clients = s.live_clients();
-            status.clients_dropped = s.stats.disconnected_overflow + s.stats.disconnected_bad;
-            status.per_client = s.client_status();
-            enqueue_reply(proto::Message{std::move(status)});
+        } else if (const auto* st = std::get_if<proto::StatusRequest>(&request)) {
+            // Every client only when asked (paid for, see cost(), and shared): a reply whose
+            // size grew with the clients made a flood of ?STATUS; cost memory and time
+            // quadratic in them.
+            if (st->clients) {
+                enqueue(s.full_status(), /*reply=*/true);
+            } else {
+                proto::Status status = s.status();
+                status.per_client = {this->status()};
+                enqueue_reply(proto::Message{std::move(status)});
+            }
         } else if (std::holds_alternative<proto::PollRequest>(request)) {
             enqueue_reply(proto::Message{s.handler.poll()});
         } else if (std::holds_alternative<proto::VersionRequest>(request)) {
@@ -392,6 +511,44 @@ private:
         } else {
             bad_request(std::get<proto::BadRequest>(request).reason);
         }
+    }
+
+    /// What a request takes from the client's budget (TokenBucket): 1, and for the full STATUS
+    /// one more per kClientsPerRequestToken clients, so that the work and bytes a client can
+    /// make the daemon spend per second stay bounded however many others are connected.
+    [[nodiscard]] double cost(const proto::Request& request) const {
+        if (const auto* st = std::get_if<proto::StatusRequest>(&request); st && st->clients) {
+            return 1.0 + static_cast<double>(server_->sessions.size() / kClientsPerRequestToken);
+        }
+        return 1.0;
+    }
+
+    /// A request over the rate limit: the first of a run is answered with ERROR (so the client
+    /// knows why it gets no answer), the rest are ignored until the bucket has refilled.
+    void rate_limited() {
+        Impl& s = *server_;
+        ++s.stats.requests_rate_limited;
+        ++requests_limited_;
+        if (limited_) {
+            return;
+        }
+        limited_ = true;
+        std::uint64_t suppressed = 0;
+        if (s.rate_log.allow(suppressed)) {
+            s.logger->info(
+                "client {}: over {:g} requests/s (burst {:g}): answered with ERROR, ignoring "
+                "requests until it slows down ({} so far){}",
+                id_,
+                s.options.max_requests_per_s,
+                s.options.request_burst,
+                requests_limited_,
+                LogLimiter::suffix(suppressed));
+        }
+        enqueue_reply(proto::Message{proto::Error{
+            fmt::format("too many requests (at most {:g} per second, bursts of {:g}): ignoring "
+                        "requests until the rate is lower",
+                        s.options.max_requests_per_s,
+                        s.options.request_burst)}});
     }
 
     void apply(const proto::WatchRequest& w) {
@@ -434,7 +591,7 @@ private:
         }
     }
 
-    void enqueue_reply(const proto::Message& m) { enqueue(encode_shared(m)); }
+    void enqueue_reply(const proto::Message& m) { enqueue(encode_shared(m), /*reply=*/true); }
 
     /// Sends what the queue holds, straight from the loop (OutboundQueue: one sendmsg for up
     /// to 128 lines). Only when the socket is full does it wait for POLLOUT.
@@ -487,7 +644,7 @@ private:
     bool watched_ = false;  ///< WATCH enable:true was seen once
     proto::LineDecoder decoder_{proto::kMaxRequestBytes};
     std::array<char, 4096> rx_{};
-    OutboundQueue queue_;  ///< not yet fully written
+    OutboundQueue queue_;   ///< not yet fully written
     bool writing_ = false;  ///< waiting for the socket to take more
     bool closing_ = false;  ///< no more reads or messages; closes when the queue is written
     bool closed_ = false;
@@ -497,6 +654,9 @@ private:
     std::uint64_t dropped_ = 0;
     std::uint64_t skipped_ = 0;
     unsigned bad_requests_ = 0;
+    TokenBucket requests_;  ///< the client's request budget
+    bool limited_ = false;  ///< over it: the ERROR has been sent, requests are ignored
+    std::uint64_t requests_limited_ = 0;
 };
 
 ClientServer::Impl::~Impl() {
@@ -507,6 +667,7 @@ ClientServer::Impl::~Impl() {
     boost::system::error_code ec;
     acceptor.close(ec);
     accept_timer.cancel();
+    trim_timer.cancel();
     unlink_socket();
 }
 
@@ -610,6 +771,7 @@ void ClientServer::Impl::on_accept(const boost::system::error_code& ec, Protocol
         const std::uint64_t id = next_id++;
         auto session = std::make_shared<Session>(*this, std::move(socket), id);
         sessions.push_back(session);
+        peak_clients = std::max(peak_clients, live_clients());
         logger->debug("client {} connected ({} clients)", id, live_clients());
         session->start();
     }
@@ -688,9 +850,87 @@ void ClientServer::Impl::reap() {
     std::erase_if(sessions, [](const auto& s) { return s->closed(); });
 }
 
+void ClientServer::Impl::note_disconnect(std::size_t reply_bytes) {
+    reply_bytes_since_trim += reply_bytes;
+    if (!options.trim_memory || trim_pending) {
+        return;
+    }
+    const std::size_t live = live_clients();
+    const bool shrunk = peak_clients >= live + kTrimAfterDisconnects && live <= peak_clients / 2;
+    if (!shrunk && reply_bytes_since_trim < kTrimAfterReplyBytes) {
+        return;
+    }
+    trim_pending = true;
+    trim_timer.expires_after(kTrimDelay);
+    trim_timer.async_wait(
+        [this, token = std::weak_ptr<int>(life)](const boost::system::error_code& e) {
+            if (!e && !token.expired()) {
+                trim_memory();
+            }
+        });
+}
+
+void ClientServer::Impl::trim_memory() {
+    trim_pending = false;
+    const std::size_t live = live_clients();
+    const std::size_t gone = peak_clients > live ? peak_clients - live : 0;
+    peak_clients = live;
+    const std::size_t bytes = std::exchange(reply_bytes_since_trim, 0);
+    // The containers sized for the burst's peak keep their capacity otherwise.
+    sessions.shrink_to_fit();
+    to_flush.shrink_to_fit();
+    flushing.shrink_to_fit();
+#if defined(__GLIBC__)
+    // glibc returns only the top of the heap by itself; what the burst's sessions and replies
+    // used in between stays mapped until malloc_trim gives the free pages back.
+    const auto start = Clock::now();
+    ::malloc_trim(0);
+    ++stats.memory_trims;
+    logger->debug(
+        "memory given back after {} fewer clients ({} bytes of queued replies freed) in {} us",
+        gone,
+        bytes,
+        std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - start).count());
+#else
+    static_cast<void>(gone);
+    static_cast<void>(bytes);
+#endif
+}
+
 std::size_t ClientServer::Impl::live_clients() const noexcept {
     return static_cast<std::size_t>(std::count_if(
         sessions.begin(), sessions.end(), [](const auto& s) { return !s->closed(); }));
+}
+
+std::uint64_t ClientServer::Impl::queued_bytes() const noexcept {
+    std::uint64_t total = 0;
+    for (const auto& s : sessions) {
+        if (!s->closed()) {
+            total += s->status().queued_bytes;
+        }
+    }
+    return total;
+}
+
+proto::Status ClientServer::Impl::status() {
+    proto::Status s = handler.status();
+    s.clients = live_clients();
+    s.clients_dropped = stats.disconnected_overflow + stats.disconnected_bad;
+    s.queued_bytes = queued_bytes();
+    s.requests_limited = stats.requests_rate_limited;
+    return s;
+}
+
+std::shared_ptr<const std::string> ClientServer::Impl::full_status() {
+    const auto now = Clock::now();
+    if (full_status_line && now - full_status_at < kFullStatusMaxAge) {
+        return full_status_line;
+    }
+    proto::Status status = this->status();
+    status.per_client = client_status();
+    full_status_line = encode_shared(proto::Message{std::move(status)});
+    full_status_at = now;
+    return full_status_line;
 }
 
 std::vector<proto::ClientStatus> ClientServer::Impl::client_status() const {
@@ -710,8 +950,15 @@ ClientServer::ClientServer(asio::any_io_executor executor,
                            std::shared_ptr<spdlog::logger> logger)
     : impl_(std::make_unique<Impl>(
           std::move(executor), std::move(options), handler, std::move(logger))) {
-    if (impl_->options.max_queue_bytes < impl_->options.soft_queue_bytes) {
+    const ClientServerOptions& o = impl_->options;
+    if (o.max_queue_bytes < o.soft_queue_bytes) {
         throw std::invalid_argument("client server: max_queue_bytes is below soft_queue_bytes");
+    }
+    if (o.max_queue_messages == 0 || o.max_replies == 0 || !(o.max_requests_per_s > 0) ||
+        !(o.request_burst >= 1)) {
+        throw std::invalid_argument(
+            "client server: queue and reply bounds and the request rate must be positive, the "
+            "request burst at least 1");
     }
 }
 

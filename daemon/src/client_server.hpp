@@ -46,9 +46,27 @@ struct ClientServerOptions {
     mode_t socket_mode = 0660;      ///< for a socket bound here
     std::size_t max_clients = 256;  ///< more are refused with an ERROR line
     /// Per-client queue: SAMPLE/POSITION are dropped (counted) once this many bytes wait;
-    /// any message that would take the queue past max_queue_bytes disconnects the client.
+    /// any other message that would take the queue past max_queue_bytes or max_queue_messages
+    /// disconnects the client (SAMPLE/POSITION are dropped there too).
     std::size_t soft_queue_bytes = 64 * 1024;
     std::size_t max_queue_bytes = 1024 * 1024;
+    std::size_t max_queue_messages = 4096;
+    /// Replies (answers to the client's own requests, its ERRORs and banner) are made for that
+    /// client alone: every byte of them is memory it holds, where shared messages cost a pointer.
+    /// A reply that would take its unsent replies past either bound disconnects it (reason
+    /// `replies`, counted in clients_dropped), unless it is the only one (a ?STATUS listing
+    /// every client may be longer than max_reply_bytes on its own).
+    std::size_t max_reply_bytes = 32 * 1024;
+    std::size_t max_replies = 32;
+    /// Requests answered per second and client, after a burst of request_burst. The first
+    /// request over the limit is answered with ERROR; more are ignored (counted) until the
+    /// client is within the limit again. ?STATUS={"clients":true}; costs one request more per
+    /// 16 clients connected, so that what it costs the daemon does not grow with them.
+    double max_requests_per_s = 10;
+    double request_burst = 20;
+    /// After a burst of disconnects, give the freed heap back to the system (malloc_trim):
+    /// glibc keeps it otherwise, and a daemon under MemoryMax would stay at its peak.
+    bool trim_memory = true;
     unsigned max_bad_requests = 5;  ///< malformed/oversized/unknown requests before a disconnect
     std::chrono::seconds idle_timeout{0};  ///< close clients that never send WATCH (0: never)
     int send_buffer_bytes = 32 * 1024;     ///< SO_SNDBUF per client (bounds kernel memory)
@@ -67,11 +85,13 @@ public:
 
 struct ClientServerStats {
     std::uint64_t accepted = 0;
-    std::uint64_t refused = 0;  ///< over max_clients
-    std::uint64_t disconnected_overflow = 0;
-    std::uint64_t disconnected_bad = 0;  ///< too many bad requests
+    std::uint64_t refused = 0;                ///< over max_clients
+    std::uint64_t disconnected_overflow = 0;  ///< a queue or reply bound (reasons in the log)
+    std::uint64_t disconnected_bad = 0;       ///< too many bad requests
     std::uint64_t bad_requests = 0;
+    std::uint64_t requests_rate_limited = 0;  ///< over max_requests_per_s: ERROR or ignored
     std::uint64_t messages_published = 0;
+    std::uint64_t memory_trims = 0;  ///< malloc_trim calls after disconnects
 };
 
 /// Single-threaded: every method runs on `executor` (or before io_context::run()).

@@ -18,6 +18,8 @@
 #include <utility>
 #include <vector>
 
+#include "zstar/sensors.hpp"
+
 #include "service.hpp"
 
 namespace zstar::daemon {
@@ -100,8 +102,10 @@ long to_long_in(const ConfigFile& f,
                 const std::string& unit = "") {
     const long v = to_long(f, key, e);
     if (v < min || v > max) {
-        fail(f, &e, key, "must be between " + std::to_string(min) + " and " + std::to_string(max) +
-                             unit);
+        fail(f,
+             &e,
+             key,
+             "must be between " + std::to_string(min) + " and " + std::to_string(max) + unit);
     }
     return v;
 }
@@ -285,8 +289,9 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
     auto& d = c.default_method;
     const std::map<std::string, Setter> setters = {
         {"pipeline.method",
-         choice_setter(
-             file, c.method, {{"default", core::Method::Default}, {"thesis", core::Method::Thesis}})},
+         choice_setter(file,
+                       c.method,
+                       {{"default", core::Method::Default}, {"thesis", core::Method::Thesis}})},
         {"pipeline.sample_rate_hz", number(c.sample_rate_hz, 1, 10000)},
         {"pipeline.counts_per_g", number(c.counts_per_g, 1, 1e6)},
         {"pipeline.button",
@@ -348,7 +353,7 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
         const ConfigFile::Entry index_entry{
             key.substr(std::string("pipeline.calibration.sensor").size()), entry.line};
         const long i = to_long(file, key, index_entry);
-        if (i < 0 || i > 15) {
+        if (i < 0 || i > kMaxSensorIndex) {
             fail(file, &entry, key, "sensor index must be 0..15");
         }
         try {
@@ -393,6 +398,11 @@ void apply_daemon_config(const ConfigFile& file, ServiceOptions& o, std::string&
         {"daemon.max_clients", integer(o.clients.max_clients, 1, 65536)},
         {"daemon.client_queue_bytes", integer(o.clients.max_queue_bytes, 4096, 64L << 20)},
         {"daemon.client_soft_queue_bytes", integer(o.clients.soft_queue_bytes, 1024, 64L << 20)},
+        {"daemon.client_queue_messages", integer(o.clients.max_queue_messages, 16, 1L << 20)},
+        {"daemon.client_reply_bytes", integer(o.clients.max_reply_bytes, 1024, 64L << 20)},
+        {"daemon.client_replies", integer(o.clients.max_replies, 1, 65536)},
+        {"daemon.max_requests_per_s", real_setter(file, o.clients.max_requests_per_s, 0.1, 1e5)},
+        {"daemon.request_burst", real_setter(file, o.clients.request_burst, 1, 1e5)},
         {"daemon.max_bad_requests", integer(o.clients.max_bad_requests, 1, 1000)},
         {"daemon.idle_timeout_s", integer(idle_s, 0, 86400)},
         {"daemon.usb_serial", text(o.usb_serial)},
@@ -414,9 +424,10 @@ void apply_daemon_config(const ConfigFile& file, ServiceOptions& o, std::string&
         {"receiver.mode16", flag(p.mode16)},
         {"receiver.r_replies", text(p.r_replies)},
         {"receiver.index_encoding",
-         choice_setter(file,
-                       p.index_encoding,
-                       {{"raw", driver::IndexEncoding::Raw}, {"ascii", driver::IndexEncoding::Ascii}})},
+         choice_setter(
+             file,
+             p.index_encoding,
+             {{"raw", driver::IndexEncoding::Raw}, {"ascii", driver::IndexEncoding::Ascii}})},
         {"receiver.mask_msb_first", flag(p.mask_msb_first)},
         {"receiver.sample_msb_first", flag(p.sample_msb_first)},
         {"receiver.strict_manage_byte", flag(p.strict_manage_byte)},

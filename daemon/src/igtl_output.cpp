@@ -32,8 +32,9 @@ igtl::Status status_of(driver::LinkState state, bool connected) {
         case LinkState::Streaming:
         case LinkState::Polling:
             if (connected) {
-                return {StatusCode::Ok, "", std::string("receiver ") +
-                                                std::string(driver::to_string(state))};
+                return {StatusCode::Ok,
+                        "",
+                        std::string("receiver ") + std::string(driver::to_string(state))};
             }
             break;
         case LinkState::Stale:
@@ -111,7 +112,8 @@ void IgtlOutput::on_event(const core::Event& event) {
         SensorState& s = sensor(p->sensor);
         enter_stroke(s, p->stroke);
         s.live_attitude = pose_of(p->nav_from_body, Eigen::Vector3d::Zero());
-        if (options_.rate_hz > 0 && p->t_s - s.last_sent_t < 1.0 / options_.rate_hz - kRateEpsilon) {
+        if (options_.rate_hz > 0 &&
+            p->t_s - s.last_sent_t < 1.0 / options_.rate_hz - kRateEpsilon) {
             return;
         }
         s.last_sent_t = p->t_s;

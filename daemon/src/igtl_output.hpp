@@ -34,7 +34,9 @@ struct IgtlOutputOptions {
 /// Single-threaded, on the service's executor.
 class IgtlOutput {
 public:
-    IgtlOutput(boost::asio::any_io_executor executor, IgtlServer& server, IgtlOutputOptions options);
+    IgtlOutput(boost::asio::any_io_executor executor,
+               IgtlServer& server,
+               IgtlOutputOptions options);
 
     void start();  ///< the once-a-second re-send
     void stop();

@@ -6,8 +6,8 @@
 #include "igtl_server.hpp"
 
 #include <algorithm>
-#include <cerrno>
 #include <array>
+#include <cerrno>
 #include <optional>
 #include <system_error>
 #include <utility>
@@ -41,8 +41,7 @@ Bytes share(std::string s) {
 
 igtl::Timestamp wall_now() {
     return igtl::to_timestamp(
-        std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch())
-            .count());
+        std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count());
 }
 
 }  // namespace
@@ -245,7 +244,8 @@ private:
                 const std::uint64_t skipped = self->reader_.stats().skipped;
                 self->reader_.feed(std::span<const std::uint8_t>(self->buffer_.data(), n), *self);
                 if (self->server_ != nullptr) {  // types zstard does not answer, read past
-                    self->server_->stats.unknown_messages += self->reader_.stats().skipped - skipped;
+                    self->server_->stats.unknown_messages +=
+                        self->reader_.stats().skipped - skipped;
                 }
                 if (!self->closed_ && !self->closing_) {
                     self->read();
@@ -324,7 +324,8 @@ private:
 bool IgtlServer::Impl::Session::take_token() noexcept {
     const double rate = server_->options.max_requests_per_s;
     const auto now = Clock::now();
-    tokens_ = std::min(rate, tokens_ + rate * std::chrono::duration<double>(now - refilled_).count());
+    tokens_ =
+        std::min(rate, tokens_ + rate * std::chrono::duration<double>(now - refilled_).count());
     refilled_ = now;
     if (tokens_ < 1.0) {
         return false;
@@ -342,13 +343,14 @@ void IgtlServer::Impl::Session::on_request(const igtl::Request& request) {
         ++s.stats.requests_rate_limited;
         std::uint64_t suppressed = 0;
         if (s.fault_log.allow(suppressed)) {
-            s.logger->warn("OpenIGTLink client {} ({}): more than {:g} requests/s, ignoring "
-                           "'{}'{}",
-                           id_,
-                           peer_,
-                           s.options.max_requests_per_s,
-                           request.type_name,
-                           LogLimiter::suffix(suppressed));
+            s.logger->warn(
+                "OpenIGTLink client {} ({}): more than {:g} requests/s, ignoring "
+                "'{}'{}",
+                id_,
+                peer_,
+                s.options.max_requests_per_s,
+                request.type_name,
+                LogLimiter::suffix(suppressed));
         }
         return;
     }
@@ -368,14 +370,14 @@ void IgtlServer::Impl::Session::on_request(const igtl::Request& request) {
                 }
             }
             if (!found) {
-                enqueue(share(igtl::encode_status(
-                            request.device_name.empty() ? s.options.status_device
-                                                        : request.device_name,
-                            igtl::Status{igtl::StatusCode::NotFound,
-                                         "NOT_FOUND",
-                                         "no pose measured yet for this device"},
-                            now)),
-                        kReliable);
+                enqueue(
+                    share(igtl::encode_status(
+                        request.device_name.empty() ? s.options.status_device : request.device_name,
+                        igtl::Status{igtl::StatusCode::NotFound,
+                                     "NOT_FOUND",
+                                     "no pose measured yet for this device"},
+                        now)),
+                    kReliable);
             }
             break;
         }
@@ -440,14 +442,13 @@ void IgtlServer::Impl::accept() {
     if (stopped) {
         return;
     }
-    acceptor.async_accept(
-        [this, w = std::weak_ptr<int>(life)](const boost::system::error_code& ec,
-                                             Tcp::socket socket) {
-            if (w.expired()) {
-                return;
-            }
-            on_accept(ec, std::move(socket));
-        });
+    acceptor.async_accept([this, w = std::weak_ptr<int>(life)](const boost::system::error_code& ec,
+                                                               Tcp::socket socket) {
+        if (w.expired()) {
+            return;
+        }
+        on_accept(ec, std::move(socket));
+    });
 }
 
 void IgtlServer::Impl::on_accept(const boost::system::error_code& ec, Tcp::socket socket) {
@@ -568,13 +569,12 @@ void IgtlServer::start() {
         socklen_t length = sizeof local;
         if (::getsockname(s.options.listen_fd, reinterpret_cast<sockaddr*>(&local), &length) != 0 ||
             (local.ss_family != AF_INET && local.ss_family != AF_INET6)) {
-            throw std::system_error(std::error_code(errno != 0 ? errno : ENOTSOCK,
-                                                    std::generic_category()),
-                                    "OpenIGTLink: the inherited socket 'igtl' is not a TCP socket");
+            throw std::system_error(
+                std::error_code(errno != 0 ? errno : ENOTSOCK, std::generic_category()),
+                "OpenIGTLink: the inherited socket 'igtl' is not a TCP socket");
         }
-        s.acceptor.assign(local.ss_family == AF_INET ? Tcp::v4() : Tcp::v6(),
-                          s.options.listen_fd,
-                          ec);
+        s.acceptor.assign(
+            local.ss_family == AF_INET ? Tcp::v4() : Tcp::v6(), s.options.listen_fd, ec);
         if (ec) {
             throw std::system_error(ec, "OpenIGTLink: cannot adopt the inherited socket");
         }
@@ -600,9 +600,10 @@ void IgtlServer::start() {
             throw std::system_error(ec, "OpenIGTLink: cannot listen on " + where);
         }
         if (!address.is_loopback()) {
-            s.logger->warn("OpenIGTLink listens on {}, not only on loopback: any host that "
-                           "reaches this address can read the pointer's poses",
-                           where);
+            s.logger->warn(
+                "OpenIGTLink listens on {}, not only on loopback: any host that "
+                "reaches this address can read the pointer's poses",
+                where);
         }
     }
     s.acceptor.non_blocking(true, ec);

@@ -21,14 +21,15 @@
 #include "zstar/driver/asio.hpp"
 #include "zstar/igtl/messages.hpp"
 #include "zstar/igtl/request_reader.hpp"
+#include "zstar/sensors.hpp"
 
 namespace zstar::daemon {
 
 struct IgtlServerOptions {
-    std::uint16_t port = 0;  ///< 0: OpenIGTLink off (unless listen_fd is given)
+    std::uint16_t port = 0;                  ///< 0: OpenIGTLink off (unless listen_fd is given)
     std::string bind_address = "127.0.0.1";  ///< anything else is an explicit choice (logged)
     int listen_fd = -1;  ///< an inherited listening TCP socket (socket activation, name "igtl")
-    std::size_t max_clients = 128;          ///< more are closed at once (logged, rate-limited)
+    std::size_t max_clients = 128;  ///< more are closed at once (logged, rate-limited)
     std::size_t soft_queue_bytes = 64 * 1024;
     std::size_t max_queue_bytes = 1024 * 1024;
     /// Malformed messages (bad CRC, bad body, oversized request) before a disconnect.
@@ -48,7 +49,7 @@ struct IgtlServerStats {
     std::uint64_t disconnected_overflow = 0;
     std::uint64_t disconnected_bad = 0;  ///< fatal input or too many bad messages
     std::uint64_t bad_messages = 0;
-    std::uint64_t requests = 0;              ///< answered
+    std::uint64_t requests = 0;               ///< answered
     std::uint64_t requests_rate_limited = 0;  ///< over max_requests_per_s, ignored
     std::uint64_t unknown_messages = 0;       ///< read past
     std::uint64_t tracking_replaced = 0;      ///< queued TRANSFORM/TDATA replaced by a newer one
@@ -60,7 +61,7 @@ struct IgtlServerStats {
 class IgtlServer {
 public:
     /// Tools are numbered 0..kMaxTools-1 (the daemon uses the sensor index).
-    static constexpr unsigned kMaxTools = 16;
+    static constexpr std::size_t kMaxTools = kMaxSensors;
 
     IgtlServer(boost::asio::any_io_executor executor,
                IgtlServerOptions options,
@@ -76,10 +77,14 @@ public:
 
     /// A tool's new pose: TRANSFORM to every client, TDATA (all tools) to clients that asked
     /// for it with STT_TDATA, at their interval. Kept for GET_TRANS and for new clients.
-    void publish_pose(unsigned tool, const std::string& name, const igtl::Pose& pose,
+    void publish_pose(unsigned tool,
+                      const std::string& name,
+                      const igtl::Pose& pose,
                       igtl::Timestamp ts) noexcept;
     /// A STRING to every client; never dropped.
-    void publish_string(const std::string& name, std::string_view text, igtl::Timestamp ts) noexcept;
+    void publish_string(const std::string& name,
+                        std::string_view text,
+                        igtl::Timestamp ts) noexcept;
     /// A STATUS to every client (never dropped), kept for GET_STATUS and new clients.
     void publish_status(const igtl::Status& status, igtl::Timestamp ts) noexcept;
 

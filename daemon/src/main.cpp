@@ -36,18 +36,20 @@ std::string join(const std::vector<std::string>& items) {
 
 /// SIGHUP: reads the command line and the configuration file again (flags still win), applies
 /// what can change while running and names what needs a restart. A bad file changes nothing.
-void reload(int argc, char** argv, DaemonSettings& current, Service& service,
-            const ServiceLoggers& log) {
+void reload(
+    int argc, char** argv, DaemonSettings& current, Service& service, const ServiceLoggers& log) {
     int code = 0;
     std::optional<DaemonSettings> fresh;
     try {
         fresh = parse_command_line(argc, argv, code);
     } catch (const std::exception& e) {
-        log.daemon->error("SIGHUP: configuration not reloaded ({}); the running one stays", e.what());
+        log.daemon->error("SIGHUP: configuration not reloaded ({}); the running one stays",
+                          e.what());
         return;
     }
     if (!fresh) {
-        log.daemon->error("SIGHUP: the command line no longer parses; the running configuration stays");
+        log.daemon->error(
+            "SIGHUP: the command line no longer parses; the running configuration stays");
         return;
     }
     std::set<std::string> keys;
@@ -74,15 +76,14 @@ void reload(int argc, char** argv, DaemonSettings& current, Service& service,
         log.daemon->info("log level now {}", fresh->log_level);
     }
     const bool recording = service.reopen_recording();
-    log.daemon->info("SIGHUP: {} re-read: {}{}{}",
-                     current.config_path.empty() ? std::string("command line")
-                                                 : current.config_path,
-                     applied.empty() && restart.empty() ? std::string("no changes")
-                                                        : "applied: " +
-                                                              (applied.empty() ? std::string("none")
-                                                                               : join(applied)),
-                     restart.empty() ? std::string() : "; needs a restart: " + join(restart),
-                     recording ? "; recording reopened" : "");
+    log.daemon->info(
+        "SIGHUP: {} re-read: {}{}{}",
+        current.config_path.empty() ? std::string("command line") : current.config_path,
+        applied.empty() && restart.empty()
+            ? std::string("no changes")
+            : "applied: " + (applied.empty() ? std::string("none") : join(applied)),
+        restart.empty() ? std::string() : "; needs a restart: " + join(restart),
+        recording ? "; recording reopened" : "");
     current.config = std::move(fresh->config);
     current.log_level = fresh->log_level;
 }

@@ -33,13 +33,19 @@ public:
     };
 
     /// Appends `message` (tagged with `slot`); an empty one is ignored, since a send of 0
-    /// bytes would never drain.
-    void push(Message message, int slot = kReliable) {
+    /// bytes would never drain. A `reply` is counted apart as well (reply_bytes(), replies()):
+    /// it was made for this client alone, so unlike a shared message every byte of it is memory
+    /// this client holds.
+    void push(Message message, int slot = kReliable, bool reply = false) {
         if (!message || message->empty()) {
             return;
         }
         bytes_ += message->size();
-        queue_.push_back(Entry{std::move(message), slot});
+        if (reply) {
+            reply_bytes_ += message->size();
+            ++replies_;
+        }
+        queue_.push_back(Entry{std::move(message), slot, reply});
     }
 
     /// Newest wins: puts `message` in place of the last unsent message of `slot`, provided no
@@ -97,15 +103,23 @@ public:
         queue_.shrink_to_fit();
         front_written_ = 0;
         bytes_ = 0;
+        reply_bytes_ = 0;
+        replies_ = 0;
     }
     [[nodiscard]] bool empty() const noexcept { return queue_.empty(); }
     /// Sizes of the queued messages, added up (the one partly sent counts whole).
     [[nodiscard]] std::size_t bytes() const noexcept { return bytes_; }
+    /// Messages queued (the one partly sent included).
+    [[nodiscard]] std::size_t size() const noexcept { return queue_.size(); }
+    /// The replies among them: their sizes added up, and how many.
+    [[nodiscard]] std::size_t reply_bytes() const noexcept { return reply_bytes_; }
+    [[nodiscard]] std::size_t replies() const noexcept { return replies_; }
 
 private:
     struct Entry {
         Message message;
         int slot = kReliable;
+        bool reply = false;
     };
 
     /// Drops the messages a send took whole and remembers how far into the next one it got.
@@ -117,7 +131,12 @@ private:
                 return;
             }
             sent -= left;
-            bytes_ -= queue_.front().message->size();
+            const Entry& done = queue_.front();
+            bytes_ -= done.message->size();
+            if (done.reply) {
+                reply_bytes_ -= done.message->size();
+                --replies_;
+            }
             queue_.pop_front();
             front_written_ = 0;
         }
@@ -126,6 +145,8 @@ private:
     std::deque<Entry> queue_;
     std::size_t front_written_ = 0;  ///< bytes of queue_.front() already sent
     std::size_t bytes_ = 0;          ///< sizes of the queued messages, added up
+    std::size_t reply_bytes_ = 0;    ///< the same for the replies among them
+    std::size_t replies_ = 0;
 };
 
 }  // namespace zstar::daemon

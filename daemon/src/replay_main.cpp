@@ -11,6 +11,7 @@
 #include "zstar/driver/capture.hpp"
 #include "zstar/driver/capture_decoder.hpp"
 #include "zstar/proto/codec.hpp"
+#include "zstar/version.hpp"
 
 #include "adapters.hpp"
 #include "config.hpp"
@@ -59,6 +60,7 @@ int main(int argc, char** argv) {
         "request).\n"
         "Times are device seconds since the first sample of each file; lengths in metres.",
         "zstar-replay"};
+    app.set_version_flag("--version", std::string("zstar-replay ") + zstar::kRelease);
     app.add_option("files", files, "Capture (.cap) or raw receiver byte files")
         ->required()
         ->check(CLI::ExistingFile);

@@ -60,7 +60,8 @@ Service::Service(boost::asio::io_context& io,
         igtl_server_ = std::make_unique<IgtlServer>(
             io.get_executor(), options_.igtl, log_.igtl ? log_.igtl : log_.clients);
         // Validates the device-name patterns (throws std::invalid_argument).
-        igtl_ = std::make_unique<IgtlOutput>(io.get_executor(), *igtl_server_, options_.igtl_output);
+        igtl_ =
+            std::make_unique<IgtlOutput>(io.get_executor(), *igtl_server_, options_.igtl_output);
     }
 }
 
@@ -157,6 +158,7 @@ void Service::stop() {
     proto::Device farewell = device_message();
     farewell.activated = false;
     farewell.state = "stopped";
+    farewell.sensors.clear();
     clients_->stop(shared_line(farewell));
     if (igtl_server_) {
         igtl_->stop();
@@ -199,8 +201,10 @@ void Service::arm_watchdog() {
 
 void Service::on_state(driver::LinkState state, std::string_view reason) {
     notifier_.status(std::string("receiver ") + std::string(driver::to_string(state)));
-    if (state == driver::LinkState::Streaming && connected_ && !announced_streaming_) {
-        announced_streaming_ = true;
+    // One DEVICE event per link state change, made by the function that answers ?DEVICES; and
+    // after the receiver's own state moved: so it says what ?DEVICES; would say now. (Connect
+    // and loss are state changes too: opening and absent.) The farewell covers stopping.
+    if (!stopping_) {
         publish_device();
     }
     if (igtl_) {
@@ -230,24 +234,21 @@ void Service::on_gap(const driver::Gap& gap) {
 }
 
 void Service::on_connected(const std::string& path) {
-    connected_ = true;
-    announced_streaming_ = false;
+    connected_ = true;  // the DEVICE event follows with the state (handshaking)
     log_.daemon->info("receiver connected on {}", path);
     if (igtl_) {
         igtl_->on_connected();
     }
-    publish_device();
 }
 
 void Service::on_disconnected(const std::error_code& ec, std::string_view reason) {
+    // The DEVICE event follows with the state (absent), after the strokes flushed here.
     connected_ = false;
-    announced_streaming_ = false;
     pipeline_.flush(*this);  // a stroke cut by the unplug still gets a (low-confidence) result
     log_.daemon->warn("receiver lost: {} ({})", reason, ec.message());
     if (igtl_) {
         igtl_->on_link(driver::LinkState::Absent, false);
     }
-    publish_device();
 }
 
 // --- pipeline events
@@ -321,9 +322,9 @@ proto::Device Service::device_message() const {
     d.state = receiver_ ? std::string(driver::to_string(receiver_->state())) : "stopped";
     d.activated = connected_ && receiver_ && is_active(receiver_->state());
     d.mode16 = options_.receiver.protocol.mode16;
-    if (receiver_ && connected_) {
+    if (d.activated) {  // the sensors of this connection, once known (not a previous one's)
         const auto mask = receiver_->protocol().streaming_mask();
-        for (unsigned i = 0; i < 16; ++i) {
+        for (unsigned i = 0; i < kMaxSensors; ++i) {
             if (((mask >> i) & 1U) != 0) {
                 d.sensors.push_back(i);
             }
@@ -355,8 +356,10 @@ proto::Status Service::status() {
     if (receiver_) {
         const auto& d = receiver_->protocol().decoder_stats();
         const auto& f = receiver_->framer_stats();
-        s.frames = d.frames;
-        s.samples = d.samples;
+        // A polled reading (`v`, polling mode) is one frame of one sample.
+        const std::uint64_t polled = receiver_->protocol_stats().polled_samples;
+        s.frames = d.frames + polled;
+        s.samples = d.samples + polled;
         s.lost_frames = d.lost_frames;
         s.lost_samples = d.lost_samples;
         s.parse_errors = f.invalid_frames + f.truncated_frames;

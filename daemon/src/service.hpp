@@ -16,6 +16,8 @@
 #include "zstar/driver/asio.hpp"
 #include "zstar/driver/receiver.hpp"
 #include "zstar/driver/usb_locator.hpp"
+#include "zstar/sensors.hpp"
+#include "zstar/version.hpp"
 
 #include "adapters.hpp"
 #include "client_server.hpp"
@@ -50,7 +52,7 @@ struct ServiceOptions {
     /// The directory zstard may create for its socket when it is missing ($RUNTIME_DIRECTORY,
     /// else /run/zstard); a socket elsewhere needs an existing directory.
     std::string runtime_directory = "/run/zstard";
-    std::string release = "0.1.0";
+    std::string release = kRelease;  ///< the VERSION banner's release
 };
 
 struct ServiceLoggers {
@@ -128,12 +130,11 @@ private:
     driver::UsbLocator* usb_ = nullptr;  ///< owned by the receiver's locator, when auto
     boost::asio::steady_timer watchdog_timer_;
 
-    std::array<std::optional<proto::Sample>, 16> last_sample_{};
-    std::array<std::optional<proto::Position>, 16> last_position_{};
+    std::array<std::optional<proto::Sample>, kMaxSensors> last_sample_{};
+    std::array<std::optional<proto::Position>, kMaxSensors> last_position_{};
     std::uint64_t strokes_ = 0;
     std::uint64_t samples_at_last_ping_ = 0;
     bool connected_ = false;
-    bool announced_streaming_ = false;
     bool stopping_ = false;
 };
 

@@ -119,8 +119,7 @@ void CaptureDecoder::drain(SampleSink& sink) {
     while (auto frame = framer_.next()) {
         if (const auto* burst = std::get_if<BurstFrame>(&*frame)) {
             if (!streaming_) {
-                ++outside_burst_;  // the live session drops these too
-                continue;
+                continue;  // the live session drops these too
             }
             static_cast<void>(decoder_.decode(*burst, sink));
         } else if (const auto* reply = std::get_if<Reply>(&*frame)) {

@@ -19,8 +19,6 @@ public:
                 return "receiver did not answer";
             case Errc::HandshakeFailed:
                 return "receiver handshake failed";
-            case Errc::NoSensors:
-                return "receiver reports no connected sensor";
             case Errc::PortBusy:
                 return "port is in use by another process";
             case Errc::BadCapture:

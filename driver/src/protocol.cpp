@@ -1,6 +1,8 @@
-// Receiver session state machine (ZSTAR3-PROTOCOL.md section 9 start-up, section 5 streaming).
+// Receiver session state machine (docs/RECEIVER-PROTOCOL.md section 9 start-up, section 5
+// streaming).
 #include "zstar/driver/protocol.hpp"
 
+#include <algorithm>
 #include <cassert>
 #include <cmath>
 
@@ -67,11 +69,16 @@ void ReceiverProtocol::start(Clock::time_point now) {
     focused_ = false;
     decoder_.reset(decoder_.epoch() + 1);
     epoch_start_ = now;
+    watched_since_.fill(std::nullopt);
+    last_wakeup_ = now;
     for (unsigned i = 0; i < sensors_.size(); ++i) {
         sensors_[i] = SensorInfo{};
         sensors_[i].index = static_cast<std::uint8_t>(i);
         sensors_[i].calibration = default_calibration(config_);
     }
+    // A new session starts from a just-opened port, whatever state the last one ended in (a
+    // session that failed while handshaking must still report handshaking again).
+    state_ = LinkState::Opening;
     set_state(LinkState::Handshaking, "port open");
     // A stick left in burst mode by a previous session keeps streaming: stop it, then let the
     // queued frames drain before any fixed-length reply is expected.
@@ -125,7 +132,20 @@ void ReceiverProtocol::set_state(LinkState state, std::string_view reason) {
     listener_.on_state(state, reason);
 }
 
+void ReceiverProtocol::note_wakeup(Clock::time_point now) noexcept {
+    // While a port is open the session's timers wake it at least every min(keepalive, rearm)
+    // (3 s by default). A longer pause means the host did not run (stopped, suspended, starved):
+    // frames read now may have waited in buffers, so host time says nothing about radio time.
+    const auto away_after =
+        2 * std::min(config_.keepalive_interval, config_.rearm_after) + std::chrono::seconds(1);
+    if (now - last_wakeup_ > away_after) {
+        watched_since_.fill(std::nullopt);
+    }
+    last_wakeup_ = std::max(last_wakeup_, now);
+}
+
 void ReceiverProtocol::on_bytes(std::span<const std::uint8_t> bytes, Clock::time_point now) {
+    note_wakeup(now);
     if (step_ == Step::Draining || step_ == Step::Idle) {
         return;  // stale output of a previous session, flushed when the drain ends
     }
@@ -227,11 +247,11 @@ void ReceiverProtocol::handle_reply(const Reply& reply, Clock::time_point now) {
 }
 
 void ReceiverProtocol::next_sensor_step(Clock::time_point now) {
-    while (sensor_cursor_ < 16 &&
+    while (sensor_cursor_ < kMaxSensors &&
            ((static_cast<unsigned>(stream_mask_) >> sensor_cursor_) & 1U) == 0) {
         ++sensor_cursor_;
     }
-    if (sensor_cursor_ < 16) {
+    if (sensor_cursor_ < kMaxSensors) {
         step_ = Step::Focus;
         send(command::focus(static_cast<std::uint8_t>(sensor_cursor_), config_.index_encoding),
              now);
@@ -262,9 +282,15 @@ void ReceiverProtocol::handle_frame(const BurstFrame& frame, Clock::time_point n
         ++stats_.unexpected_sensor_frames;
         return;
     }
-    if (!decoder_.decode(frame, listener_)) {
+    auto& watched = watched_since_[frame.sensor & 0x0FU];
+    std::optional<std::chrono::nanoseconds> since_last;
+    if (watched) {
+        since_last = std::chrono::duration_cast<std::chrono::nanoseconds>(now - *watched);
+    }
+    if (!decoder_.decode(frame, listener_, since_last)) {
         return;
     }
+    watched = now;
     got_frame_ = true;
     last_frame_ = now;
     next_rearm_ = now + config_.rearm_after;
@@ -276,8 +302,8 @@ void ReceiverProtocol::handle_frame(const BurstFrame& frame, Clock::time_point n
 
 void ReceiverProtocol::poll_next(Clock::time_point now) {
     unsigned next = sensor_cursor_;
-    for (unsigned tries = 0; tries < 16; ++tries) {
-        next = (next + 1) % 16;
+    for (std::size_t tries = 0; tries < kMaxSensors; ++tries) {
+        next = (next + 1) % kMaxSensors;
         if (((static_cast<unsigned>(stream_mask_) >> next) & 1U) != 0) {
             break;
         }
@@ -324,6 +350,7 @@ void ReceiverProtocol::emit_polled(const Reply& reply, Clock::time_point now) {
 }
 
 void ReceiverProtocol::on_timer(Clock::time_point now) {
+    note_wakeup(now);
     if (failed()) {
         return;
     }

@@ -78,6 +78,7 @@ void Receiver::stop() noexcept {
     retry_pending_ = false;
     retry_timer_.cancel();
     protocol_timer_.cancel();
+    protocol_timer_at_.reset();
     watcher_.stop();
     if (stream_) {
         stream_->close();
@@ -122,6 +123,7 @@ void Receiver::attempt_open() {
     std::string path = locator_->find_port(ec);
     std::unique_ptr<ByteStream> stream;
     if (!ec) {
+        port_ = path;  // the port being opened: what the `opening` state reports
         set_link_state(LinkState::Opening, path);
         stream = opener_(path, ec);
     }
@@ -232,19 +234,32 @@ void Receiver::flush_writes() {
 }
 
 void Receiver::arm_timer() {
+    // Setting a timer again cancels its pending wait, and the cancelled completion is one more
+    // turn of the event loop: doing that for every frame (the stale deadline moves with each)
+    // doubled the loop's wake-ups. A timer that fires too early finds the later deadline and
+    // waits again; one without a deadline finds none and stops.
     const auto deadline = protocol_.deadline();
-    if (!deadline) {
-        protocol_timer_.cancel();
+    if (!deadline || (protocol_timer_at_ && *protocol_timer_at_ <= *deadline)) {
         return;
     }
     protocol_timer_.expires_at(*deadline);
+    protocol_timer_at_ = *deadline;
     const auto gen = generation_;
     protocol_timer_.async_wait([this, gen](const boost::system::error_code& ec) {
+        if (ec == boost::asio::error::operation_aborted) {
+            return;  // set again for an earlier deadline, or stopped: that code owns the state
+        }
+        protocol_timer_at_.reset();
         if (ec || gen != generation_ || !stream_) {
             return;
         }
         ++stats_.wakeups;
-        protocol_.on_timer(Clock::now());
+        const auto now = Clock::now();
+        if (const auto next = protocol_.deadline(); next && *next > now) {
+            arm_timer();  // the deadline moved on since the timer was set
+            return;
+        }
+        protocol_.on_timer(now);
         pump();
     });
 }
@@ -252,6 +267,7 @@ void Receiver::arm_timer() {
 void Receiver::disconnect(const std::error_code& ec, std::string_view reason) {
     ++generation_;
     protocol_timer_.cancel();
+    protocol_timer_at_.reset();
     if (stream_) {
         stream_->close();
         stream_.reset();

@@ -58,7 +58,7 @@ void SampleDecoder::reset(std::uint32_t epoch) noexcept {
     }
     calibrations_.fill(default_calibration(config_));
     last_sample_time_.fill(std::chrono::nanoseconds{0});
-    for (unsigned sensor = 0; sensor < 16; ++sensor) {
+    for (unsigned sensor = 0; sensor < kMaxSensors; ++sensor) {
         update_linear(sensor);
     }
 }
@@ -81,13 +81,19 @@ void SampleDecoder::set_calibration(std::uint8_t sensor,
     update_linear(sensor & 0x0FU);
 }
 
-bool SampleDecoder::decode(const BurstFrame& frame, SampleSink& sink) noexcept {
+bool SampleDecoder::decode(const BurstFrame& frame,
+                           SampleSink& sink,
+                           std::optional<std::chrono::nanoseconds> since_last) noexcept {
     const unsigned sensor = frame.sensor & 0x0FU;
     const unsigned n = frame.sample_count;
     if (n == 0 || n > kMaxSamplesPerFrame) {
         return false;  // the framer never produces this; guard the arithmetic below anyway
     }
-    const TimestampStep ts = clocks_[sensor].step(frame.ticks);
+    std::optional<std::uint64_t> elapsed_ticks;
+    if (since_last && since_last->count() > 0) {
+        elapsed_ticks = static_cast<std::uint64_t>(since_last->count() / kTickNanoseconds);
+    }
+    const TimestampStep ts = clocks_[sensor].step(frame.ticks, elapsed_ticks);
     if (ts.kind == TimestampStep::Kind::Duplicate) {
         ++stats_.duplicate_frames;
         return false;

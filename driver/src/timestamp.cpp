@@ -7,7 +7,8 @@
 
 namespace zstar::driver {
 
-TimestampStep TimestampUnwrapper::step(std::uint32_t ticks24) noexcept {
+TimestampStep TimestampUnwrapper::step(std::uint32_t ticks24,
+                                       std::optional<std::uint64_t> elapsed) noexcept {
     const std::uint32_t raw = ticks24 % kTimestampModulo;
     TimestampStep result;
     if (!last_raw_) {
@@ -21,7 +22,19 @@ TimestampStep TimestampUnwrapper::step(std::uint32_t ticks24) noexcept {
     const std::uint32_t delta = (raw - *last_raw_) % kTimestampModulo;
     result.device_ticks = device_ticks_;
     result.frame_index = frame_index_;
-    if (delta > kTimestampModulo / 2) {
+    std::uint64_t forward = delta;
+    if (elapsed && *elapsed >= kHintFromTicks) {
+        // A long silence watched by the host: add the whole wraps that bring the step nearest
+        // to the host's measure (its error, milliseconds, is far below half a wrap).
+        const double wraps =
+            std::round((static_cast<double>(*elapsed) - static_cast<double>(delta)) /
+                       static_cast<double>(kTimestampModulo));
+        if (wraps < 0) {
+            result.kind = TimestampStep::Kind::Backwards;  // an old frame, not a long silence
+            return result;
+        }
+        forward += static_cast<std::uint64_t>(wraps) * kTimestampModulo;
+    } else if (delta > kTimestampModulo / 2) {
         result.kind = TimestampStep::Kind::Backwards;
         return result;
     }
@@ -29,15 +42,15 @@ TimestampStep TimestampUnwrapper::step(std::uint32_t ticks24) noexcept {
     // not validated because the constructor is noexcept).
     const double period =
         config_.frame_period_ticks > 0.0 ? config_.frame_period_ticks : kRadioPeriodTicks;
-    // delta <= 2^23, so the quotient fits easily; llround rounds half away from zero.
+    // llround rounds half away from zero; forward is far below 2^53.
     const auto frames =
-        static_cast<std::uint64_t>(std::llround(static_cast<double>(delta) / period));
+        static_cast<std::uint64_t>(std::llround(static_cast<double>(forward) / period));
     if (frames == 0) {
         result.kind = TimestampStep::Kind::Duplicate;
         return result;
     }
     last_raw_ = raw;
-    device_ticks_ += delta;
+    device_ticks_ += forward;
     frame_index_ += frames;
     result.device_ticks = device_ticks_;
     result.frame_index = frame_index_;

@@ -16,6 +16,7 @@
 
 #include "zstar/fake/pty_stick.hpp"
 #include "zstar/fake/sources.hpp"
+#include "zstar/version.hpp"
 
 namespace {
 
@@ -24,7 +25,7 @@ using Clock = std::chrono::steady_clock;
 constexpr const char* kDescription =
     R"(zstar-fake: a fake Freescale ZSTAR3 receiver stick on a pseudo-terminal.
 
-It answers the stick's serial protocol (ZSTAR3-PROTOCOL.md, section 10 defaults) on a new
+It answers the stick's serial protocol (docs/RECEIVER-PROTOCOL.md, section 10 defaults) on a new
 /dev/pts/N and, after the host sends X, streams burst frames: one radio period (one frame per
 enabled sensor) every 33.333 ms (--realtime) or as fast as the reader drains the pty (--fast).
 Data comes from the stroke simulator (--simulate, default) or a capture/raw file (--replay),
@@ -174,6 +175,7 @@ int run(const Options& opt) {
 
 int main(int argc, char** argv) {
     CLI::App app(kDescription, "zstar-fake");
+    app.set_version_flag("--version", std::string("zstar-fake ") + zstar::kRelease);
     Options opt;
     app.add_option("--link",
                    opt.link,

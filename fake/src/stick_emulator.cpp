@@ -1,5 +1,5 @@
-// The ZSTAR3 stick's command interpreter and burst-frame generator (ZSTAR3-PROTOCOL.md §3, §5,
-// §10).
+// The ZSTAR3 stick's command interpreter and burst-frame generator (docs/RECEIVER-PROTOCOL.md
+// §3, §5, §10).
 #include "zstar/fake/stick_emulator.hpp"
 
 #include <algorithm>
@@ -72,7 +72,7 @@ std::vector<std::vector<std::uint8_t>> split_before_frames(std::span<const std::
 StickEmulator::StickEmulator(StickConfig config, SampleSource source)
     : config_(std::move(config))
     , source_(std::move(source)) {
-    if (config_.sensors < 1 || config_.sensors > 16) {
+    if (config_.sensors < 1 || config_.sensors > kMaxSensors) {
         throw std::invalid_argument("StickConfig.sensors must be 1..16");
     }
     if (config_.samples_per_frame != 1 && config_.samples_per_frame != 2 &&
@@ -442,7 +442,7 @@ std::optional<std::vector<std::uint8_t>> StickEmulator::next_period() {
     std::vector<std::uint8_t> frames;
     std::vector<SensorSample> samples(samples_per_frame_);
     std::uint64_t count = 0;
-    for (unsigned sensor = 0; sensor < 16; ++sensor) {
+    for (unsigned sensor = 0; sensor < kMaxSensors; ++sensor) {
         if (((enabled >> sensor) & 1U) == 0) {
             continue;
         }

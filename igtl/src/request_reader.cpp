@@ -48,8 +48,8 @@ RequestType type_of(std::string_view name) noexcept {
 }
 
 std::string describe(const Request& r) {
-    return "'" + r.type_name + "' device '" + printable(r.device_name.data(), r.device_name.size()) +
-           "'";
+    return "'" + r.type_name + "' device '" +
+           printable(r.device_name.data(), r.device_name.size()) + "'";
 }
 
 }  // namespace
@@ -114,8 +114,8 @@ bool RequestReader::feed(std::span<const std::uint8_t> bytes, RequestVisitor& vi
                 break;
             }
             case State::Skip: {
-                const auto n = static_cast<std::size_t>(
-                    std::min<std::uint64_t>(bytes.size(), skip_left_));
+                const auto n =
+                    static_cast<std::size_t>(std::min<std::uint64_t>(bytes.size(), skip_left_));
                 skip_left_ -= n;
                 stats_.bytes_skipped += n;
                 bytes = bytes.subspan(n);
@@ -147,8 +147,8 @@ void RequestReader::on_header(RequestVisitor& visitor) {
     crc_ = h.crc;
     ++stats_.messages;
 
-    const std::string detail = describe(current_) + ", body " + std::to_string(h.body_size) +
-                               " bytes";
+    const std::string detail =
+        describe(current_) + ", body " + std::to_string(h.body_size) + " bytes";
     if (h.version == 0) {
         failed_ = true;
         ++stats_.errors;

@@ -70,8 +70,12 @@ json to_json(const Stroke& m) {
 }
 
 json to_json(const Gap& m) {
-    return {
+    json j = {
         {"class", "GAP"}, {"sensor", m.sensor}, {"first_seq", m.first_seq}, {"samples", m.samples}};
+    if (!m.filled) {
+        j["filled"] = false;  // 1.3; absent means filled, as every GAP was before
+    }
+    return j;
 }
 
 json to_json(const Error& m) {
@@ -148,7 +152,9 @@ json to_json(const Status& m) {
               {"strokes", m.strokes},
               {"clients", m.clients},
               {"clients_dropped", m.clients_dropped},
-              {"per_client", std::move(clients)}};
+              {"per_client", std::move(clients)},
+              {"queued_bytes", m.queued_bytes},
+              {"requests_limited", m.requests_limited}};
     if (m.igtl_clients) {
         j["igtl_clients"] = *m.igtl_clients;
     }

@@ -1,19 +1,22 @@
-// Client requests (`?NAME;` / `?NAME={json};`) and the bounded line decoder.
+// Client requests (`?NAME;` / `?NAME={json};`): parsed for the daemon, encoded for clients; and
+// the bounded line decoder.
 #include "zstar/proto/requests.hpp"
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 #include <string_view>
+#include <variant>
 
 #include <nlohmann/json.hpp>
+
+#include "zstar/sensors.hpp"
 
 namespace zstar::proto {
 namespace {
 
 using json = nlohmann::json;
 
-/// Highest sensor index of a ZSTAR3 receiver (16 sensors).
-constexpr int kMaxSensor = 15;
 /// Highest WATCH rate accepted, Hz (well above the 120 Hz sample rate).
 constexpr double kMaxRate = 1000.0;
 /// Longest piece of the client's text quoted back in an ERROR message.
@@ -52,14 +55,19 @@ BadRequest bad(std::string reason) {
     return BadRequest{std::move(reason)};
 }
 
-/// Reads an optional boolean field; false (with `error` set) on a wrong type.
-bool read_bool(const json& body, const char* name, std::optional<bool>& out, std::string& error) {
+/// Reads an optional boolean field of request `request`; false (with `error` set) on a wrong
+/// type.
+bool read_bool(const json& body,
+               const char* name,
+               std::optional<bool>& out,
+               std::string& error,
+               const char* request = "WATCH") {
     const auto it = body.find(name);
     if (it == body.end()) {
         return true;
     }
     if (!it->is_boolean()) {
-        error = std::string("WATCH: \"") + name + "\" must be true or false";
+        error = std::string(request) + ": \"" + name + "\" must be true or false";
         return false;
     }
     out = it->get<bool>();
@@ -80,13 +88,13 @@ Request parse_watch(const json& body) {
         bool ok = false;
         if (it->is_number_unsigned()) {
             const auto v = it->get<std::uint64_t>();
-            ok = v <= static_cast<std::uint64_t>(kMaxSensor);
+            ok = v <= static_cast<std::uint64_t>(kMaxSensorIndex);
             if (ok) {
                 w.sensor = static_cast<int>(v);
             }
         } else if (it->is_number_integer()) {
             const auto v = it->get<std::int64_t>();
-            ok = v >= -1 && v <= kMaxSensor;
+            ok = v >= -1 && v <= kMaxSensorIndex;
             if (ok) {
                 w.sensor = static_cast<int>(v);
             }
@@ -106,6 +114,20 @@ Request parse_watch(const json& body) {
         w.rate = v;
     }
     return w;
+}
+
+Request parse_status(const std::optional<json>& body) {
+    StatusRequest r;
+    if (!body) {
+        return r;
+    }
+    std::optional<bool> clients;
+    std::string error;
+    if (!read_bool(*body, "clients", clients, error, "STATUS")) {
+        return bad(std::move(error));
+    }
+    r.clients = clients.value_or(false);
+    return r;
 }
 
 }  // namespace
@@ -150,7 +172,7 @@ Request parse_request(std::string_view line) {
             return DevicesRequest{};
         }
         if (name == "STATUS") {
-            return StatusRequest{};
+            return parse_status(body);
         }
         if (name == "POLL") {
             return PollRequest{};
@@ -163,6 +185,68 @@ Request parse_request(std::string_view line) {
         // Only std::bad_alloc can get here (the JSON parser runs without exceptions).
         return BadRequest{};
     }
+}
+
+namespace {
+
+/// `?NAME;`, or `?NAME={body};` when the body has any field.
+std::string request_line(const char* name, const nlohmann::ordered_json& body) {
+    std::string line = std::string("?") + name;
+    if (!body.empty()) {
+        line += '=';
+        line += body.dump();
+    }
+    line += ";\n";
+    return line;
+}
+
+std::string encode_request(const WatchRequest& w) {
+    // The booleans first, then sensor and rate: the order zstarctl has always sent.
+    nlohmann::ordered_json body = nlohmann::ordered_json::object();
+    const auto put = [&body](const char* name, const auto& value) {
+        if (value) {
+            body[name] = *value;
+        }
+    };
+    put("enable", w.enable);
+    put("samples", w.samples);
+    put("positions", w.positions);
+    put("strokes", w.strokes);
+    put("path", w.path);
+    put("sensor", w.sensor);
+    put("rate", w.rate);
+    // Even with no field set the body stays: a bare ?WATCH; would mean {"enable":true}.
+    return "?WATCH=" + body.dump() + ";\n";
+}
+
+std::string encode_request(const DevicesRequest&) {
+    return request_line("DEVICES", {});
+}
+
+std::string encode_request(const StatusRequest& r) {
+    nlohmann::ordered_json body = nlohmann::ordered_json::object();
+    if (r.clients) {  // false is the server's default: left out
+        body["clients"] = true;
+    }
+    return request_line("STATUS", body);
+}
+
+std::string encode_request(const PollRequest&) {
+    return request_line("POLL", {});
+}
+
+std::string encode_request(const VersionRequest&) {
+    return request_line("VERSION", {});
+}
+
+std::string encode_request(const BadRequest&) {
+    return "\n";
+}
+
+}  // namespace
+
+std::string encode(const Request& request) {
+    return std::visit([](const auto& r) { return encode_request(r); }, request);
 }
 
 void LineDecoder::feed(std::span<const char> bytes) {

@@ -1,6 +1,7 @@
 # libFuzzer targets for the parsers that take hostile input: receiver bytes (Framer +
-# TimestampUnwrapper), client requests (LineDecoder + parse_request), configuration files and
-# OpenIGTLink clients' bytes (RequestReader).
+# TimestampUnwrapper), client requests (LineDecoder + parse_request), the daemon's lines as a
+# client reads them (proto::decode), configuration files and OpenIGTLink clients' bytes
+# (RequestReader).
 # Clang only. The parsers' sources are compiled into each fuzzer so that they carry coverage
 # instrumentation; the libraries they merely reach are linked as they are.
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
@@ -42,13 +43,21 @@ zstar_fuzz_target(zstar_framer_fuzz
   CORPUS ${_here}/corpus DICT ${_here}/framer.dict MAX_LEN 4096
   SOURCES framer_fuzz.cpp ${_src}/driver/src/framer.cpp ${_src}/driver/src/timestamp.cpp)
 target_include_directories(zstar_framer_fuzz PRIVATE ${_src}/driver/include)
+target_link_libraries(zstar_framer_fuzz PRIVATE zstar::common)
 
 # nlohmann-json is header-only.
 zstar_fuzz_target(zstar_requests_fuzz
   CORPUS ${_here}/corpus_requests DICT ${_here}/requests.dict MAX_LEN 16384
   SOURCES requests_fuzz.cpp ${_src}/proto/src/requests.cpp)
 target_include_directories(zstar_requests_fuzz PRIVATE ${_src}/proto/include)
-target_link_libraries(zstar_requests_fuzz PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(zstar_requests_fuzz PRIVATE zstar::common nlohmann_json::nlohmann_json)
+
+# The client half of proto: decode() on daemon lines, encode() for the round trip.
+zstar_fuzz_target(zstar_decode_fuzz
+  CORPUS ${_here}/corpus_decode DICT ${_here}/decode.dict MAX_LEN 16384
+  SOURCES decode_fuzz.cpp ${_src}/proto/src/decode.cpp ${_src}/proto/src/codec.cpp)
+target_include_directories(zstar_decode_fuzz PRIVATE ${_src}/proto/include)
+target_link_libraries(zstar_decode_fuzz PRIVATE zstar::common nlohmann_json::nlohmann_json)
 
 # config.cpp reaches core (calibration files, the pipeline's own check) and the headers of the
 # daemon's other libraries.

@@ -13,9 +13,8 @@
 #include <string_view>
 
 #include "config.hpp"
-#include "service.hpp"
-
 #include "fuzz_check.hpp"
+#include "service.hpp"
 
 namespace zstar::daemon {
 namespace {

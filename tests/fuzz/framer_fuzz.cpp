@@ -18,6 +18,7 @@
 #include "zstar/driver/frame.hpp"
 #include "zstar/driver/framer.hpp"
 #include "zstar/driver/timestamp.hpp"
+#include "zstar/sensors.hpp"
 
 #include "fuzz_check.hpp"
 
@@ -171,9 +172,9 @@ private:
     Framer framer_;
     std::vector<Frame> frames_;
     std::uint64_t emitted_ = 0;
-    std::array<TimestampUnwrapper, 16> clocks_{};
-    std::array<std::uint64_t, 16> last_ticks_{};
-    std::array<std::uint64_t, 16> last_index_{};
+    std::array<TimestampUnwrapper, kMaxSensors> clocks_{};
+    std::array<std::uint64_t, kMaxSensors> last_ticks_{};
+    std::array<std::uint64_t, kMaxSensors> last_index_{};
 };
 
 FramerConfig config_from(std::uint8_t flags, std::size_t size) {

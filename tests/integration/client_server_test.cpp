@@ -1,6 +1,8 @@
 // ClientServer on a real Unix socket with real client sockets (Asio, same io_context): banner,
 // WATCH policy, rate limit, fan-out to 200 clients with a non-reader, hostile input, client
-// limit, SIGPIPE, idle timeout, stop() with a farewell, stale socket handling.
+// limit, SIGPIPE, idle timeout, stop() with a farewell, stale socket handling; floods of
+// requests from clients that never read (reply bounds, request rate, STATUS size, memory given
+// back).
 #include "client_server.hpp"
 
 #include <csignal>
@@ -17,12 +19,11 @@
 #include <unistd.h>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "zstar/proto/codec.hpp"
 
 #include "test_util.hpp"
-
-#include <nlohmann/json.hpp>
 
 namespace zstar::daemon {
 namespace {
@@ -245,6 +246,22 @@ protected:
     }
     bool run(const std::function<bool()>& predicate, std::chrono::milliseconds timeout = 2s) {
         return test::run_until(io_, predicate, timeout);
+    }
+    /// As run(), calling `each` after every handler: for invariants that must hold throughout.
+    bool run_checking(const std::function<bool()>& predicate,
+                      const std::function<void()>& each,
+                      std::chrono::milliseconds timeout = 10s) {
+        const auto deadline = std::chrono::steady_clock::now() + timeout;
+        each();
+        while (!predicate()) {
+            if (std::chrono::steady_clock::now() >= deadline) {
+                return predicate();
+            }
+            io_.restart();
+            io_.run_one_for(5ms);
+            each();
+        }
+        return true;
     }
     /// Publishes a DEVICE marker and waits until `c` has it: everything published before it
     /// has been delivered.
@@ -715,6 +732,262 @@ TEST_F(ClientServerTest, AdoptsAnInheritedListeningSocket) {
     options_.socket_path = path;
     auto c = connect_ready();
     EXPECT_EQ(c->lines()[0]["class"], "VERSION");
+}
+
+// --- floods of requests (issue 9, defect 1) ----------------------------------------------
+
+/// The attack of issue 9: 254 clients each send ?STATUS; (or the full list) 30 times and never
+/// read, while one client watches samples. Before the fix every ?STATUS; listed every client,
+/// so each non-reader held ~30 x 20 KB of its own replies and the daemon grew by ~150 MiB.
+TEST_F(ClientServerTest, StatusFloodFrom254NonReadersIsBoundedAndTheWatcherMissesNothing) {
+    options_.max_clients = 256;
+    options_.send_buffer_bytes = 4096;  // replies back up in the server's queue, not the kernel's
+    start();
+    auto watcher = connect_ready();  // connection 1
+    watch(*watcher, R"({"enable":true,"samples":true})");
+    constexpr int kHostile = 254;
+    std::vector<std::unique_ptr<Client>> hostile;
+    for (int i = 0; i < kHostile; ++i) {
+        hostile.push_back(connect(/*reading=*/false, /*receive_buffer=*/4096));
+    }
+    ASSERT_TRUE(run([&] { return server_->client_count() == kHostile + 1; }, 10s));
+    std::string plain;
+    std::string full;
+    for (int i = 0; i < 30; ++i) {
+        plain += "?STATUS;\n";
+        full += "?STATUS={\"clients\":true};\n";
+    }
+    for (int i = 0; i < kHostile; ++i) {
+        hostile[static_cast<std::size_t>(i)]->send(i % 2 == 0 ? plain : full);
+    }
+
+    // While the floods are read and answered, samples go out; no non-reader may ever hold more
+    // than the reply bound (they watch nothing: all they have queued is replies).
+    std::uint64_t largest = 0;
+    const auto check = [&] {
+        for (const auto& c : server_->client_status()) {
+            if (c.id != 1) {
+                largest = std::max(largest, c.queued_bytes);
+            }
+        }
+    };
+    constexpr int kRounds = 50;
+    for (int round = 0; round < kRounds; ++round) {
+        for (int i = 0; i < 12; ++i) {
+            server_->publish(sample_msg(0, (round * 12 + i) / 120.0));
+        }
+        const auto samples = static_cast<std::size_t>((round + 1) * 12);
+        ASSERT_TRUE(run_checking([&] { return watcher->count("SAMPLE") == samples; }, check))
+            << "round " << round;
+    }
+    EXPECT_LE(largest, options_.max_reply_bytes);
+
+    // Every sample, in order, none missing, none dropped for the watcher.
+    std::size_t k = 0;
+    for (const auto& line : watcher->lines()) {
+        if (line["class"] == "SAMPLE") {
+            EXPECT_EQ(line["t"].get<double>(), static_cast<double>(k) / 120.0) << "sample " << k;
+            ++k;
+        }
+    }
+    EXPECT_EQ(k, static_cast<std::size_t>(kRounds * 12));
+    EXPECT_EQ(watcher->bad_lines(), 0U);
+    EXPECT_EQ(server_->client_status().front().dropped, 0U);
+
+    // The non-readers read at last: within the bounds nobody was disconnected; each got a
+    // burst of answers, then one ERROR for the rest; short STATUS lists itself alone.
+    for (auto& h : hostile) {
+        h->start_reading();
+    }
+    ASSERT_TRUE(run_checking(
+        [&] {
+            return std::all_of(hostile.begin(), hostile.end(), [](const auto& h) {
+                return h->count("ERROR") == 1;
+            });
+        },
+        check));
+    sync([&] {
+        std::vector<Client*> all{watcher.get()};
+        for (auto& h : hostile) {
+            all.push_back(h.get());
+        }
+        return all;
+    }());
+    EXPECT_LE(largest, options_.max_reply_bytes);
+    EXPECT_EQ(server_->stats().disconnected_overflow, 0U);
+    EXPECT_EQ(server_->client_count(), static_cast<std::size_t>(kHostile + 1));
+    for (int i = 0; i < kHostile; ++i) {
+        const Client& h = *hostile[static_cast<std::size_t>(i)];
+        EXPECT_EQ(h.bad_lines(), 0U);
+        EXPECT_FALSE(h.eof());
+        EXPECT_NE(h.last("ERROR")->at("message").get<std::string>().find("too many requests"),
+                  std::string::npos);
+        const bool asked_full = i % 2 == 1;
+        // A burst of 20: all of them short; the full list costs 16 at 255 clients.
+        EXPECT_LE(h.count("STATUS"), asked_full ? 2U : 21U) << "client " << i;
+        EXPECT_GE(h.count("STATUS"), asked_full ? 1U : 20U) << "client " << i;
+        for (const auto& line : h.lines()) {
+            if (line["class"] == "STATUS") {
+                EXPECT_EQ(line["per_client"].size(),
+                          asked_full ? line["clients"].get<std::size_t>() : 1U);
+            }
+        }
+    }
+}
+
+/// ?STATUS; does not grow with the number of clients; ?STATUS={"clients":true}; lists them.
+TEST_F(ClientServerTest, StatusSizeDoesNotGrowWithTheClientsUnlessAsked) {
+    start();
+    auto asker = connect_ready();
+    asker->send("?STATUS;\n");
+    ASSERT_TRUE(run([&] { return asker->count("STATUS") == 1; }));
+    const std::size_t alone = asker->last("STATUS")->dump().size();
+    std::vector<std::unique_ptr<Client>> others;
+    for (int i = 0; i < 200; ++i) {
+        others.push_back(connect());
+    }
+    ASSERT_TRUE(run([&] { return server_->client_count() == 201; }, 10s));
+    asker->send("?STATUS;\n");
+    ASSERT_TRUE(run([&] { return asker->count("STATUS") == 2; }));
+    const json crowded = *asker->last("STATUS");
+    EXPECT_EQ(crowded["clients"], 201);
+    ASSERT_EQ(crowded["per_client"].size(), 1U);
+    EXPECT_EQ(crowded["per_client"][0]["id"], 1);  // the asker's own entry
+    // Only the digits of counters may differ ("clients":1 -> 201, its own "sent" ...).
+    EXPECT_LE(crowded.dump().size(), alone + 16);
+
+    asker->send("?STATUS={\"clients\":true};\n");
+    ASSERT_TRUE(run([&] { return asker->count("STATUS") == 3; }));
+    const json& full = *asker->last("STATUS");
+    ASSERT_EQ(full["per_client"].size(), 201U);
+    EXPECT_EQ(full["per_client"][0]["id"], 1);
+    EXPECT_EQ(full["per_client"][200]["id"], 201);
+    EXPECT_EQ(asker->count("ERROR"), 0U);
+}
+
+/// Past its burst a client gets one ERROR, then its requests are ignored (no reply) until its
+/// rate is within the limit; the connection stays open.
+TEST_F(ClientServerTest, RequestFloodIsAnsweredOnceWithAnErrorThenIgnored) {
+    options_.request_burst = 10;
+    options_.max_requests_per_s = 1;
+    start();
+    auto c = connect_ready();
+    std::string flood;
+    for (int i = 0; i < 100; ++i) {
+        flood += "?VERSION;\n";
+    }
+    c->send(flood);
+    ASSERT_TRUE(run([&] { return server_->stats().requests_rate_limited >= 89; }));
+    sync({c.get()});
+    const std::size_t answered = c->count("VERSION") - 1;  // the banner
+    // The burst; a second's refill would be one more (the flood is read in microseconds).
+    EXPECT_GE(answered, 10U);
+    EXPECT_LE(answered, 11U);
+    EXPECT_EQ(server_->stats().requests_rate_limited, 100U - answered);
+    ASSERT_EQ(c->count("ERROR"), 1U);
+    EXPECT_NE(c->last("ERROR")->at("message").get<std::string>().find("too many requests"),
+              std::string::npos);
+    EXPECT_EQ(server_->stats().bad_requests, 0U);
+    EXPECT_FALSE(c->eof());
+
+    // Within the rate again (one token a second): answered, and a new flood gets a new ERROR.
+    run([] { return false; }, 1200ms);
+    c->send("?VERSION;\n");
+    ASSERT_TRUE(run([&] { return c->count("VERSION") == answered + 2; }));
+    c->send(flood);
+    ASSERT_TRUE(run([&] { return c->count("ERROR") == 2; }));
+    EXPECT_FALSE(c->eof());
+    EXPECT_EQ(server_->client_count(), 1U);
+}
+
+/// Replies past the per-client byte bound disconnect the client (counted, logged), whatever
+/// request made them; the bystander keeps being served.
+TEST_F(ClientServerTest, RepliesPastTheByteBoundDisconnect) {
+    options_.send_buffer_bytes = 4096;
+    options_.max_reply_bytes = 8 * 1024;
+    options_.max_replies = 100000;
+    options_.request_burst = 100000;  // the request rate is not what this is about
+    options_.max_requests_per_s = 100000;
+    start();
+    auto bystander = connect_ready();
+    watch(*bystander, R"({"enable":true})");
+    auto stuck = connect(/*reading=*/false, /*receive_buffer=*/4096);
+    ASSERT_TRUE(run([&] { return server_->client_count() == 2; }));
+    std::string flood;
+    for (int i = 0; i < 2000; ++i) {
+        flood += i % 2 == 0 ? "?DEVICES;\n" : "?POLL;\n";
+    }
+    stuck->send(flood);
+    std::uint64_t largest = 0;
+    ASSERT_TRUE(run_checking([&] { return server_->stats().disconnected_overflow == 1; },
+                             [&] {
+                                 for (const auto& c : server_->client_status()) {
+                                     if (c.id == 2) {
+                                         largest = std::max(largest, c.queued_bytes);
+                                     }
+                                 }
+                             }));
+    EXPECT_LE(largest, options_.max_reply_bytes);
+    EXPECT_EQ(server_->client_count(), 1U);
+    stuck->start_reading();
+    ASSERT_TRUE(run([&] { return stuck->eof(); }));
+    EXPECT_EQ(stuck->bad_lines(), 0U);  // whole lines (a cut last one is not counted)
+    EXPECT_GT(stuck->count("DEVICES"), 0U);
+    server_->publish(stroke_msg(0, 1, 3));
+    sync({bystander.get()});
+    EXPECT_EQ(bystander->count("STROKE"), 1U);
+}
+
+/// The same bound counted in replies: many small ones disconnect as well.
+TEST_F(ClientServerTest, RepliesPastTheCountBoundDisconnect) {
+    options_.send_buffer_bytes = 4096;
+    options_.max_reply_bytes = 1024 * 1024;
+    options_.max_replies = 4;
+    options_.request_burst = 100000;
+    options_.max_requests_per_s = 100000;
+    start();
+    auto stuck = connect(/*reading=*/false, /*receive_buffer=*/4096);
+    ASSERT_TRUE(run([&] { return server_->client_count() == 1; }));
+    std::string flood;
+    for (int i = 0; i < 5000; ++i) {
+        flood += "?VERSION;\n";
+    }
+    stuck->send(flood);
+    const std::size_t version_bytes = proto::encode(proto::Message{handler_.version()}).size();
+    std::uint64_t largest = 0;
+    ASSERT_TRUE(run_checking([&] { return server_->stats().disconnected_overflow == 1; },
+                             [&] {
+                                 for (const auto& c : server_->client_status()) {
+                                     largest = std::max(largest, c.queued_bytes);
+                                 }
+                             }));
+    EXPECT_LE(largest, options_.max_replies * version_bytes);
+    EXPECT_EQ(server_->client_count(), 0U);
+}
+
+/// A burst of disconnects gives memory back (malloc_trim) once, a while after it; a single
+/// client leaving does not.
+TEST_F(ClientServerTest, ABurstOfDisconnectsGivesMemoryBackOnce) {
+    start();
+    std::vector<std::unique_ptr<Client>> clients;
+    for (int i = 0; i < 20; ++i) {
+        clients.push_back(connect_ready());
+    }
+    auto stays = connect_ready();
+    auto leaves_later = connect_ready();
+    for (auto& c : clients) {
+        c->close();
+    }
+    ASSERT_TRUE(run([&] { return server_->client_count() == 2; }));
+#if defined(__GLIBC__)
+    ASSERT_TRUE(run([&] { return server_->stats().memory_trims == 1; }, 5s));
+#endif
+    leaves_later->close();
+    ASSERT_TRUE(run([&] { return server_->client_count() == 1; }));
+    run([] { return false; }, 1500ms);
+    EXPECT_LE(server_->stats().memory_trims, 1U);
+    stays->send("?VERSION;\n");
+    ASSERT_TRUE(run([&] { return stays->count("VERSION") == 2; }));
 }
 
 }  // namespace

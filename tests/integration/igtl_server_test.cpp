@@ -288,10 +288,10 @@ TEST_F(IgtlServerTest, DeliversPosesStringsAndStatusToEveryClient) {
         ASSERT_TRUE(m.has_value());
         got.push_back(m->type + " " + m->device);
     }
-    EXPECT_EQ(got,
-              (std::vector<std::string>{"STATUS zstard",
-                                        "TRANSFORM Pointer0ToReference",
-                                        "TRANSFORM Pointer3ToReference"}));
+    EXPECT_EQ(
+        got,
+        (std::vector<std::string>{
+            "STATUS zstard", "TRANSFORM Pointer0ToReference", "TRANSFORM Pointer3ToReference"}));
     EXPECT_EQ(stats().disconnected_overflow + stats().disconnected_bad, 0U);
 }
 
@@ -357,9 +357,10 @@ TEST_F(IgtlServerTest, AnswersRequests) {
     auto td = c->next(2s);
     ASSERT_TRUE(td.has_value());
     ASSERT_EQ(td->type, "TDATA");
-    EXPECT_NEAR(test::decode_tdata(*td).value_or(std::vector<test::TdataElement>(1))[0].matrix[0][3],
-                3.0,
-                1e-6);
+    EXPECT_NEAR(
+        test::decode_tdata(*td).value_or(std::vector<test::TdataElement>(1))[0].matrix[0][3],
+        3.0,
+        1e-6);
 
     // STP_TDATA: RTS_TDATA, and poses bring TRANSFORMs only.
     ASSERT_TRUE(c->send(test::stop_tdata_request()));
@@ -565,10 +566,11 @@ TEST_F(IgtlServerTest, RequestFloodIsRateLimitedPerClientAndOthersAreServedMeanw
         },
         5s))
         << stats().requests << " + " << stats().requests_rate_limited;
-    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double elapsed =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const auto s = stats();
     const auto flood_answered = static_cast<double>(s.requests - kPolite);
-    EXPECT_GE(flood_answered, 200.0);                   // the burst allowance
+    EXPECT_GE(flood_answered, 200.0);                          // the burst allowance
     EXPECT_LE(flood_answered, 200.0 + 200.0 * elapsed + 5.0);  // then 200/s
     EXPECT_GT(s.requests_rate_limited, 3000U);
     // The flooder got exactly its answered requests (it stays connected).
@@ -738,8 +740,8 @@ TEST_F(IgtlServerTest, ConnectCloseChurnLeavesNoDescriptorsBehind) {
             static_cast<void>(c.send(request));  // an answer to a client that is gone
         }
     }
-    ASSERT_TRUE(test::wait_until(
-        [&] { return stats().accepted == kCycles && clients() == 0; }, 10s))
+    ASSERT_TRUE(
+        test::wait_until([&] { return stats().accepted == kCycles && clients() == 0; }, 10s))
         << stats().accepted << " accepted, " << clients() << " clients";
     EXPECT_LE(test::open_fd_count(), before + 2);
     // Still serving.

@@ -11,15 +11,15 @@
 #include <set>
 #include <thread>
 
-#include <gtest/gtest.h>
 #include <igtlTrackingDataMessage.h>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "igtl_client.hpp"
 #include "process.hpp"
 #include "socket_client.hpp"
 #include "test_util.hpp"
-
-#include <nlohmann/json.hpp>
 
 namespace zstar {
 namespace {
@@ -101,7 +101,8 @@ private:
                 return client->connected() || stop_;
             },
             5s);
-        if (!client->connected() || test::json_class(client->read_line(2s).value_or("")) != "VERSION") {
+        if (!client->connected() ||
+            test::json_class(client->read_line(2s).value_or("")) != "VERSION") {
             fail("no VERSION banner on " + path);
             return;
         }
@@ -160,7 +161,8 @@ protected:
             argv.insert(argv.end(), args.begin(), args.end());
             zstard_ = std::make_unique<Process>(argv, log_);
             ASSERT_TRUE(zstard_->started());
-            const std::string listening = "OpenIGTLink server on 127.0.0.1:" + std::to_string(port_);
+            const std::string listening =
+                "OpenIGTLink server on 127.0.0.1:" + std::to_string(port_);
             std::optional<int> exited;
             const bool up = test::wait_until(
                 [&] {
@@ -285,7 +287,8 @@ TEST_F(IgtlZstardTest, StrokesArriveAsTransformsThenTheFinalTransformAndTheStrok
             ASSERT_FALSE(line.is_discarded()) << body->text;
             EXPECT_EQ(line.value("class", ""), "STROKE");
             EXPECT_FALSE(line.contains("path"));
-            ASSERT_EQ(last_type, "TRANSFORM") << "the STRING must follow the stroke's final TRANSFORM";
+            ASSERT_EQ(last_type, "TRANSFORM")
+                << "the STRING must follow the stroke's final TRANSFORM";
             ASSERT_FALSE(since_string.empty());
             const Received& final_transform = since_string.back();
             // Live ones: those since the last STRING, without the final one and without the held
@@ -482,8 +485,15 @@ TEST_F(IgtlZstardTest, AnswersStatusCapabilityTransformAndTrackingDataRequests) 
     ASSERT_TRUE(capability.has_value());
     const auto types = test::decode_capability(*capability);
     ASSERT_TRUE(types.has_value());
-    for (const char* t : {"TRANSFORM", "STRING", "STATUS", "TDATA", "GET_STATUS", "GET_TRANS",
-                          "GET_CAPABIL", "STT_TDATA", "STP_TDATA"}) {
+    for (const char* t : {"TRANSFORM",
+                          "STRING",
+                          "STATUS",
+                          "TDATA",
+                          "GET_STATUS",
+                          "GET_TRANS",
+                          "GET_CAPABIL",
+                          "STT_TDATA",
+                          "STP_TDATA"}) {
         EXPECT_NE(std::find(types->begin(), types->end(), t), types->end()) << t;
     }
 

@@ -12,6 +12,7 @@
 #include "zstar/driver/receiver.hpp"
 #include "zstar/fake/pty_stick.hpp"
 #include "zstar/fake/sources.hpp"
+#include "zstar/sensors.hpp"
 
 #include "test_util.hpp"
 
@@ -22,7 +23,7 @@ using namespace std::chrono_literals;
 
 struct Collector final : driver::ReceiverListener {
     std::uint64_t samples = 0;
-    std::array<std::uint64_t, 16> per_sensor{};
+    std::array<std::uint64_t, kMaxSensors> per_sensor{};
     std::uint64_t lost_samples = 0;
     std::uint64_t connects = 0;
     std::uint64_t disconnects = 0;
@@ -119,7 +120,7 @@ TEST_F(ReceiverPtyTest, StartsUpIn16BitMode) {
 }
 
 TEST_F(ReceiverPtyTest, StreamsSixteenSensors) {
-    options_.stick.sensors = 16;
+    options_.stick.sensors = kMaxSensors;
     start(fake::constant_source(fake::SensorSample{{0, 63, 0}, 0}, 800));
     ASSERT_TRUE(run_until(
         [&] {
@@ -128,7 +129,7 @@ TEST_F(ReceiverPtyTest, StreamsSixteenSensors) {
                                [](std::uint64_t n) { return n >= 800; });
         },
         15s));
-    for (unsigned i = 0; i < 16; ++i) {
+    for (unsigned i = 0; i < kMaxSensors; ++i) {
         EXPECT_EQ(collector_.per_sensor[i], 800U) << "sensor " << i;
     }
     EXPECT_EQ(receiver_->protocol().streaming_mask(), 0xFFFF);

@@ -125,7 +125,8 @@ TEST_F(ZstardOperatorTest, SigusrLogsAStatusLineAndKeepsRunning) {
 }
 
 TEST_F(ZstardOperatorTest, SighupReloadsTheConfigurationAndNamesWhatNeedsARestart) {
-    const std::string conf = write_config("[daemon]\nlog_level = info\n[pipeline]\nmethod = default\n");
+    const std::string conf =
+        write_config("[daemon]\nlog_level = info\n[pipeline]\nmethod = default\n");
     Process daemon({ZSTARD_EXE, "--simulate", "--socket", socket_, "--config", conf}, log_);
     auto client = connect();
     ASSERT_TRUE(client && client->connected());

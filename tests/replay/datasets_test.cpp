@@ -19,6 +19,7 @@
 #include "zstar/driver/frame.hpp"
 #include "zstar/driver/framer.hpp"
 #include "zstar/driver/timestamp.hpp"
+#include "zstar/sensors.hpp"
 
 namespace zstar::driver {
 namespace {
@@ -91,7 +92,7 @@ struct Figures {
 Figures replay(const std::vector<std::uint8_t>& data, bool mode16, std::uint32_t seed) {
     Figures fig;
     Framer framer;
-    std::array<TimestampUnwrapper, 16> clocks{};
+    std::array<TimestampUnwrapper, kMaxSensors> clocks{};
     std::mt19937 rng(seed);
     std::uniform_int_distribution<std::size_t> chunk(1, 4096);
     for (std::size_t pos = 0; pos < data.size();) {

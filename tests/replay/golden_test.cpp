@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "zstar/core/pipeline.hpp"
 #include "zstar/driver/capture.hpp"
@@ -15,8 +16,6 @@
 
 #include "adapters.hpp"
 #include "test_util.hpp"
-
-#include <nlohmann/json.hpp>
 
 namespace zstar {
 namespace {

@@ -6,12 +6,6 @@
 #include <cstring>
 #include <filesystem>
 
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <poll.h>
-#include <sys/socket.h>
-#include <unistd.h>
-
 #include <igtlCapabilityMessage.h>
 #include <igtlStatusMessage.h>
 #include <igtlStringMessage.h>
@@ -19,6 +13,12 @@
 #include <igtlTransformMessage.h>
 #include <igtl_capability.h>
 #include <igtl_util.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
 
 namespace zstar::test {
 namespace {
@@ -98,7 +98,8 @@ int listening_tcp_socket(std::uint16_t& port) {
     sockaddr_in a = loopback(0);
     socklen_t length = sizeof a;
     // NOLINTBEGIN(cppcoreguidelines-pro-type-reinterpret-cast): the sockets API
-    if (::bind(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0 || ::listen(fd, SOMAXCONN) != 0 ||
+    if (::bind(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0 ||
+        ::listen(fd, SOMAXCONN) != 0 ||
         ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &length) != 0) {
         ::close(fd);
         return -1;
@@ -370,8 +371,9 @@ std::optional<IgtlMessage> IgtlClient::next(std::chrono::milliseconds timeout) {
                 IgtlMessage m;
                 m.type = header->GetDeviceType();
                 m.device = header->GetDeviceName();
-                m.version = static_cast<std::uint16_t>((static_cast<unsigned char>(buffer_[0]) << 8) |
-                                                       static_cast<unsigned char>(buffer_[1]));
+                m.version =
+                    static_cast<std::uint16_t>((static_cast<unsigned char>(buffer_[0]) << 8) |
+                                               static_cast<unsigned char>(buffer_[1]));
                 unsigned sec = 0;
                 unsigned frac = 0;
                 header->GetTimeStamp(&sec, &frac);
@@ -397,7 +399,8 @@ std::optional<IgtlMessage> IgtlClient::next_of(const std::string& type,
                                                std::chrono::milliseconds timeout) {
     const auto deadline = Clock::now() + timeout;
     for (;;) {
-        const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
+        const auto left =
+            std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now());
         auto m = next(std::max(left, std::chrono::milliseconds(0)));
         if (!m) {
             return std::nullopt;

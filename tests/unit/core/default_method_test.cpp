@@ -148,7 +148,7 @@ TEST(DefaultMethodTest, RecoversNoiseFreeStrokeAtAnyFixedTilt) {
             EXPECT_LT((r.displacement_m - synth.displacement).norm(), 1e-4);
             EXPECT_NEAR(r.distance_m, spec.distance_m, 1e-4);
             EXPECT_GT(r.confidence, 0.9);
-            EXPECT_EQ(r.reasons, 0U);
+            EXPECT_TRUE(r.reasons.empty());
         }
     }
 }
@@ -165,7 +165,7 @@ TEST(DefaultMethodTest, PureTiltAtRestGivesNoDisplacement) {
             SCOPED_TRACE(testing::Message() << "roll " << roll << " pitch " << pitch);
             expect_finite(r);
             EXPECT_LT(r.displacement_m.norm(), 1e-9);
-            EXPECT_NE(r.reasons & kLowSignal, 0U);
+            EXPECT_TRUE(r.reasons.has(ConfidenceReason::LowSignal));
             EXPECT_LT(r.confidence, 0.1);
         }
     }
@@ -249,8 +249,8 @@ TEST(DefaultMethodTest, NoRestAtAllIsLowConfidence) {
     SolverScratch scratch;
     const StrokeResult r = solve_default(in, DefaultMethodConfig{}, scratch);
     expect_finite(r);
-    EXPECT_NE(r.reasons & kShortPreRest, 0U);
-    EXPECT_NE(r.reasons & kShortPostRest, 0U);
+    EXPECT_TRUE(r.reasons.has(ConfidenceReason::ShortPreRest));
+    EXPECT_TRUE(r.reasons.has(ConfidenceReason::ShortPostRest));
     EXPECT_LT(r.confidence, 0.1);
 }
 
@@ -259,8 +259,8 @@ TEST(DefaultMethodTest, StrokeAtTheStartOfTheRecordIsFlagged) {
     spec.pre_s = 0.05;
     const StrokeResult r = solve(synthesise(spec));
     expect_finite(r);
-    EXPECT_NE(r.reasons & kShortPreRest, 0U);
-    EXPECT_EQ(r.reasons & kShortPostRest, 0U);
+    EXPECT_TRUE(r.reasons.has(ConfidenceReason::ShortPreRest));
+    EXPECT_FALSE(r.reasons.has(ConfidenceReason::ShortPostRest));
     EXPECT_LE(r.confidence, 0.5);
 }
 
@@ -270,7 +270,7 @@ TEST(DefaultMethodTest, StrokeAtTheEndOfTheRecordIsFlagged) {
     spec.release_lag_s = 0.05;
     const StrokeResult r = solve(synthesise(spec));
     expect_finite(r);
-    EXPECT_NE(r.reasons & kShortPostRest, 0U);
+    EXPECT_TRUE(r.reasons.has(ConfidenceReason::ShortPostRest));
     EXPECT_LE(r.confidence, 0.5);
 }
 
@@ -279,7 +279,7 @@ TEST(DefaultMethodTest, ZeroLengthAndEmptyAreTooShort) {
     synth.release = synth.press;
     const StrokeResult zero = solve(synth);
     expect_finite(zero);
-    EXPECT_NE(zero.reasons & kTooShort, 0U);
+    EXPECT_TRUE(zero.reasons.has(ConfidenceReason::TooShort));
     EXPECT_LE(zero.confidence, 0.05);
 
     StrokeInput empty;
@@ -287,7 +287,7 @@ TEST(DefaultMethodTest, ZeroLengthAndEmptyAreTooShort) {
     const StrokeResult none = solve_default(empty, DefaultMethodConfig{}, scratch);
     expect_finite(none);
     EXPECT_EQ(none.confidence, 0.0);
-    EXPECT_NE(none.reasons & kTooShort, 0U);
+    EXPECT_TRUE(none.reasons.has(ConfidenceReason::TooShort));
 
     // Indices past the end of the record.
     StrokeInput past = input_of(synth);
@@ -320,7 +320,7 @@ TEST(DefaultMethodTest, NonFiniteReadingsNeverGiveNaN) {
     }
     const StrokeResult dead = solve(synth);
     expect_finite(dead);
-    EXPECT_NE(dead.reasons & kMotionInRest, 0U);
+    EXPECT_TRUE(dead.reasons.has(ConfidenceReason::MotionInRest));
 }
 
 TEST(DefaultMethodTest, SaturationLostFramesAndTimeLimitAreFlagged) {
@@ -328,7 +328,7 @@ TEST(DefaultMethodTest, SaturationLostFramesAndTimeLimitAreFlagged) {
     const StrokeResult clean = solve(synth);
     synth.samples[synth.press + 20].saturated = true;
     const StrokeResult sat = solve(synth);
-    EXPECT_NE(sat.reasons & kSaturation, 0U);
+    EXPECT_TRUE(sat.reasons.has(ConfidenceReason::Saturation));
     EXPECT_LT(sat.confidence, clean.confidence);
 
     synth.samples[synth.press + 20].saturated = false;
@@ -336,7 +336,7 @@ TEST(DefaultMethodTest, SaturationLostFramesAndTimeLimitAreFlagged) {
         synth.samples[k].interpolated = true;
     }
     const StrokeResult lost = solve(synth);
-    EXPECT_NE(lost.reasons & kLostFrames, 0U);
+    EXPECT_TRUE(lost.reasons.has(ConfidenceReason::LostFrames));
     EXPECT_LT(lost.confidence, clean.confidence);
 
     const Synth fresh = synthesise(StrokeSpec{});  // the input views its samples: keep them alive
@@ -344,7 +344,7 @@ TEST(DefaultMethodTest, SaturationLostFramesAndTimeLimitAreFlagged) {
     in.by_time_limit = true;
     SolverScratch scratch;
     const StrokeResult limited = solve_default(in, DefaultMethodConfig{}, scratch);
-    EXPECT_NE(limited.reasons & kTimeLimit, 0U);
+    EXPECT_TRUE(limited.reasons.has(ConfidenceReason::TimeLimit));
     EXPECT_LT(limited.confidence, 0.5);
 }
 
@@ -360,7 +360,8 @@ TEST(DefaultMethodTest, MotionInTheRestIsFlagged) {
     }
     const StrokeResult r = solve(synth);
     expect_finite(r);
-    EXPECT_NE(r.reasons & (kMotionInRest | kShortPostRest), 0U);
+    EXPECT_TRUE(
+        r.reasons.has_any(ConfidenceReason::MotionInRest | ConfidenceReason::ShortPostRest));
     EXPECT_LT(r.confidence, 0.6);
 }
 
@@ -371,7 +372,7 @@ TEST(DefaultMethodTest, WeakSlowStrokeIsLowSignal) {
     spec.quantise = true;
     const StrokeResult r = solve(synthesise(spec));
     expect_finite(r);
-    EXPECT_NE(r.reasons & kLowSignal, 0U);
+    EXPECT_TRUE(r.reasons.has(ConfidenceReason::LowSignal));
     EXPECT_LT(r.confidence, 0.7);
 }
 

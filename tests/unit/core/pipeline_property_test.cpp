@@ -110,7 +110,8 @@ TEST_P(PipelinePropertyTest, StrokesAtTheStartAndEndOfTheInput) {
         });
     expect_sane(r.strokes);
     ASSERT_GE(r.strokes.size(), 2U);
-    EXPECT_NE(r.strokes.back().reasons & (kShortPostRest | kShortPreRest), 0U);
+    EXPECT_TRUE(r.strokes.back().reasons.has_any(ConfidenceReason::ShortPostRest |
+                                                 ConfidenceReason::ShortPreRest));
     EXPECT_LT(r.strokes.back().confidence, 0.9);
 }
 
@@ -122,7 +123,7 @@ TEST_P(PipelinePropertyTest, NoRestAtAllGivesALowConfidence) {
         });
     expect_sane(r.strokes);
     ASSERT_GE(r.strokes.size(), 1U);
-    EXPECT_NE(r.strokes[0].reasons & kShortPreRest, 0U);
+    EXPECT_TRUE(r.strokes[0].reasons.has(ConfidenceReason::ShortPreRest));
     EXPECT_LT(r.strokes[0].confidence, 0.5);
 }
 

@@ -192,7 +192,62 @@ TEST(PipelineTest, ALongGapRestartsTheSensorAndFinishesItsStroke) {
     push_n(p, s, rec, 10, false);
     EXPECT_EQ(p.stats().gaps_too_long, 1U);
     ASSERT_EQ(rec.strokes.size(), 1U);
-    EXPECT_NE(rec.strokes[0].reasons & kShortPostRest, 0U);
+    EXPECT_TRUE(rec.strokes[0].reasons.has(ConfidenceReason::ShortPostRest));
+}
+
+TEST(PipelineTest, ALongGapIsReportedWithItsSizeThoughNotFilled) {
+    Pipeline p(config());
+    Recorder rec;
+    Stream s;
+    push_n(p, s, rec, 200, false);
+    s.skip(360);  // 3 s: more than can be filled in
+    push_n(p, s, rec, 10, false);
+    EXPECT_EQ(p.stats().gaps_too_long, 1U);
+    ASSERT_EQ(rec.gaps.size(), 1U) << "a loss too long to fill must still be reported";
+    EXPECT_EQ(rec.gaps[0].sensor, 0);
+    EXPECT_EQ(rec.gaps[0].first_seq, 200U);
+    EXPECT_EQ(rec.gaps[0].samples, 360U);
+    EXPECT_FALSE(rec.gaps[0].filled);
+    EXPECT_EQ(p.stats().interpolated_samples, 0U);
+    ASSERT_EQ(rec.samples.size(), 210U);  // nothing filled in: the samples go on after the hole
+    EXPECT_EQ(rec.samples[200].seq, 560U);
+    EXPECT_FALSE(rec.samples[200].interpolated);
+}
+
+TEST(PipelineTest, AShortGapIsReportedAsFilled) {
+    Pipeline p(config());
+    Recorder rec;
+    Stream s;
+    push_n(p, s, rec, 20, false);
+    s.skip(240);  // 2 s: the longest gap that is filled in
+    push_n(p, s, rec, 1, false);
+    ASSERT_EQ(rec.gaps.size(), 1U);
+    EXPECT_EQ(rec.gaps[0].samples, 240U);
+    EXPECT_TRUE(rec.gaps[0].filled);
+    EXPECT_EQ(p.stats().gaps_too_long, 0U);
+}
+
+TEST(PipelineTest, StrokeNumbersStayUniqueAcrossLongGapsAndSensorResets) {
+    Pipeline p(config());
+    Recorder rec;
+    Stream s;
+    auto stroke = [&] {
+        push_n(p, s, rec, 200, false);
+        push_n(p, s, rec, 40, true);
+        push_n(p, s, rec, 200, false);
+    };
+    stroke();
+    s.skip(5000);  // a long dropout restarts the sensor's segmentation
+    stroke();
+    p.reset_sensor(0);  // a reconnect (new epoch): device time and seq start again
+    s = Stream{};
+    stroke();
+    ASSERT_EQ(rec.strokes.size(), 3U);
+    ASSERT_EQ(rec.starts.size(), 3U);
+    for (std::uint32_t i = 0; i < 3; ++i) {
+        EXPECT_EQ(rec.starts[i].stroke, i + 1);
+        EXPECT_EQ(rec.strokes[i].stroke, i + 1);
+    }
 }
 
 TEST(PipelineTest, DropsSamplesThatDoNotAdvance) {
@@ -214,7 +269,7 @@ TEST(PipelineTest, FlushFinishesAStrokeHeldAtTheEnd) {
     push_n(p, s, rec, 50, true);
     p.flush(rec);
     ASSERT_EQ(rec.strokes.size(), 1U);
-    EXPECT_NE(rec.strokes[0].reasons & kShortPostRest, 0U);
+    EXPECT_TRUE(rec.strokes[0].reasons.has(ConfidenceReason::ShortPostRest));
     EXPECT_LT(rec.strokes[0].confidence, 1.0);
 }
 
@@ -227,7 +282,7 @@ TEST(PipelineTest, CutsAStrokeHeldLongerThanTheLimit) {
     push_n(p, s, rec, 200, false);
     push_n(p, s, rec, 500, true);
     ASSERT_EQ(rec.strokes.size(), 1U);
-    EXPECT_NE(rec.strokes[0].reasons & kTimeLimit, 0U);
+    EXPECT_TRUE(rec.strokes[0].reasons.has(ConfidenceReason::TimeLimit));
     EXPECT_EQ(p.stats().strokes_cut, 1U);
     EXPECT_EQ(rec.starts.size(), 1U);  // the rest of that press starts nothing new
 }

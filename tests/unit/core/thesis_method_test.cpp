@@ -90,7 +90,7 @@ TEST(ThesisMethodTest, RecoversNoiseFreeMinimumJerkStroke) {
     EXPECT_DOUBLE_EQ(r.t_end, samples[off + 10].t_s);
     EXPECT_DOUBLE_EQ(r.press_t, r.t_start);
     EXPECT_DOUBLE_EQ(r.release_t, r.t_end);
-    EXPECT_EQ(r.reasons, 0U);
+    EXPECT_TRUE(r.reasons.empty());
     EXPECT_DOUBLE_EQ(r.confidence, 1.0);
     // Peak |a| = 5.7735 D / T^2 = 0.80 m/s^2, about 5.2 counts.
     EXPECT_NEAR(r.peak_accel_lsb, 5.7735 * 0.05 / 0.36 / (kGravityMps2 / 63.0), 0.05);
@@ -134,7 +134,7 @@ TEST(ThesisMethodTest, PureTiltAtRestGivesNoDisplacement) {
         const std::vector<BufferedSample> samples = synthesize(stroke, on, off);
         const StrokeResult r = solve_thesis(input_for(samples, on, off), {}, scratch);
         EXPECT_LT(r.displacement_m.norm(), 1e-12);
-        EXPECT_TRUE((r.reasons & kLowSignal) != 0U);  // nothing moved
+        EXPECT_TRUE(r.reasons.has(ConfidenceReason::LowSignal));  // nothing moved
         EXPECT_DOUBLE_EQ(r.confidence, 0.5);
     }
     // The pen tilts by (3, -2) degrees, linearly in time across the window, without moving: the
@@ -162,7 +162,7 @@ TEST(ThesisMethodTest, ShortRestGivesZeroConfidenceAndNoNaN) {
     // Two samples of rest before: fewer than min_rest_samples = 3.
     StrokeResult r = solve_thesis(input_for(samples, 2, off), {}, scratch);
     check_zero(r);
-    EXPECT_EQ(r.reasons, static_cast<std::uint32_t>(kShortPreRest));
+    EXPECT_EQ(r.reasons, ConfidenceReason::ShortPreRest);
     EXPECT_DOUBLE_EQ(r.t_start, samples[2].t_s);
     // Three are enough.
     r = solve_thesis(input_for(samples, 3, off), {}, scratch);
@@ -171,21 +171,21 @@ TEST(ThesisMethodTest, ShortRestGivesZeroConfidenceAndNoNaN) {
     // Release two samples before the end.
     r = solve_thesis(input_for(samples, on, samples.size() - 2), {}, scratch);
     check_zero(r);
-    EXPECT_EQ(r.reasons, static_cast<std::uint32_t>(kShortPostRest));
+    EXPECT_EQ(r.reasons, ConfidenceReason::ShortPostRest);
     // Release past the end of the record, and no rest at all.
     r = solve_thesis(input_for(samples, 0, samples.size()), {}, scratch);
     check_zero(r);
-    EXPECT_EQ(r.reasons, static_cast<std::uint32_t>(kShortPreRest | kShortPostRest));
+    EXPECT_EQ(r.reasons, ConfidenceReason::ShortPreRest | ConfidenceReason::ShortPostRest);
     // A configurable minimum.
     ThesisMethodConfig strict;
     strict.min_rest_samples = 100;
     r = solve_thesis(input_for(samples, on, off), strict, scratch);
     check_zero(r);
-    EXPECT_TRUE((r.reasons & kShortPreRest) != 0U);
+    EXPECT_TRUE(r.reasons.has(ConfidenceReason::ShortPreRest));
     // Release not after press.
     r = solve_thesis(input_for(samples, on, on), {}, scratch);
     check_zero(r);
-    EXPECT_TRUE((r.reasons & kTooShort) != 0U);
+    EXPECT_TRUE(r.reasons.has(ConfidenceReason::TooShort));
     // An empty record.
     r = solve_thesis(input_for({}, 0, 0), {}, scratch);
     check_zero(r);
@@ -203,7 +203,9 @@ TEST(ThesisMethodTest, ConfidenceReasons) {
     in.by_time_limit = true;
     in.want_path = false;
     const StrokeResult r = solve_thesis(in, {}, scratch);
-    EXPECT_EQ(r.reasons, static_cast<std::uint32_t>(kLostFrames | kSaturation | kTimeLimit));
+    EXPECT_EQ(
+        r.reasons,
+        ConfidenceReason::LostFrames | ConfidenceReason::Saturation | ConfidenceReason::TimeLimit);
     EXPECT_NEAR(r.confidence, 0.7 * 0.5 * 0.5, 1e-15);
     EXPECT_TRUE(r.path.empty());
     EXPECT_LT(r.displacement_m.norm() - stroke.length_m, 1e-3);  // still solved
@@ -214,7 +216,7 @@ TEST(ThesisMethodTest, ConfidenceReasons) {
     slow.duration_s = 1.5;
     const std::vector<BufferedSample> weak = synthesize(slow, on, off);
     const StrokeResult w = solve_thesis(input_for(weak, on, off), {}, scratch);
-    EXPECT_EQ(w.reasons, static_cast<std::uint32_t>(kLowSignal));
+    EXPECT_EQ(w.reasons, ConfidenceReason::LowSignal);
     EXPECT_DOUBLE_EQ(w.confidence, 0.5);
     EXPECT_LT(w.peak_accel_lsb, 1.5);
 }

@@ -1,12 +1,25 @@
 // The human lines of zstarctl watch, and tolerant decoding of the daemon's lines.
 #include "format.hpp"
 
+#include <string_view>
+#include <variant>
+
 #include <gtest/gtest.h>
 
-#include "decode.hpp"
+#include "zstar/proto/codec.hpp"
 
 namespace zstar::ctl {
 namespace {
+
+/// The message of type T that `line` decodes to (a failure, and T{}, when it is anything else).
+template <typename T>
+T decoded(std::string_view line) {
+    const proto::Decoded d = proto::decode(line);
+    const auto* message = std::get_if<proto::Message>(&d);
+    const T* m = message != nullptr ? std::get_if<T>(message) : nullptr;
+    EXPECT_NE(m, nullptr) << line;
+    return m != nullptr ? *m : T{};
+}
 
 TEST(FormatTest, NumbersAreSignedAndNeverNegativeZero) {
     EXPECT_EQ(fixed(2.985, 2), "2.98");  // binary 2.98499..., to_chars rounds exactly
@@ -17,13 +30,10 @@ TEST(FormatTest, NumbersAreSignedAndNeverNegativeZero) {
 }
 
 TEST(FormatTest, StrokeLineLikeTheProtocolExample) {
-    const auto line = parse_server_line(
+    const auto s = decoded<proto::Stroke>(
         R"({"class":"STROKE","sensor":0,"stroke":4,"t_start":14.91,"t_end":15.72,"press":15.02,)"
         R"("release":15.60,"displacement":[0.0021,0.0297,-0.0004],"distance":0.02977,)"
         R"("confidence":0.93,"reasons":[],"path":[[14.91,0,0,0],[14.9183,0,0,0.00001]]})");
-    ASSERT_TRUE(line);
-    EXPECT_EQ(line->cls, "STROKE");
-    const proto::Stroke s = decode_stroke(line->json);
     EXPECT_EQ(format_stroke(s),
               "stroke 4: 2.98 cm  (dx +0.21 dy +2.97 cm)  0.58 s  confidence 0.93");
     ASSERT_TRUE(s.path);
@@ -46,11 +56,9 @@ TEST(FormatTest, StrokeLineListsReasonsAndOtherSensors) {
 }
 
 TEST(FormatTest, CursorShowsProvisionalPositionInCm) {
-    const auto line = parse_server_line(
+    const auto p = decoded<proto::Position>(
         R"({"class":"POSITION","sensor":0,"stroke":4,"t":15.2,"position":[0.0123,-0.0040,-0.0003],"provisional":true})");
-    ASSERT_TRUE(line);
-    EXPECT_EQ(format_cursor(decode_position(line->json)),
-              "stroke 4  \u25CF  x +1.23 cm  y -0.40 cm");
+    EXPECT_EQ(format_cursor(p), "stroke 4  \u25CF  x +1.23 cm  y -0.40 cm");
 }
 
 TEST(FormatTest, CursorThrottleKeepsAbout20HzAndDrawsNewStrokes) {
@@ -65,26 +73,20 @@ TEST(FormatTest, CursorThrottleKeepsAbout20HzAndDrawsNewStrokes) {
 }
 
 TEST(FormatTest, DeviceEvents) {
-    const auto up = parse_server_line(
+    const auto d = decoded<proto::Device>(
         R"({"class":"DEVICE","path":"/dev/ttyACM0","activated":true,"state":"streaming","vendor_id":"15a2","sensors":[0]})");
-    ASSERT_TRUE(up);
-    const proto::Device d = decode_device(up->json);
     EXPECT_EQ(d.vendor_id, std::optional<std::uint16_t>(0x15a2));
     EXPECT_EQ(format_device_event(d), "receiver /dev/ttyACM0 connected, sensors 0");
-    const auto down = parse_server_line(
+    const auto down = decoded<proto::Device>(
         R"({"class":"DEVICE","path":"/dev/ttyACM0","activated":false,"state":"absent"})");
-    ASSERT_TRUE(down);
-    EXPECT_EQ(format_device_event(decode_device(down->json)),
-              "receiver /dev/ttyACM0 lost (absent)");
+    EXPECT_EQ(format_device_event(down), "receiver /dev/ttyACM0 lost (absent)");
 }
 
 TEST(FormatTest, DecodingIgnoresUnknownFieldsAndBadTypes) {
-    EXPECT_FALSE(parse_server_line("not json"));
-    EXPECT_FALSE(parse_server_line("[1,2]"));
-    const auto line = parse_server_line(
+    EXPECT_TRUE(std::holds_alternative<proto::NotAnObject>(proto::decode("not json")));
+    EXPECT_TRUE(std::holds_alternative<proto::NotAnObject>(proto::decode("[1,2]")));
+    const auto s = decoded<proto::Sample>(
         R"({"class":"SAMPLE","sensor":"zero","t":1.5,"acc":[1,"x",9.80665],"buttons":1,"new":[1]})");
-    ASSERT_TRUE(line);
-    const proto::Sample s = decode_sample(line->json);
     EXPECT_EQ(s.sensor, 0U);
     EXPECT_DOUBLE_EQ(s.t, 1.5);
     EXPECT_DOUBLE_EQ(s.acc[1], 0.0);
@@ -92,17 +94,38 @@ TEST(FormatTest, DecodingIgnoresUnknownFieldsAndBadTypes) {
 }
 
 TEST(FormatTest, StatusTableKeepsTheDaemonsOrder) {
-    const auto line = parse_server_line(
+    const std::string table = format_status(
         R"({"class":"STATUS","frames":1200,"samples":4800,"lost_frames":3,"per_client":)"
         R"([{"id":1,"sent":99,"dropped":0}]})");
-    ASSERT_TRUE(line);
-    const std::string table = format_status(line->json);
     EXPECT_LT(table.find("frames"), table.find("samples"));
     EXPECT_LT(table.find("samples"), table.find("lost frames"));
     EXPECT_NE(table.find("4800"), std::string::npos);
     EXPECT_NE(table.find("per client"), std::string::npos);
     EXPECT_NE(table.find("dropped"), std::string::npos);
     EXPECT_NE(table.find("99"), std::string::npos);
+}
+
+TEST(FormatTest, StatusTableShowsFieldsThisClientDoesNotKnow) {
+    const std::string table = format_status(
+        R"({"class":"STATUS","frames":1,"future_counter":77,"recording":{"active":true}})");
+    EXPECT_NE(table.find("future counter"), std::string::npos) << table;
+    EXPECT_NE(table.find("77"), std::string::npos) << table;
+    EXPECT_NE(table.find(R"({"active":true})"), std::string::npos) << table;
+}
+
+TEST(FormatTest, DevicesTableOneBlockPerReceiver) {
+    const auto devices = decoded<proto::Devices>(
+        R"({"class":"DEVICES","devices":[{"class":"DEVICE","path":"/dev/ttyACM0","activated":true,)"
+        R"("state":"streaming","vendor_id":"15a2","product_id":"0038","serial":"0001",)"
+        R"("usb_port":"1-2.3","sensors":[0,1],"mode16":false},7,{"path":"/dev/ttyACM1"}]})");
+    EXPECT_EQ(format_devices(devices),
+              "/dev/ttyACM0  active  state streaming\n"
+              "   usb 15a2:0038  serial 0001  port 1-2.3\n"
+              "   sensors 0, 1  mode16 no\n"
+              "/dev/ttyACM1  inactive\n"
+              "   sensors none  mode16 no\n");
+    EXPECT_EQ(format_devices(proto::Devices{}),
+              "no receiver known to zstard (it waits for one to be plugged in)\n");
 }
 
 }  // namespace

@@ -6,8 +6,6 @@
 #include <sstream>
 #include <thread>
 
-#include <arpa/inet.h>
-#include <netinet/in.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -15,6 +13,9 @@
 
 #include "igtl_server.hpp"
 #include "test_util.hpp"
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
 
 namespace zstar::ctl {
 namespace {
@@ -77,8 +78,7 @@ public:
 
 igtl::Timestamp now_ts() {
     return igtl::to_timestamp(
-        std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch())
-            .count());
+        std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count());
 }
 
 TEST(IgtlCheckTest, ShowsStatusPosesAndStringsAndSaysOk) {
@@ -95,7 +95,8 @@ TEST(IgtlCheckTest, ShowsStatusPosesAndStringsAndSaysOk) {
                 p.translation_mm = {1.5, 30.25, -0.5};
                 s.publish_pose(0, "Pointer0ToReference", p, now_ts());
                 if (i == 10) {
-                    s.publish_string("Pointer0Stroke", R"({"class":"STROKE","stroke":1})", now_ts());
+                    s.publish_string(
+                        "Pointer0Stroke", R"({"class":"STROKE","stroke":1})", now_ts());
                 }
             });
             ++i;
@@ -120,7 +121,8 @@ TEST(IgtlCheckTest, ShowsStatusPosesAndStringsAndSaysOk) {
     EXPECT_NE(out.find(R"(STRING     Pointer0Stroke        {"class":"STROKE","stroke":1})"),
               std::string::npos)
         << out;
-    EXPECT_NE(out.find("CAPABILITY zstard                TRANSFORM TDATA STRING"), std::string::npos)
+    EXPECT_NE(out.find("CAPABILITY zstard                TRANSFORM TDATA STRING"),
+              std::string::npos)
         << out;
     EXPECT_NE(out.find("RTS_TDATA"), std::string::npos) << out;
     EXPECT_NE(out.find("TDATA      zstard                1 tool(s)  Pointer0ToReference"),

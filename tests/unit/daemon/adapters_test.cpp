@@ -1,6 +1,10 @@
 // The daemon's adapters: driver -> core samples, core events -> protocol messages.
 #include "adapters.hpp"
 
+#include <set>
+#include <string>
+#include <vector>
+
 #include <gtest/gtest.h>
 
 namespace zstar::daemon {
@@ -39,7 +43,7 @@ TEST(AdaptersTest, StrokeBecomesAStrokeMessageWithNamedReasons) {
     e.result.displacement_m = Eigen::Vector3d(0.03, 0.04, 0);
     e.result.distance_m = 0.05;
     e.result.confidence = 0.5;
-    e.result.reasons = core::kLowSignal | core::kLostFrames;
+    e.result.reasons = core::ConfidenceReason::LowSignal | core::ConfidenceReason::LostFrames;
     e.result.path = {core::PathPoint{1.0, Eigen::Vector3d::Zero()},
                      core::PathPoint{2.0, Eigen::Vector3d(0.03, 0.04, 0)}};
     EventSelection sel;
@@ -67,9 +71,18 @@ TEST(AdaptersTest, SelectionFiltersSamplesAndPositions) {
     EXPECT_TRUE(std::holds_alternative<proto::StrokeStart>(*to_proto(core::StrokeStarted{}, sel)));
 }
 
-TEST(AdaptersTest, EveryReasonBitHasAName) {
-    EXPECT_EQ(reason_names(0xFFU).size(), 8U);
-    EXPECT_TRUE(reason_names(0).empty());
+TEST(AdaptersTest, EveryReasonHasItsOwnWireName) {
+    core::ReasonSet all;
+    std::set<std::string> unique;
+    for (const auto& r : core::kConfidenceReasons) {
+        all |= r.reason;
+        EXPECT_EQ(reason_names(r.reason), std::vector<std::string>{std::string(r.name)});
+        EXPECT_TRUE(unique.insert(std::string(r.name)).second) << r.name;
+    }
+    EXPECT_EQ(reason_names(all).size(), core::kConfidenceReasons.size());
+    EXPECT_EQ(reason_names(core::ConfidenceReason::TooShort | core::ConfidenceReason::LowSignal),
+              (std::vector<std::string>{"low_signal", "too_short"}));
+    EXPECT_TRUE(reason_names({}).empty());
 }
 
 }  // namespace

@@ -1,14 +1,13 @@
 // Configuration parsing: sections, comments, every pipeline key, and errors that name the line.
 #include "config.hpp"
 
-#include "service.hpp"
-
 #include <fstream>
 
 #include <gtest/gtest.h>
 
 #include "zstar/core/calibration.hpp"
 
+#include "service.hpp"
 #include "test_util.hpp"
 
 namespace zstar::daemon {
@@ -106,9 +105,11 @@ TEST(ConfigTest, LoadsCalibrationFiles) {
 
 TEST(ConfigTest, AppliesDaemonAndReceiverKeys) {
     const auto f = ConfigFile::parse(
-        "[daemon]\ndevice = /dev/zstar3\nsocket = /tmp/z.sock\nlog_level = debug\nmax_clients = 10\n"
+        "[daemon]\ndevice = /dev/zstar3\nsocket = /tmp/z.sock\nlog_level = debug\nmax_clients = "
+        "10\n"
         "usb_product_ids = 0x0120, 0x0038\nidle_timeout_s = 60\n"
-        "[receiver]\nmode16 = true\nindex_encoding = ascii\nbutton_bits = 2 1 0\nreply_timeout_ms = 500\n"
+        "[receiver]\nmode16 = true\nindex_encoding = ascii\nbutton_bits = 2 1 0\nreply_timeout_ms "
+        "= 500\n"
         "backoff_max_ms = 1000\ndefault_counts_per_g = 64\n[pipeline]\nmethod = thesis\n",
         "d.ini");
     ServiceOptions o;
@@ -158,7 +159,8 @@ TEST(ConfigTest, KeysOutsideAKnownSectionAreErrors) {
                        "s.ini:3: unknown section [Daemon] (known: daemon, receiver, igtl, "
                        "pipeline, default, thesis)");
     for (const char* section : {"daemon", "receiver", "igtl", "pipeline", "default", "thesis"}) {
-        EXPECT_NO_THROW(static_cast<void>(ConfigFile::parse(std::string("[") + section + "]\n", "s.ini")));
+        EXPECT_NO_THROW(
+            static_cast<void>(ConfigFile::parse(std::string("[") + section + "]\n", "s.ini")));
     }
 }
 
@@ -198,6 +200,31 @@ TEST(ConfigTest, AppliesOpenIgtlinkKeysAndChecksDeviceNames) {
     bad("[igtl]\ndevice_name = AVeryLongPointer{sensor}XYZ\n", "i.ini:2: igtl.device_name");
     bad("[igtl]\nstroke_name = Pen Stroke\n", "1-20 printable ASCII characters");
     bad("[igtl]\nrate = -1\n", "igtl.rate");
+}
+
+// The bounds on what one client may make the daemon hold or do (issue 9, defect 1).
+TEST(ConfigTest, AppliesClientBoundsAndRequestRate) {
+    const auto f = ConfigFile::parse(
+        "[daemon]\nclient_queue_messages = 512\nclient_reply_bytes = 16384\nclient_replies = 8\n"
+        "max_requests_per_s = 2.5\nrequest_burst = 5\n",
+        "c.ini");
+    ServiceOptions o;
+    std::string level;
+    apply_daemon_config(f, o, level);
+    EXPECT_EQ(o.clients.max_queue_messages, 512U);
+    EXPECT_EQ(o.clients.max_reply_bytes, 16384U);
+    EXPECT_EQ(o.clients.max_replies, 8U);
+    EXPECT_DOUBLE_EQ(o.clients.max_requests_per_s, 2.5);
+    EXPECT_DOUBLE_EQ(o.clients.request_burst, 5.0);
+    for (const char* text : {"[daemon]\nclient_replies = 0\n",
+                             "[daemon]\nclient_reply_bytes = 10\n",
+                             "[daemon]\nmax_requests_per_s = 0\n",
+                             "[daemon]\nrequest_burst = 0.5\n"}) {
+        ServiceOptions opts;
+        EXPECT_THROW(apply_daemon_config(ConfigFile::parse(text, "c.ini"), opts, level),
+                     ConfigError)
+            << text;
+    }
 }
 
 }  // namespace

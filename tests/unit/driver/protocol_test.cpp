@@ -1,6 +1,8 @@
 // ReceiverProtocol: start-up sequence, retries, streaming, gaps, stale, polling (sans-I/O).
 #include "zstar/driver/protocol.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -299,6 +301,89 @@ TEST_F(ProtocolTest, RearmsBurstWhileStaleAndKeepsAlive) {
     feed(rest_frame(0x100000 + 8333 * 300) + "c" + rest_frame(0x100000 + 8333 * 301));
     EXPECT_FALSE(protocol_->failed());
     EXPECT_EQ(protocol_->stats().bad_replies, 0U);
+}
+
+/// Raw 24-bit timestamp of radio period `index` after 0x100000.
+std::uint32_t period_ticks(std::uint64_t index) {
+    const auto ticks = 0x100000 + std::llround(static_cast<double>(index) * 8333.333333333333);
+    return static_cast<std::uint32_t>(static_cast<std::uint64_t>(ticks) & 0xFFFFFFU);
+}
+
+/// A receiver that answers every command but sends no frame, for `duration`: the session's
+/// timers run as they would (stale, `X` re-armed every 3 s, `C` every 5 s).
+void silence(ReceiverProtocol& protocol,
+             Clock::time_point& now,
+             std::chrono::milliseconds duration) {
+    for (auto left = duration; left > 0ms; left -= 250ms) {
+        now += std::min<std::chrono::milliseconds>(left, 250ms);
+        protocol.on_timer(now);
+        const std::string sent = str(protocol.take_output());
+        if (sent == std::string("X\x00\x01", 3)) {
+            protocol.on_bytes(bytes(std::string("x\x00\x01", 3)), now);
+        } else if (sent == "C") {
+            protocol.on_bytes(bytes("c"), now);
+        } else {
+            ASSERT_EQ(sent, "");
+        }
+        ASSERT_FALSE(protocol.failed());
+    }
+}
+
+TEST_F(ProtocolTest, ASilenceLongerThanHalfATimerWrapIsAGapOfItsTrueSize) {
+    // 40 s without a frame: the 24-bit clock moved on by more than half a wrap (33.55 s), so
+    // the device clock alone would take the next frame for a step back and drop it.
+    make();
+    start_up();
+    feed(rest_frame(period_ticks(0)));
+    feed(rest_frame(period_ticks(1)));
+    silence(*protocol_, now_, 40s);
+    EXPECT_EQ(protocol_->state(), LinkState::Stale);
+    feed(rest_frame(period_ticks(1201)));
+    feed(rest_frame(period_ticks(1202)));
+    EXPECT_EQ(protocol_->state(), LinkState::Streaming);
+    ASSERT_EQ(rec_.gaps.size(), 1U) << "the silence was not reported";
+    EXPECT_EQ(rec_.gaps[0].lost_frames, 1199U);
+    EXPECT_EQ(rec_.gaps[0].lost_samples, 1199U * 4);
+    EXPECT_EQ(rec_.gaps[0].first_lost_seq, 8U);
+    ASSERT_EQ(rec_.samples.size(), 16U);
+    EXPECT_EQ(rec_.samples[8].seq, 1201U * 4);
+    EXPECT_NEAR(static_cast<double>(rec_.samples[8].device_time.count()) * 1e-9, 1201 / 30.0, 1e-3);
+    EXPECT_EQ(protocol_->decoder_stats().backwards_frames, 0U);
+}
+
+TEST_F(ProtocolTest, ASilenceLongerThanATimerWrapIsAGapOfItsTrueSize) {
+    // 70 s: more than a whole wrap (67.1 s); the raw clock shows only the 2.9 s beyond it.
+    make();
+    start_up();
+    feed(rest_frame(period_ticks(0)));
+    silence(*protocol_, now_, 70s);
+    feed(rest_frame(period_ticks(2100)));
+    ASSERT_EQ(rec_.gaps.size(), 1U);
+    EXPECT_EQ(rec_.gaps[0].lost_frames, 2099U);
+    EXPECT_EQ(rec_.samples.back().seq, 2100U * 4 + 3);
+}
+
+TEST_F(ProtocolTest, FramesReadLateAfterAHostPauseAreNotAGap) {
+    // The host did not run for 40 s (stopped, suspended) but the frames waited in the buffers:
+    // they follow on from the last one, and the device clock says so.
+    make();
+    start_up();
+    feed(rest_frame(period_ticks(0)));
+    now_ += 40s;
+    feed(rest_frame(period_ticks(1)) + rest_frame(period_ticks(2)));
+    EXPECT_TRUE(rec_.gaps.empty());
+    ASSERT_EQ(rec_.samples.size(), 12U);
+    EXPECT_EQ(rec_.samples.back().seq, 11U);
+}
+
+TEST_F(ProtocolTest, AStepBackIsStillDroppedAfterALongSilence) {
+    make();
+    start_up();
+    feed(rest_frame(period_ticks(10)));
+    silence(*protocol_, now_, 20s);
+    feed(rest_frame(period_ticks(9)));  // an old frame again, 20 s later
+    EXPECT_EQ(protocol_->decoder_stats().backwards_frames, 1U);
+    EXPECT_EQ(rec_.samples.size(), 4U);
 }
 
 TEST_F(ProtocolTest, FallsBackToPollingWhenBurstsNeverCome) {

@@ -165,6 +165,49 @@ TEST(TimestampUnwrapperTest, HalfWrapIsTheLastForwardStep) {
     EXPECT_EQ(other.step(kTimestampModulo / 2 + 1).kind, Kind::Backwards);
 }
 
+TEST(TimestampUnwrapperTest, HostTimeMeasuresSilencesLongerThanHalfAWrap) {
+    // Silences of 20 s, 40 s (over half a wrap), 70 s and 150 s (over one and two wraps): with
+    // the host's measure (off by up to 50 ms either way) each is a gap of its true length.
+    for (const double seconds : {20.0, 40.0, 70.0, 150.0}) {
+        for (const double host_error_s : {-0.05, 0.0, 0.05}) {
+            TimestampUnwrapper clock;
+            const std::uint32_t start = 0x100000;
+            (void)clock.step(raw_at(start, 0));
+            const auto periods = static_cast<std::uint64_t>(std::llround(seconds * 30));
+            const auto elapsed =
+                static_cast<std::uint64_t>(std::llround((seconds + host_error_s) / 4e-6));
+            const auto step = clock.step(raw_at(start, periods), elapsed);
+            EXPECT_EQ(step.kind, Kind::Gap) << seconds;
+            EXPECT_EQ(step.frame_index, periods) << seconds;
+            EXPECT_EQ(step.lost_frames, periods - 1) << seconds;
+            EXPECT_NEAR(static_cast<double>(step.device_ticks), seconds / 4e-6, 1.0) << seconds;
+            const auto next = clock.step(raw_at(start, periods + 1), 8333);
+            EXPECT_EQ(next.kind, Kind::Next) << seconds;
+        }
+    }
+}
+
+TEST(TimestampUnwrapperTest, ShortHostHintsChangeNothing) {
+    // Under a quarter wrap the device clock alone decides: a hint that disagrees (frames that
+    // waited in a buffer) neither invents nor hides a gap.
+    TimestampUnwrapper clock;
+    (void)clock.step(1000);
+    EXPECT_EQ(clock.step(1000 + 8333, TimestampUnwrapper::kHintFromTicks - 1).kind, Kind::Next);
+    const auto gap = clock.step(1000 + 5 * 8333, 0);
+    EXPECT_EQ(gap.kind, Kind::Gap);
+    EXPECT_EQ(gap.lost_frames, 3U);
+}
+
+TEST(TimestampUnwrapperTest, HostTimeKeepsAStepBackABackwardStep) {
+    TimestampUnwrapper clock;
+    (void)clock.step(raw_at(0x100000, 0));
+    (void)clock.step(raw_at(0x100000, 10));
+    // 20 s later (host), a frame from before the last one: not a silence of 67 s.
+    const auto step = clock.step(raw_at(0x100000, 9), 5'000'000);
+    EXPECT_EQ(step.kind, Kind::Backwards);
+    EXPECT_EQ(step.frame_index, 10U);
+}
+
 TEST(TimestampUnwrapperTest, RoundsToTheNearestFramePeriod) {
     struct Case {
         std::uint32_t delta;

@@ -13,14 +13,14 @@
 #include <vector>
 
 #include <igtlCapabilityMessage.h>
-#include <igtl_util.h>
-#include <igtl_capability.h>
 #include <igtlMessageHeader.h>
 #include <igtlStatusMessage.h>
 #include <igtlStringMessage.h>
 #include <igtlTrackingDataMessage.h>
 #include <igtlTransformMessage.h>
+#include <igtl_capability.h>
 #include <igtl_header.h>
+#include <igtl_util.h>
 
 #include <gtest/gtest.h>
 

@@ -2,7 +2,6 @@
 #include "zstar/proto/codec.hpp"
 
 #include <gtest/gtest.h>
-
 #include <nlohmann/json.hpp>
 
 namespace zstar::proto {
@@ -131,6 +130,15 @@ TEST(CodecTest, StatusCarriesCountersAndPerClient) {
     EXPECT_EQ(j["per_client"][0]["skipped"], 7);
     EXPECT_EQ(j["per_client"][0]["queued_bytes"], 120);
     EXPECT_EQ(nlohmann::json::parse(encode(Status{}))["per_client"], nlohmann::json::array());
+}
+
+TEST(CodecTest, StatusCarriesTheClientSummary) {  // 1.2
+    Status s;
+    s.queued_bytes = 70000;
+    s.requests_limited = 12;
+    const auto j = nlohmann::json::parse(encode(s));
+    EXPECT_EQ(j["queued_bytes"], 70000);
+    EXPECT_EQ(j["requests_limited"], 12);
 }
 
 TEST(CodecTest, PollHoldsSampleAndPositionObjects) {

@@ -29,6 +29,31 @@ TEST(ParseRequestTest, EveryRequestName) {
     EXPECT_TRUE(std::holds_alternative<StatusRequest>(parse_request("?STATUS={};")));
 }
 
+StatusRequest status_of(std::string_view line) {
+    const Request r = parse_request(line);
+    EXPECT_TRUE(std::holds_alternative<StatusRequest>(r)) << line << ": " << reason_of(r);
+    return std::holds_alternative<StatusRequest>(r) ? std::get<StatusRequest>(r) : StatusRequest{};
+}
+
+// 1.2: the list of every client only on request; a 1.1 ?STATUS; is the short form.
+TEST(ParseRequestTest, StatusClientsField) {
+    EXPECT_FALSE(status_of("?STATUS;").clients);
+    EXPECT_FALSE(status_of("?STATUS={};").clients);
+    EXPECT_TRUE(status_of(R"(?STATUS={"clients":true};)").clients);
+    EXPECT_FALSE(status_of(R"(?STATUS={"clients":false};)").clients);
+    EXPECT_TRUE(status_of(R"( ?STATUS={ "clients" : true , "future":[1] } ; )").clients);
+    for (const char* line : {R"(?STATUS={"clients":1};)",
+                             R"(?STATUS={"clients":"yes"};)",
+                             R"(?STATUS={"clients":null};)"}) {
+        const std::string reason = reason_of(parse_request(line));
+        EXPECT_NE(reason.find("STATUS"), std::string::npos) << line << ": " << reason;
+        EXPECT_NE(reason.find("clients"), std::string::npos) << line << ": " << reason;
+    }
+    EXPECT_NE(reason_of(parse_request(R"(?STATUS={"clients":tru};)")).find("JSON"),
+              std::string::npos);
+    EXPECT_TRUE(std::holds_alternative<BadRequest>(parse_request(R"(?STATUS=[true];)")));
+}
+
 TEST(ParseRequestTest, BareWatchEnables) {
     const auto w = watch_of("?WATCH;");
     EXPECT_EQ(w.enable, true);

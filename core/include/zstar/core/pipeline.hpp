@@ -13,6 +13,7 @@
 #include "zstar/core/fir_filter.hpp"
 #include "zstar/core/stroke_solver.hpp"
 #include "zstar/core/types.hpp"
+#include "zstar/sensors.hpp"
 
 namespace zstar::core {
 
@@ -26,8 +27,8 @@ struct PipelineConfig {
     std::int16_t saturation_counts = 127;  ///< |count| at or above this is saturated
     /// Applied to every sensor unless `per_sensor_calibration` has one for it.
     SensorCalibration calibration;
-    std::array<SensorCalibration, 16> per_sensor_calibration{};
-    std::array<bool, 16> has_sensor_calibration{};
+    std::array<SensorCalibration, kMaxSensors> per_sensor_calibration{};
+    std::array<bool, kMaxSensors> has_sensor_calibration{};
     FirConfig fir;                    ///< the causal filter (thesis) and the centred one (default)
     std::uint8_t button_mask = 0x01;  ///< which button marks a stroke (bit i = button i+1)
     unsigned debounce_samples = 2;    ///< a change must hold this many samples (0: none)
@@ -49,7 +50,7 @@ struct PipelineStats {
     std::uint64_t strokes = 0;
     std::uint64_t strokes_cut = 0;    ///< finalised by a time or history limit
     std::uint64_t out_of_order = 0;   ///< samples whose seq did not advance (dropped)
-    std::uint64_t gaps_too_long = 0;  ///< gaps longer than the history: the sensor restarted
+    std::uint64_t gaps_too_long = 0;  ///< gaps over 2 s: not filled, the sensor restarted
 };
 
 class Pipeline {
@@ -62,16 +63,17 @@ public:
 
     void push(const RawSample& sample, EventSink& sink) noexcept;
     /// Samples lost before the next sample of `gap.sensor`: filled by interpolation on arrival.
+    /// Every hole in a sensor's seq is reported once by a GapFilled event (`filled` false when
+    /// it is over 2 s, too long to fill: the sensor then restarts, as after reset_sensor).
     void gap(const GapEvent& gap, EventSink& sink) noexcept;
     /// End of input: solves strokes still waiting for rest (confidence lowered if short).
     void flush(EventSink& sink) noexcept;
-    /// Forgets a sensor's state (its device clock restarted, e.g. after a reconnect).
+    /// Forgets a sensor's state (its device clock restarted, e.g. after a reconnect). Its stroke
+    /// numbers go on: they are unique per sensor for the pipeline's lifetime.
     void reset_sensor(std::uint8_t sensor) noexcept;
 
     [[nodiscard]] const PipelineStats& stats() const noexcept { return stats_; }
     [[nodiscard]] const PipelineConfig& config() const noexcept { return config_; }
-    /// Samples between a raw sample and the events it completes, for each stage (documentation).
-    [[nodiscard]] std::size_t filter_delay_samples() const noexcept;
 
 private:
     struct SensorState;
@@ -95,7 +97,8 @@ private:
 
     PipelineConfig config_;
     PipelineStats stats_;
-    std::array<std::unique_ptr<SensorState>, 16> sensors_;
+    std::array<std::unique_ptr<SensorState>, kMaxSensors> sensors_;
+    std::array<std::uint32_t, kMaxSensors> last_stroke_{};  ///< survives reset_sensor
 };
 
 std::string_view to_string(Method method) noexcept;

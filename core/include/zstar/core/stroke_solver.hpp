@@ -1,5 +1,5 @@
 // From a buffered stroke (rest, motion, rest) to a displacement: the `thesis` method as the
-// 2010 thesis wrote it, and the `default` method (ALGORITHM.md B.0-B.10).
+// 2010 thesis wrote it, and the `default` method (docs/ALGORITHM.md B.0-B.10).
 #pragma once
 
 #include <cstddef>
@@ -51,7 +51,7 @@ struct ThesisMethodConfig {
     std::size_t min_rest_samples = 3;
 };
 
-/// Tunables of the default method (ALGORITHM.md B.1-B.6). Times in seconds (converted to whole
+/// Tunables of the default method (docs/ALGORITHM.md B.1-B.6). Times in seconds (converted to whole
 /// samples with the input's dt), accelerations in counts (LSB, the input's lsb_g).
 struct DefaultMethodConfig {
     FirConfig fir;  ///< the zero-phase low-pass run centred on the whole record (B.2)
@@ -82,7 +82,7 @@ struct DefaultMethodConfig {
     double rest_window_s = 0.35;         ///< rest averaged for the gravity direction on each side,
                                          ///< next to the window minus the FIR half-length (guard)
     double min_rest_s = 0.15;            ///< less usable rest than this on a side sets
-                                         ///< kShortPreRest / kShortPostRest
+                                         ///< ShortPreRest / ShortPostRest
     bool progress_interpolation = true;  ///< B.3: the gravity direction follows path progress
     /// Integration passes: 1 = tilt linear in time only; each further pass re-derives the
     /// progress from the last pass's path (B.3 uses 2; in-step rotation converges by the 3rd).
@@ -95,7 +95,7 @@ struct DefaultMethodConfig {
                               ///< rest reads exactly 1 g on both sides
     // Confidence.
     double low_signal_lsb = 1.5;  ///< peak horizontal motion acceleration below this many
-                                  ///< counts sets kLowSignal; confidence is 0.5 x 1.25 there
+                                  ///< counts sets LowSignal; confidence is 0.5 x 1.25 there
 };
 
 /// Scratch buffers, sized once (reserve) so solving allocates nothing but the result's path.

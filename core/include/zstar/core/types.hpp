@@ -2,7 +2,9 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
+#include <string_view>
 #include <variant>
 #include <vector>
 
@@ -30,17 +32,81 @@ struct GapEvent {
     std::uint64_t lost_samples = 0;
 };
 
-/// Why a stroke's confidence was lowered (bit mask in StrokeResult::reasons).
-enum ConfidenceReason : std::uint32_t {
-    kLowSignal = 1U << 0,      ///< peak acceleration near one quantisation step
-    kShortPreRest = 1U << 1,   ///< too little rest before the stroke
-    kShortPostRest = 1U << 2,  ///< too little rest after the stroke
-    kLostFrames = 1U << 3,     ///< samples inside the window were interpolated
-    kMotionInRest = 1U << 4,   ///< a rest window moved: the zero-velocity assumption is weak
-    kSaturation = 1U << 5,     ///< counts at the sensor's limits
-    kTimeLimit = 1U << 6,      ///< finalised by the time limit, not by seen rest
-    kTooShort = 1U << 7,       ///< fewer samples than a stroke can have
+/// Why a stroke's confidence was lowered. The value is the bit index in a ReasonSet; the names
+/// (what clients see in STROKE "reasons") are kept beside them in kConfidenceReasons.
+enum class ConfidenceReason : std::uint8_t {
+    LowSignal,      ///< peak acceleration near one quantisation step
+    ShortPreRest,   ///< too little rest before the stroke
+    ShortPostRest,  ///< too little rest after the stroke
+    LostFrames,     ///< samples inside the window were interpolated
+    MotionInRest,   ///< a rest window moved: the zero-velocity assumption is weak
+    Saturation,     ///< counts at the sensor's limits
+    TimeLimit,      ///< finalised by the time limit, not by seen rest
+    TooShort,       ///< fewer samples than a stroke can have
 };
+
+struct ConfidenceReasonName {
+    ConfidenceReason reason;
+    std::string_view name;
+};
+
+/// Every reason with its wire name, in bit order (checked below, so the two cannot drift).
+inline constexpr std::array kConfidenceReasons{
+    ConfidenceReasonName{ConfidenceReason::LowSignal, "low_signal"},
+    ConfidenceReasonName{ConfidenceReason::ShortPreRest, "short_pre_rest"},
+    ConfidenceReasonName{ConfidenceReason::ShortPostRest, "short_post_rest"},
+    ConfidenceReasonName{ConfidenceReason::LostFrames, "lost_frames"},
+    ConfidenceReasonName{ConfidenceReason::MotionInRest, "motion_in_rest"},
+    ConfidenceReasonName{ConfidenceReason::Saturation, "saturation"},
+    ConfidenceReasonName{ConfidenceReason::TimeLimit, "time_limit"},
+    ConfidenceReasonName{ConfidenceReason::TooShort, "too_short"},
+};
+
+constexpr bool confidence_reasons_in_bit_order() {
+    for (std::size_t i = 0; i < kConfidenceReasons.size(); ++i) {
+        if (static_cast<std::size_t>(kConfidenceReasons[i].reason) != i) {
+            return false;
+        }
+    }
+    return true;
+}
+static_assert(confidence_reasons_in_bit_order(),
+              "kConfidenceReasons must list every reason in order");
+
+/// The wire name of a reason ("low_signal", ...).
+constexpr std::string_view name(ConfidenceReason r) {
+    return kConfidenceReasons[static_cast<std::size_t>(r)].name;
+}
+
+/// A set of ConfidenceReason (a bit mask underneath).
+class ReasonSet {
+public:
+    constexpr ReasonSet() = default;
+    constexpr ReasonSet(ConfidenceReason r)
+        : bits_(bit(r)) {}  // NOLINT(google-explicit-constructor)
+
+    [[nodiscard]] constexpr bool has(ConfidenceReason r) const { return (bits_ & bit(r)) != 0U; }
+    [[nodiscard]] constexpr bool has_any(ReasonSet s) const { return (bits_ & s.bits_) != 0U; }
+    [[nodiscard]] constexpr bool empty() const { return bits_ == 0U; }
+    [[nodiscard]] constexpr std::uint32_t bits() const { return bits_; }
+
+    constexpr ReasonSet& operator|=(ReasonSet s) {
+        bits_ |= s.bits_;
+        return *this;
+    }
+    friend constexpr ReasonSet operator|(ReasonSet a, ReasonSet b) { return a |= b; }
+    friend constexpr bool operator==(ReasonSet, ReasonSet) = default;
+
+private:
+    static constexpr std::uint32_t bit(ConfidenceReason r) {
+        return 1U << static_cast<unsigned>(r);
+    }
+    std::uint32_t bits_ = 0;
+};
+
+constexpr ReasonSet operator|(ConfidenceReason a, ConfidenceReason b) {
+    return ReasonSet{a} | ReasonSet{b};
+}
 
 struct PathPoint {
     double t_s = 0;
@@ -59,7 +125,7 @@ struct StrokeResult {
     Eigen::Vector3d displacement_m{0, 0, 0};
     double distance_m = 0;        ///< horizontal length of the displacement
     double confidence = 0;        ///< in [0, 1]
-    std::uint32_t reasons = 0;    ///< ConfidenceReason bits
+    ReasonSet reasons;            ///< why confidence was lowered
     double peak_accel_lsb = 0;    ///< peak horizontal motion acceleration, in counts
     std::vector<PathPoint> path;  ///< one point per sample of the window (empty if disabled)
 };
@@ -96,11 +162,15 @@ struct StrokeEnded {
     StrokeResult result;
 };
 
-/// Lost samples were filled in (reported once per gap).
+/// Samples lost before the next sample (reported once per gap, whatever its length): filled in
+/// by interpolation, or, when `filled` is false (longer than the pipeline fills, 2 s), not
+/// filled: the sensor's segmentation restarted at the next sample (pending strokes were solved
+/// first) and its device time jumps over the gap.
 struct GapFilled {
     std::uint8_t sensor = 0;
     std::uint64_t first_seq = 0;
     std::uint64_t samples = 0;
+    bool filled = true;
 };
 
 using Event = std::variant<SampleOut, StrokeStarted, PositionUpdate, StrokeEnded, GapFilled>;

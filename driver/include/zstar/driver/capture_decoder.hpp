@@ -30,7 +30,6 @@ public:
 
     [[nodiscard]] const FramerStats& framer_stats() const noexcept { return framer_.stats(); }
     [[nodiscard]] const DecoderStats& decoder_stats() const noexcept { return decoder_.stats(); }
-    [[nodiscard]] std::uint64_t frames_outside_burst() const noexcept { return outside_burst_; }
     [[nodiscard]] bool mode16() const noexcept { return config_.mode16; }
 
 private:
@@ -42,7 +41,6 @@ private:
     std::uint8_t last_command_ = 0;
     std::uint8_t focus_ = 0;
     bool streaming_ = false;
-    std::uint64_t outside_burst_ = 0;
 };
 
 }  // namespace zstar::driver

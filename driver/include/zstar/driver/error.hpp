@@ -10,7 +10,6 @@ enum class Errc {
     Disconnected,        ///< end of file, EIO, hang-up or ENODEV on the port
     Timeout,             ///< a command got no reply after all retries
     HandshakeFailed,     ///< the receiver answered, but not as the protocol says
-    NoSensors,           ///< the receiver reports no connected sensor
     PortBusy,            ///< another process holds the port (TIOCEXCL/flock)
     BadCapture,          ///< a capture file is malformed
     UsbError,            ///< libusb failed (see usb_category() for details)

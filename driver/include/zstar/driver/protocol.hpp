@@ -17,6 +17,7 @@
 #include "zstar/driver/framer.hpp"
 #include "zstar/driver/receiver_config.hpp"
 #include "zstar/driver/sample_decoder.hpp"
+#include "zstar/sensors.hpp"
 
 namespace zstar::driver {
 
@@ -87,7 +88,9 @@ public:
     [[nodiscard]] const FramerStats& framer_stats() const noexcept { return framer_.stats(); }
     [[nodiscard]] const DecoderStats& decoder_stats() const noexcept { return decoder_.stats(); }
     [[nodiscard]] std::uint16_t streaming_mask() const noexcept { return stream_mask_; }
-    [[nodiscard]] const std::array<SensorInfo, 16>& sensors() const noexcept { return sensors_; }
+    [[nodiscard]] const std::array<SensorInfo, kMaxSensors>& sensors() const noexcept {
+        return sensors_;
+    }
     [[nodiscard]] const ReceiverConfig& config() const noexcept { return config_; }
 
 private:
@@ -118,6 +121,7 @@ private:
     void poll_next(Clock::time_point now);
     void decode_calibration(const Reply& reply);
     void emit_polled(const Reply& reply, Clock::time_point now);
+    void note_wakeup(Clock::time_point now) noexcept;
 
     ReceiverConfig config_;
     ProtocolListener& listener_;
@@ -140,14 +144,19 @@ private:
     std::uint16_t stream_mask_ = 0;
     unsigned sensor_cursor_ = 0;  ///< next sensor to configure / poll
     unsigned burst_attempts_ = 0;
-    std::array<SensorInfo, 16> sensors_{};
-    std::array<std::uint64_t, 16> poll_seq_{};
+    std::array<SensorInfo, kMaxSensors> sensors_{};
+    std::array<std::uint64_t, kMaxSensors> poll_seq_{};
     Clock::time_point next_rearm_{};
     bool focused_ = false;
     Clock::time_point epoch_start_{};
     Clock::time_point last_frame_{};
     Clock::time_point next_keepalive_{};
     bool got_frame_ = false;
+    /// Per sensor: when its last accepted frame arrived, while the host has been running since
+    /// (no pause between two calls longer than the session's timers allow); the decoder measures
+    /// silences longer than half a timer wrap with it. Reset when the host was away.
+    std::array<std::optional<Clock::time_point>, kMaxSensors> watched_since_{};
+    Clock::time_point last_wakeup_{};
 };
 
 }  // namespace zstar::driver

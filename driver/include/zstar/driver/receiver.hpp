@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <system_error>
@@ -106,6 +107,7 @@ public:
         return protocol_.framer_stats();
     }
     [[nodiscard]] const ReceiverProtocol& protocol() const noexcept { return protocol_; }
+    /// The port open, being opened, or last open ("" before the first).
     [[nodiscard]] const std::string& port() const noexcept { return port_; }
 
     /// The recording's state, for STATUS (cheap: a few strings copied).
@@ -159,6 +161,9 @@ private:
     std::shared_ptr<std::vector<std::byte>> write_in_flight_;
 
     boost::asio::steady_timer protocol_timer_;
+    /// When protocol_timer_ fires, if a wait is pending. The protocol's deadline moves later
+    /// with every frame; the timer is set again only when it must fire earlier than it will.
+    std::optional<Clock::time_point> protocol_timer_at_;
     boost::asio::steady_timer retry_timer_;
     bool retry_pending_ = false;
     bool running_ = false;

@@ -1,5 +1,5 @@
 // Every choice the ZSTAR3 documentation leaves open, as named configuration with the defaults of
-// ZSTAR3-PROTOCOL.md section 10, plus the session's timing.
+// docs/RECEIVER-PROTOCOL.md section 10, plus the session's timing.
 #pragma once
 
 #include <array>

@@ -10,6 +10,7 @@
 #include "zstar/driver/frame.hpp"
 #include "zstar/driver/receiver_config.hpp"
 #include "zstar/driver/timestamp.hpp"
+#include "zstar/sensors.hpp"
 
 namespace zstar::driver {
 
@@ -85,8 +86,12 @@ public:
     }
 
     /// Emits a Gap (if frames were lost) and the frame's samples to `sink`. Returns false when
-    /// the frame was dropped as a duplicate or a step back in time.
-    bool decode(const BurstFrame& frame, SampleSink& sink) noexcept;
+    /// the frame was dropped as a duplicate or a step back in time. `since_last`: host time
+    /// since this sensor's previous accepted frame arrived, if the host watched all along
+    /// (TimestampUnwrapper::step: it measures silences longer than half a timer wrap).
+    bool decode(const BurstFrame& frame,
+                SampleSink& sink,
+                std::optional<std::chrono::nanoseconds> since_last = std::nullopt) noexcept;
 
     /// Counts to g for one axis; `frame_mode16` is the layout the counts came in.
     [[nodiscard]] double to_g(std::int32_t counts,
@@ -103,17 +108,17 @@ private:
     ReceiverConfig config_;
     DecoderStats stats_;
     std::uint32_t epoch_ = 0;
-    std::array<TimestampUnwrapper, 16> clocks_{};
-    std::array<AxisCalibration, 16> calibrations_{};
+    std::array<TimestampUnwrapper, kMaxSensors> clocks_{};
+    std::array<AxisCalibration, kMaxSensors> calibrations_{};
     /// Per sensor, axis and frame layout (8/16-bit): g = counts * gain - offset, precomputed
     /// from the calibration so the per-sample path has no division.
     struct Linear {
         double gain = 0;
         double offset = 0;
     };
-    std::array<std::array<std::array<Linear, 2>, 3>, 16> linear_{};
+    std::array<std::array<std::array<Linear, 2>, 3>, kMaxSensors> linear_{};
     void update_linear(unsigned sensor) noexcept;
-    std::array<std::chrono::nanoseconds, 16> last_sample_time_{};
+    std::array<std::chrono::nanoseconds, kMaxSensors> last_sample_time_{};
 };
 
 }  // namespace zstar::driver

@@ -27,8 +27,9 @@ struct TimestampStep {
         0;  ///< 0-based frame slot since the first frame, lost ones included
 };
 
-/// One per sensor. Wraps are recovered modulo 2^24 ticks (67.1 s): a silence longer than half a
-/// wrap cannot be told apart from a backwards step and is reported as Backwards.
+/// One per sensor. Wraps are recovered modulo 2^24 ticks (67.1 s). From the device clock alone a
+/// silence longer than half a wrap cannot be told apart from a backwards step (and is reported
+/// as Backwards) or, beyond a wrap, from a shorter one; an `elapsed` hint resolves that.
 class TimestampUnwrapper {
 public:
     TimestampUnwrapper() noexcept = default;
@@ -37,7 +38,17 @@ public:
 
     /// Classifies `ticks24` (the frame's raw 24-bit time) against the previous accepted frame.
     /// Duplicate and Backwards steps do not advance the state.
-    [[nodiscard]] TimestampStep step(std::uint32_t ticks24) noexcept;
+    ///
+    /// `elapsed`: ticks of host time since the previous accepted frame arrived, when the host
+    /// watched all along (a host that was not running says nothing: the frames may have waited
+    /// in buffers). Used only when it is at least kHintFromTicks, a quarter wrap (16.8 s; below,
+    /// the device clock alone is right): the step forward is then `ticks24 - previous` plus the
+    /// whole wraps that make it nearest to `elapsed`, and Backwards only if that is negative.
+    [[nodiscard]] TimestampStep step(std::uint32_t ticks24,
+                                     std::optional<std::uint64_t> elapsed = std::nullopt) noexcept;
+
+    /// The shortest `elapsed` hint that step() uses: a quarter of the 2^24-tick wrap.
+    static constexpr std::uint64_t kHintFromTicks = 1U << 22U;
 
     void reset() noexcept;
     [[nodiscard]] bool started() const noexcept { return last_raw_.has_value(); }

@@ -1,5 +1,6 @@
 // Sans-I/O emulation of the ZSTAR3 USB stick: answers commands and produces burst frames byte for
-// byte as ZSTAR3-PROTOCOL.md (section 10 defaults) describes. Written independently of the driver.
+// byte as docs/RECEIVER-PROTOCOL.md (section 10 defaults) describes. Written independently of the
+// driver.
 #pragma once
 
 #include <array>
@@ -11,6 +12,8 @@
 #include <span>
 #include <string>
 #include <vector>
+
+#include "zstar/sensors.hpp"
 
 namespace zstar::fake {
 
@@ -25,7 +28,7 @@ struct SensorSample {
 using SampleSource = std::function<std::optional<SensorSample>(unsigned sensor)>;
 
 struct StickConfig {
-    unsigned sensors = 1;            ///< connected sensors 0..sensors-1 (1..16)
+    unsigned sensors = 1;            ///< connected sensors 0..sensors-1 (1..kMaxSensors)
     std::uint8_t r_reply = 'z';      ///< reply to `r` ('z' default, 'Z' tolerated by drivers)
     unsigned samples_per_frame = 4;  ///< 1, 2 or 4 (30/60/120 Hz)
     std::uint32_t first_ticks = 0x100000;
@@ -133,7 +136,7 @@ private:
     unsigned period_phase_ = 0;  ///< 0..2: which of 8333/8333/8334 comes next
     std::uint8_t g_select_ = 0;
     std::array<std::uint8_t, 256> registers_{};  ///< digital sensor registers (J/j)
-    std::array<std::optional<SensorSample>, 16> last_sample_{};
+    std::array<std::optional<SensorSample>, kMaxSensors> last_sample_{};
     std::deque<std::vector<std::uint8_t>> async_;
     bool replay_ = false;
     std::deque<std::vector<std::uint8_t>> replay_chunks_;

@@ -75,8 +75,12 @@ struct Tool {
 [[nodiscard]] std::string encode_transform(std::string_view device, const Pose& pose, Timestamp ts);
 /// Text is sent as US-ASCII (MIBenum 3) when it is, as UTF-8 (106) otherwise; longer than
 /// kMaxStringBytes is cut there (moved back to the start of a UTF-8 character, never mid-way).
-[[nodiscard]] std::string encode_string(std::string_view device, std::string_view text, Timestamp ts);
-[[nodiscard]] std::string encode_status(std::string_view device, const Status& status, Timestamp ts);
+[[nodiscard]] std::string encode_string(std::string_view device,
+                                        std::string_view text,
+                                        Timestamp ts);
+[[nodiscard]] std::string encode_status(std::string_view device,
+                                        const Status& status,
+                                        Timestamp ts);
 /// TDATA: one 6D element per tool.
 [[nodiscard]] std::string encode_tdata(std::string_view device,
                                        const std::vector<Tool>& tools,

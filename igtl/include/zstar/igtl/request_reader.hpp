@@ -37,17 +37,17 @@ struct Request {
 /// Problems in the input. Recoverable ones skip one message; fatal ones leave the stream
 /// unusable (the caller closes the connection).
 enum class ReadError : std::uint8_t {
-    BadCrc,          ///< a kept body whose CRC does not match: the request is ignored
-    BadBody,         ///< a kept body the library cannot unpack (e.g. STT_TDATA too short)
-    BodyTooLarge,    ///< a request type zstard answers, with a body over max_body_bytes: skipped
-    BadVersion,      ///< fatal: header version 0 (nothing to trust in it)
-    SkipTooLarge,    ///< fatal: a body larger than max_skip_bytes (e.g. a size of 2^63)
+    BadCrc,        ///< a kept body whose CRC does not match: the request is ignored
+    BadBody,       ///< a kept body the library cannot unpack (e.g. STT_TDATA too short)
+    BodyTooLarge,  ///< a request type zstard answers, with a body over max_body_bytes: skipped
+    BadVersion,    ///< fatal: header version 0 (nothing to trust in it)
+    SkipTooLarge,  ///< fatal: a body larger than max_skip_bytes (e.g. a size of 2^63)
 };
 [[nodiscard]] std::string_view to_string(ReadError e) noexcept;
 [[nodiscard]] bool is_fatal(ReadError e) noexcept;
 
 struct ReaderLimits {
-    std::size_t max_body_bytes = 4096;             ///< bodies kept for parsing
+    std::size_t max_body_bytes = 4096;           ///< bodies kept for parsing
     std::uint64_t max_skip_bytes = 16ULL << 20;  ///< bodies read past (unknown types)
 };
 

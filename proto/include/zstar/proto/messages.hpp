@@ -1,5 +1,6 @@
 // Client protocol v1 messages (normative spec: proto/PROTOCOL.md). Plain structs, SI units:
-// metres, seconds of device time, m/s^2.
+// metres, seconds of device time, m/s^2. Each compares member by member, doubles exactly, so
+// that a test can state decode(encode(m)) == m.
 #pragma once
 
 #include <array>
@@ -12,12 +13,18 @@
 namespace zstar::proto {
 
 inline constexpr int kProtoMajor = 1;
-inline constexpr int kProtoMinor = 1;  ///< 1.1: STATUS recording, igtl_clients
+/// 1.1: STATUS recording, igtl_clients. 1.2: ?STATUS={"clients":true}; (per_client otherwise
+/// only the asking client), STATUS queued_bytes and requests_limited, the request rate limit.
+/// 1.3: GAP filled (every loss is a GAP), DEVICE on every link state change, stroke numbers
+/// unique per sensor for the daemon's lifetime, polled readings counted in STATUS.
+inline constexpr int kProtoMinor = 3;
 
 struct Version {
     std::string release;
     int proto_major = kProtoMajor;
     int proto_minor = kProtoMinor;
+
+    bool operator==(const Version&) const = default;
 };
 
 struct Sample {
@@ -26,12 +33,16 @@ struct Sample {
     std::array<double, 3> acc{};  ///< m/s^2, body frame, gravity included
     unsigned buttons = 0;         ///< bit i = button i+1
     bool interpolated = false;    ///< filled in for a lost sample
+
+    bool operator==(const Sample&) const = default;
 };
 
 struct StrokeStart {
     unsigned sensor = 0;
     std::uint32_t stroke = 0;
     double t = 0;
+
+    bool operator==(const StrokeStart&) const = default;
 };
 
 struct Position {
@@ -40,11 +51,15 @@ struct Position {
     double t = 0;
     std::array<double, 3> position{};  ///< m, navigation frame
     bool provisional = true;
+
+    bool operator==(const Position&) const = default;
 };
 
 struct PathPoint {
     double t = 0;
     std::array<double, 3> p{};
+
+    bool operator==(const PathPoint&) const = default;
 };
 
 struct Stroke {
@@ -60,17 +75,25 @@ struct Stroke {
     std::vector<std::string> reasons;  ///< why confidence was lowered
     std::optional<std::vector<PathPoint>> path;
     std::optional<std::string> time;  ///< wall clock, ISO 8601 (daemon only)
+
+    bool operator==(const Stroke&) const = default;
 };
 
-/// Samples lost by the radio link and filled in by interpolation.
+/// Samples lost by the radio link: filled in by interpolation, or (filled false, 1.3) too many
+/// to fill (over 2 s): none were, and device time jumps over them.
 struct Gap {
     unsigned sensor = 0;
     std::uint64_t first_seq = 0;
     std::uint64_t samples = 0;
+    bool filled = true;  ///< on the wire only when false
+
+    bool operator==(const Gap&) const = default;
 };
 
 struct Error {
     std::string message;
+
+    bool operator==(const Error&) const = default;
 };
 
 /// The client's policy after a WATCH request (the server echoes it).
@@ -82,6 +105,8 @@ struct Watch {
     int sensor = -1;  ///< -1 = all
     double rate = 0;  ///< Hz, 0 = every sample
     bool path = true;
+
+    bool operator==(const Watch&) const = default;
 };
 
 /// One receiver as the daemon sees it.
@@ -95,10 +120,14 @@ struct Device {
     std::optional<std::string> usb_port;  ///< "bus-port.port"
     std::vector<unsigned> sensors;        ///< sensors streaming
     bool mode16 = false;
+
+    bool operator==(const Device&) const = default;
 };
 
 struct Devices {
     std::vector<Device> devices;
+
+    bool operator==(const Devices&) const = default;
 };
 
 struct ClientStatus {
@@ -107,6 +136,8 @@ struct ClientStatus {
     std::uint64_t dropped = 0;  ///< SAMPLE/POSITION dropped because its queue was full
     std::uint64_t skipped = 0;  ///< SAMPLE/POSITION left out by its WATCH rate (by request)
     std::uint64_t queued_bytes = 0;
+
+    bool operator==(const ClientStatus&) const = default;
 };
 
 /// The daemon's capture file (--record), in STATUS.
@@ -115,6 +146,8 @@ struct Recording {
     std::string path;     ///< the file written (never an existing file: see driver/CAPTURE.md)
     std::uint64_t bytes = 0;
     std::string stopped;  ///< why it stopped ("" while active)
+
+    bool operator==(const Recording&) const = default;
 };
 
 struct Status {
@@ -128,9 +161,15 @@ struct Status {
     std::uint64_t strokes = 0;
     std::uint64_t clients = 0;
     std::uint64_t clients_dropped = 0;  ///< disconnected for overflow or bad requests
+    /// The asking client only, unless it sent ?STATUS={"clients":true}; (1.2): a reply that
+    /// grew with the number of clients made every ?STATUS; cost every client's count.
     std::vector<ClientStatus> per_client;
+    std::uint64_t queued_bytes = 0;             ///< waiting in all clients' queues now (1.2)
+    std::uint64_t requests_limited = 0;         ///< requests over the per-client rate limit (1.2)
     std::optional<std::uint64_t> igtl_clients;  ///< OpenIGTLink clients, when it is on (1.1)
-    std::optional<Recording> recording;          ///< when recording is configured (1.1)
+    std::optional<Recording> recording;         ///< when recording is configured (1.1)
+
+    bool operator==(const Status&) const = default;
 };
 
 /// Latest sample and live position per sensor (?POLL;).
@@ -138,6 +177,8 @@ struct Poll {
     double time = 0;  ///< wall clock, seconds since the Unix epoch
     std::vector<Sample> samples;
     std::vector<Position> positions;
+
+    bool operator==(const Poll&) const = default;
 };
 
 using Message = std::variant<Version,

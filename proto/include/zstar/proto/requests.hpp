@@ -27,15 +27,33 @@ struct WatchRequest {
     std::optional<int> sensor;   ///< -1 = all sensors
     std::optional<double> rate;  ///< Hz limit for SAMPLE/POSITION; 0 = every sample
     std::optional<bool> path;    ///< include trajectories in STROKE
+
+    bool operator==(const WatchRequest&) const = default;
 };
-struct DevicesRequest {};
-struct StatusRequest {};
-struct PollRequest {};
-struct VersionRequest {};
+struct DevicesRequest {
+    bool operator==(const DevicesRequest&) const = default;
+};
+/// ?STATUS; or ?STATUS={...}; (unknown fields are ignored, as in WATCH).
+struct StatusRequest {
+    /// `"clients":true` (1.2): `per_client` lists every connection, not only the asking one.
+    /// That reply grows with the number of clients, so the server charges it more of the
+    /// client's request budget (PROTOCOL.md, "Request rate").
+    bool clients = false;
+
+    bool operator==(const StatusRequest&) const = default;
+};
+struct PollRequest {
+    bool operator==(const PollRequest&) const = default;
+};
+struct VersionRequest {
+    bool operator==(const VersionRequest&) const = default;
+};
 
 /// A line that is not a valid request: `reason` is what the ERROR message says.
 struct BadRequest {
     std::string reason;
+
+    bool operator==(const BadRequest&) const = default;
 };
 
 using Request = std::
@@ -46,6 +64,13 @@ using Request = std::
 /// client's text is quoted at most 32 bytes, printable ASCII only). A bare `?WATCH;` means
 /// `?WATCH={"enable":true};`. Surrounding whitespace is ignored; a JSON body must be an object.
 Request parse_request(std::string_view line);
+
+/// The line a client sends for `request`, '\n' included: `?NAME;`, or `?NAME={...};` with only
+/// the fields that are set (WATCH: its optionals; STATUS: `"clients":true`), so that
+/// parse_request() of it gives `request` back whenever the values are in the ranges it accepts
+/// (others are sent as they are, and answered with an ERROR). A BadRequest, which is nothing to
+/// send, gives "\n": a blank line, which the daemon ignores.
+std::string encode(const Request& request);
 
 /// Splits a byte stream into lines. A line longer than kMaxRequestBytes is reported once as
 /// Overlong and its bytes are skipped up to the next newline. Bounded memory, no exceptions.

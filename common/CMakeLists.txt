@@ -1,0 +1,4 @@
+# zstar::common: constants every library shares (header only, links nothing).
+add_library(zstar_common INTERFACE)
+add_library(zstar::common ALIAS zstar_common)
+target_include_directories(zstar_common INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
