@@ -99,6 +99,10 @@ struct PoolStats {
     /// gap that comes with a pause as long is the machine's).
     double pause_ms = 0;
     double pause_interval_ms = 0;
+    /// The same for the fake receiver: the longest time without a frame written (outside
+    /// replugs). A gap as long as it is the host's or the fake's, not zstard's.
+    double stick_pause_ms = 0;
+    double stick_pause_interval_ms = 0;
     /// Gaps over the threshold: when, where (printed with the next report, to explain it).
     std::vector<std::string> events;
 };
@@ -109,11 +113,15 @@ enum class Role : std::uint8_t { Watcher, Churner, Slow, Stalled, Flooder };
 /// by the kernel, without 100 threads competing for two cores).
 class Pool {
 public:
-    Pool(const Options& o, std::string socket, const std::atomic<int>& epoch)
+    Pool(const Options& o,
+         std::string socket,
+         const std::atomic<int>& epoch,
+         std::function<std::uint64_t()> frames_sent)
         : socket_(std::move(socket))
         , epoch_(epoch)
         , max_gap_ms_(o.max_gap_ms)
         , t0_(bench::now_s())
+        , frames_sent_(std::move(frames_sent))
         , rng_(o.seed) {
         const unsigned n = std::max(5U, o.clients);
         const unsigned watchers = std::max(1U, n / 5);
@@ -178,6 +186,7 @@ public:
         PoolStats s = stats_;
         stats_.gap_interval_ms = 0;
         stats_.pause_interval_ms = 0;
+        stats_.stick_pause_interval_ms = 0;
         stats_.events.clear();
         return s;
     }
@@ -411,6 +420,21 @@ private:
             // epoll_wait waits 5 ms at most: anything much longer is this thread not running.
             d.pause_ms = std::max(0.0, (stamp - turn) * 1e3 - 5);
             turn = stamp;
+            // The fake receiver's pauses, from its first frame after each (re)plug on.
+            const std::uint64_t frames = frames_sent_();
+            const int epoch = epoch_.load();
+            if (epoch != frames_epoch_) {
+                frames_epoch_ = epoch;
+                frames_flowing_ = false;
+                frames_ = frames;
+            } else if (frames != frames_) {
+                if (frames_flowing_) {
+                    d.stick_pause_ms = (stamp - frames_at_) * 1e3;
+                }
+                frames_flowing_ = true;
+                frames_ = frames;
+                frames_at_ = stamp;
+            }
             auto now = Clock::now();
             for (int r = 0; r < k; ++r) {
                 const epoll_event& ev = ready[static_cast<std::size_t>(r)];
@@ -476,6 +500,9 @@ private:
             stats_.gap_mark_ms = std::max(stats_.gap_mark_ms, d.gap_ms);
             stats_.pause_ms = std::max(stats_.pause_ms, d.pause_ms);
             stats_.pause_interval_ms = std::max(stats_.pause_interval_ms, d.pause_ms);
+            stats_.stick_pause_ms = std::max(stats_.stick_pause_ms, d.stick_pause_ms);
+            stats_.stick_pause_interval_ms =
+                std::max(stats_.stick_pause_interval_ms, d.stick_pause_ms);
             stats_.watcher_eofs += d.watcher_eofs;
             stats_.connects += d.connects;
             stats_.refused += d.refused;
@@ -497,6 +524,11 @@ private:
     const std::atomic<int>& epoch_;
     double max_gap_ms_;
     double t0_;
+    std::function<std::uint64_t()> frames_sent_;  ///< by the fake receiver
+    std::uint64_t frames_ = 0;
+    double frames_at_ = 0;
+    int frames_epoch_ = -1;
+    bool frames_flowing_ = false;
     std::atomic<int> seen_epoch_{-1};  ///< of the latest sample a well-behaved client got
     std::atomic<double> last_sample_{0};
     std::mt19937_64 rng_;
@@ -868,7 +900,7 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
 
     std::atomic<int> epoch{0};
-    Pool pool(o, socket, epoch);
+    Pool pool(o, socket, epoch, [&stick] { return stick.frames_sent(); });
     Control control(socket);
     pool.start();
     std::atomic<bool> attacking{false};
@@ -926,7 +958,9 @@ int main(int argc, char** argv) {
         }
         if (!p.events.empty()) {
             std::printf(
-                "        (the soak's own client thread paused up to %.1f ms meanwhile; load %s)\n",
+                "        (meanwhile the fake receiver wrote no frame for up to %.1f ms, "
+                "the soak's client thread paused up to %.1f ms; load %s)\n",
+                p.stick_pause_interval_ms,
                 p.pause_interval_ms,
                 loadavg().c_str());
         }
@@ -1090,11 +1124,14 @@ int main(int argc, char** argv) {
                   baseline_fds);
     check(end_fds >= 0 && end_fds <= baseline_fds, line);
     check(alive, alive ? "zstard ran to the end" : "zstard died during the run");
-    std::printf("%s (zstard log: %s; load %s; the client thread's longest pause %.1f ms)\n",
-                pass ? "PASS" : "FAIL",
-                log.c_str(),
-                loadavg().c_str(),
-                p.pause_ms);
+    std::printf(
+        "%s (zstard log: %s; load %s; longest pauses of the fake receiver %.1f ms, of "
+        "the client thread %.1f ms)\n",
+        pass ? "PASS" : "FAIL",
+        log.c_str(),
+        loadavg().c_str(),
+        p.stick_pause_ms,
+        p.pause_ms);
     if (!o.keep && pass) {
         std::error_code ec;
         std::filesystem::remove_all(dir, ec);

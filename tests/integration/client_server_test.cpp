@@ -742,6 +742,9 @@ TEST_F(ClientServerTest, AdoptsAnInheritedListeningSocket) {
 TEST_F(ClientServerTest, StatusFloodFrom254NonReadersIsBoundedAndTheWatcherMissesNothing) {
     options_.max_clients = 256;
     options_.send_buffer_bytes = 4096;  // replies back up in the server's queue, not the kernel's
+    // Almost no refill: what each client gets answered is the burst alone, however long the
+    // test takes (the sanitizer builds are several times slower).
+    options_.max_requests_per_s = 0.001;
     start();
     auto watcher = connect_ready();  // connection 1
     watch(*watcher, R"({"enable":true,"samples":true})");
@@ -777,7 +780,7 @@ TEST_F(ClientServerTest, StatusFloodFrom254NonReadersIsBoundedAndTheWatcherMisse
             server_->publish(sample_msg(0, (round * 12 + i) / 120.0));
         }
         const auto samples = static_cast<std::size_t>((round + 1) * 12);
-        ASSERT_TRUE(run_checking([&] { return watcher->count("SAMPLE") == samples; }, check))
+        ASSERT_TRUE(run_checking([&] { return watcher->count("SAMPLE") == samples; }, check, 60s))
             << "round " << round;
     }
     EXPECT_LE(largest, options_.max_reply_bytes);
@@ -799,13 +802,16 @@ TEST_F(ClientServerTest, StatusFloodFrom254NonReadersIsBoundedAndTheWatcherMisse
     for (auto& h : hostile) {
         h->start_reading();
     }
+    // A generous deadline: 254 clients read their replies while `check` walks all of them
+    // after every handler (slow under the sanitizers); it bounds a hang, not a speed.
     ASSERT_TRUE(run_checking(
         [&] {
             return std::all_of(hostile.begin(), hostile.end(), [](const auto& h) {
                 return h->count("ERROR") == 1;
             });
         },
-        check));
+        check,
+        60s));
     sync([&] {
         std::vector<Client*> all{watcher.get()};
         for (auto& h : hostile) {
