@@ -8,6 +8,8 @@
 #   ./run.sh asan    the suite again under AddressSanitizer + UndefinedBehaviorSanitizer
 #   ./run.sh tsan    the suites where threads meet, again under ThreadSanitizer (the tests' fake
 #                    sticks, clients and child processes run beside the daemon's loop)
+#   ./run.sh soak    zstard for 2 minutes under client churn, replugs and request floods, with
+#                    pass thresholds (SOAK_SECONDS=seconds to change)
 #   ./run.sh build   dependencies and build only
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -112,12 +114,20 @@ case "${1:-}" in
         stage "tsan build" configure_build tsan
         stage "tsan tests" run_tests tsan
         ;;
+    soak)
+        # zstard for 2 minutes under churn, replugs and issue 9's STATUS attack, with pass
+        # thresholds (README "Benchmarks"); after `test` (it uses build/).
+        stage "packages" deps
+        stage "soak build" configure_build dev
+        (cd build && stage "soak" bench/zstar-soak --duration "${SOAK_SECONDS:-120}" \
+            --report-every 30 --replug-every 30 --attack-every 50)
+        ;;
     build)
         deps
         configure_build dev
         ;;
     *)
-        sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'
+        sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'
         exit 2
         ;;
 esac

@@ -17,6 +17,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <ctime>
+#include <deque>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -88,6 +89,8 @@ struct PoolStats {
     double gap_ms = 0;               ///< largest gap between two samples of a sensor, whole run
     double gap_interval_ms = 0;      ///< the same since the last report
     double gap_mark_ms = 0;          ///< the same since mark() (the attack's start)
+    /// The largest gap less the soak's own pauses within it (see pause_ms): what zstard took.
+    double gap_net_ms = 0;
     std::uint64_t watcher_eofs = 0;  ///< well-behaved clients the daemon disconnected
     std::uint64_t connects = 0;      ///< connections opened (all roles; churn)
     std::uint64_t refused = 0;       ///< connections that failed or were refused
@@ -320,7 +323,7 @@ private:
     }
 
     static std::string fmt_event(
-        double at, std::ptrdiff_t conn, std::size_t sensor, double gap, int epoch) {
+        double at, std::ptrdiff_t conn, std::size_t sensor, double gap, double net, int epoch) {
         // Wall-clock time too, to find the moment in zstard.log.
         const auto wall = std::chrono::system_clock::now();
         const std::time_t secs = std::chrono::system_clock::to_time_t(wall);
@@ -333,7 +336,8 @@ private:
         std::snprintf(text,
                       sizeof text,
                       "gap at %.3f s (%02d:%02d:%02d.%03d): client %td, sensor %zu, %.1f ms "
-                      "between two samples (replug epoch %d)",
+                      "between two samples, %.1f ms net of the soak's own pauses (replug "
+                      "epoch %d)",
                       at,
                       tm.tm_hour,
                       tm.tm_min,
@@ -342,6 +346,7 @@ private:
                       conn,
                       sensor,
                       gap,
+                      net,
                       epoch);
         return text;
     }
@@ -401,9 +406,18 @@ private:
                 ++d.out_of_order;
             }
             const double gap = (stamp - c.last_arrival[s]) * 1e3;
+            double own = 0;  // this process not running: neither the fake nor the clients
+            for (const auto& [end, ms] : pauses_) {
+                if (end > c.last_arrival[s] && end <= stamp) {
+                    own += ms;
+                }
+            }
+            const double net = std::max(0.0, gap - own);
             d.gap_ms = std::max(d.gap_ms, gap);
+            d.gap_net_ms = std::max(d.gap_net_ms, net);
             if (gap > max_gap_ms_ && d.events.size() < 4) {
-                d.events.push_back(fmt_event(stamp - t0_, &c - conns_.data(), s, gap, c.epoch));
+                d.events.push_back(
+                    fmt_event(stamp - t0_, &c - conns_.data(), s, gap, net, c.epoch));
             }
         }
         c.last_t[s] = *t;
@@ -420,6 +434,13 @@ private:
             // epoll_wait waits 5 ms at most: anything much longer is this thread not running.
             d.pause_ms = std::max(0.0, (stamp - turn) * 1e3 - 5);
             turn = stamp;
+            // Kept for the gaps that span them (the longest a stalled zstard ever took: 5 s).
+            if (d.pause_ms > 1) {
+                pauses_.emplace_back(stamp, d.pause_ms);
+            }
+            while (!pauses_.empty() && pauses_.front().first < stamp - 10) {
+                pauses_.pop_front();
+            }
             // The fake receiver's pauses, from its first frame after each (re)plug on.
             const std::uint64_t frames = frames_sent_();
             const int epoch = epoch_.load();
@@ -496,6 +517,7 @@ private:
             stats_.interpolated += d.interpolated;
             stats_.out_of_order += d.out_of_order;
             stats_.gap_ms = std::max(stats_.gap_ms, d.gap_ms);
+            stats_.gap_net_ms = std::max(stats_.gap_net_ms, d.gap_net_ms);
             stats_.gap_interval_ms = std::max(stats_.gap_interval_ms, d.gap_ms);
             stats_.gap_mark_ms = std::max(stats_.gap_mark_ms, d.gap_ms);
             stats_.pause_ms = std::max(stats_.pause_ms, d.pause_ms);
@@ -524,6 +546,8 @@ private:
     const std::atomic<int>& epoch_;
     double max_gap_ms_;
     double t0_;
+    /// The client thread's pauses of the last 10 s: (when it ran again, how long, ms).
+    std::deque<std::pair<double, double>> pauses_;
     std::function<std::uint64_t()> frames_sent_;  ///< by the fake receiver
     std::uint64_t frames_ = 0;
     double frames_at_ = 0;
@@ -1090,10 +1114,12 @@ int main(int argc, char** argv) {
     char line[256];
     std::snprintf(line,
                   sizeof line,
-                  "largest well-behaved sample gap %.1f ms <= %g ms",
+                  "largest well-behaved sample gap %.1f ms net of the soak's own pauses (%.1f ms "
+                  "as measured) <= %g ms",
+                  p.gap_net_ms,
                   p.gap_ms,
                   o.max_gap_ms);
-    check(p.gap_ms <= o.max_gap_ms, line);
+    check(p.gap_net_ms <= o.max_gap_ms, line);
     std::snprintf(line,
                   sizeof line,
                   "well-behaved samples lost %llu, interpolated %llu, out of order %llu (<= %llu)",
