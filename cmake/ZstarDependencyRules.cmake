@@ -1,5 +1,5 @@
 # zstar_check_dependency_rules(): fails the configure step when the libraries' dependency
-# direction is broken (docs/ARCHITECTURE.md). driver, core and proto are independent of each
+# direction is broken (docs/architecture.md). driver, core and proto are independent of each
 # other and of everything else in the tree: they may link zstar::common (constants) and
 # third-party libraries only. igtl and sim may link nothing of the project either.
 function(zstar_check_dependency_rules)
@@ -17,7 +17,7 @@ function(zstar_check_dependency_rules)
           message(FATAL_ERROR
             "${target} links ${name}: driver, core, proto, igtl and sim must not depend on "
             "another zstar library (only zstar::common); adapt between them in daemon/ "
-            "(docs/ARCHITECTURE.md)")
+            "(docs/architecture.md)")
         endif()
       endforeach()
     endforeach()

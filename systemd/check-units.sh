@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Checks the systemd integration without installing anything (docs/RELIABILITY.md S6):
+# Checks the systemd integration without installing anything (docs/reliability.md S6):
 #   1. systemd-analyze verify on zstard.service + zstard.socket, with the pty-CI drop-in, with
 #      the socket-activated OpenIGTLink drop-in (zstard-igtl.conf) plus zstard-igtl.socket, and
 #      with the direct-network drop-in (zstard-igtl-network.conf): any output at all is a

@@ -1,5 +1,5 @@
 // Attitude from gravity: up-positive tilt angles, the yaw-0 body-to-navigation rotation and the
-// interpolation of the "up" direction on the sphere (docs/ALGORITHM.md B.0-6, B.5).
+// interpolation of the "up" direction on the sphere (docs/algorithm.md B.0-6, B.5).
 #include "zstar/core/attitude.hpp"
 
 #include <algorithm>

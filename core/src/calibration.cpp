@@ -1,4 +1,4 @@
-// Sensor calibration: the thesis's six-position method (docs/ALGORITHM.md 1 step 1), the
+// Sensor calibration: the thesis's six-position method (docs/algorithm.md 1 step 1), the
 // least-squares ellipsoid fit (B.8), and the text file that stores the result.
 #include "zstar/core/calibration.hpp"
 

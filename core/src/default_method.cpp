@@ -1,4 +1,4 @@
-// The `default` stroke method (docs/ALGORITHM.md B.0-B.10): zero-phase FIR, boundaries refined from
+// The `default` stroke method (docs/algorithm.md B.0-B.10): zero-phase FIR, boundaries refined from
 // the acceleration (widen only), gravity directions from the rest next to the refined window,
 // slerp across the window by motion progress, linear velocity de-drift, trapezoid integration.
 #include <algorithm>

@@ -1,4 +1,4 @@
-// The thesis's integrators as recursive filters (docs/ALGORITHM.md 1 step 7, B.0-5), zero initial
+// The thesis's integrators as recursive filters (docs/algorithm.md 1 step 7, B.0-5), zero initial
 // values, and the frequency response of each recursion.
 #include "zstar/core/integrator.hpp"
 

@@ -1,4 +1,4 @@
-// The `thesis` stroke method: the 2010 thesis's chapter 3 as written (docs/ALGORITHM.md section 1,
+// The `thesis` stroke method: the 2010 thesis's chapter 3 as written (docs/algorithm.md section 1,
 // steps 3-8), with the choices it leaves open taken from the reference implementation.
 #include <algorithm>
 #include <cmath>

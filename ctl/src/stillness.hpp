@@ -1,5 +1,5 @@
 // Static-pose measurement for calibration: a sliding-window stillness test and the averaging of
-// still readings (docs/ALGORITHM.md B.8: at least 2 s of still data per pose).
+// still readings (docs/algorithm.md B.8: at least 2 s of still data per pose).
 #pragma once
 
 #include <cstddef>

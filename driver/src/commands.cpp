@@ -1,4 +1,4 @@
-// Command encoder: bytes and reply shapes from docs/RECEIVER-PROTOCOL.md sections 3 and 10.
+// Command encoder: bytes and reply shapes from docs/receiver-protocol.md sections 3 and 10.
 #include "zstar/driver/commands.hpp"
 
 namespace zstar::driver {

@@ -1,4 +1,4 @@
-// Receiver session state machine (docs/RECEIVER-PROTOCOL.md section 9 start-up, section 5
+// Receiver session state machine (docs/receiver-protocol.md section 9 start-up, section 5
 // streaming).
 #include "zstar/driver/protocol.hpp"
 

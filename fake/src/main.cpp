@@ -25,7 +25,7 @@ using Clock = std::chrono::steady_clock;
 constexpr const char* kDescription =
     R"(zstar-fake: a fake Freescale ZSTAR3 receiver stick on a pseudo-terminal.
 
-It answers the stick's serial protocol (docs/RECEIVER-PROTOCOL.md, section 10 defaults) on a new
+It answers the stick's serial protocol (docs/receiver-protocol.md, section 10 defaults) on a new
 /dev/pts/N and, after the host sends X, streams burst frames: one radio period (one frame per
 enabled sensor) every 33.333 ms (--realtime) or as fast as the reader drains the pty (--fast).
 Data comes from the stroke simulator (--simulate, default) or a capture/raw file (--replay),

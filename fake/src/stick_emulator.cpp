@@ -1,4 +1,4 @@
-// The ZSTAR3 stick's command interpreter and burst-frame generator (docs/RECEIVER-PROTOCOL.md
+// The ZSTAR3 stick's command interpreter and burst-frame generator (docs/receiver-protocol.md
 // §3, §5, §10).
 #include "zstar/fake/stick_emulator.hpp"
 

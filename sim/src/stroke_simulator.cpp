@@ -1,6 +1,6 @@
 // The pointer's motion model (minimum-jerk strokes, rotation, tremor) and the MMA7456L-like
 // sensor model (errors, low-pass, 125 Hz hold, 120 Hz host poll, 8-bit counts),
-// docs/ALGORITHM.md 6.
+// docs/algorithm.md 6.
 #include "zstar/sim/stroke_simulator.hpp"
 
 #include <algorithm>

@@ -163,7 +163,7 @@ std::size_t count_pings(const std::vector<std::string>& messages) {
 }
 
 // Type=notify as systemd sees it: READY=1 within 1 s of exec although no receiver is present
-// (docs/RELIABILITY.md D5), STATUS updates, WATCHDOG=1 at half of WATCHDOG_USEC while the loop
+// (docs/reliability.md D5), STATUS updates, WATCHDOG=1 at half of WATCHDOG_USEC while the loop
 // runs and none while the process is stopped (R1), STOPPING=1 on SIGTERM and a clean exit (R3).
 TEST_F(ZstardProcessTest, NotifiesReadyWatchdogAndStoppingLikeSystemdExpects) {
     NotifyListener notify(dir_.file("notify.sock"));

@@ -98,7 +98,7 @@ TEST(CalibrationTest, SixPositionWithCrossAxis) {
 }
 
 TEST(CalibrationTest, SixPositionThesisKitFigures) {
-    // The thesis's own kit (docs/ALGORITHM.md 1 step 1), in g; off-axis readings not given (0).
+    // The thesis's own kit (docs/algorithm.md 1 step 1), in g; off-axis readings not given (0).
     SixPoses poses;
     poses.x_up = Eigen::Vector3d(1.0952, 0, 0);
     poses.x_down = Eigen::Vector3d(-1.0146, 0, 0);

@@ -158,7 +158,7 @@ TEST(IntegratorTest, GainRatiosToIdealIntegrator) {
     const auto ratio = [](IntegratorKind kind, double f) {
         return std::abs(integrator_response(kind, f, kFs)) / ideal_magnitude(f);
     };
-    // docs/ALGORITHM.md B.0-5: Simpson 1/3 is x1.98 at 50 Hz and x19.7 at 59 Hz (pole at Nyquist).
+    // docs/algorithm.md B.0-5: Simpson 1/3 is x1.98 at 50 Hz and x19.7 at 59 Hz (pole at Nyquist).
     EXPECT_NEAR(ratio(IntegratorKind::Simpson13, 50.0), 1.98, 0.005);
     EXPECT_NEAR(ratio(IntegratorKind::Simpson13, 59.0), 19.7, 0.05);
     // Trapezoid attenuates towards Nyquist instead (zero at z = -1).

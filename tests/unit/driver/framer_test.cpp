@@ -37,7 +37,7 @@ std::string hex(std::uint32_t value, int digits) {
     return out;
 }
 
-/// The manage byte this project's fake sends (docs/RECEIVER-PROTOCOL.md section 10).
+/// The manage byte this project's fake sends (docs/receiver-protocol.md section 10).
 std::uint8_t manage_for(std::uint8_t sensor, bool mode16, std::size_t samples) {
     const unsigned rate = samples == 1 ? 0U : (samples == 2 ? 1U : 2U);
     return static_cast<std::uint8_t>((rate << 6U) | (mode16 ? 0x20U : 0U) | (sensor & 0x0FU));

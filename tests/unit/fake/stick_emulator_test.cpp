@@ -267,7 +267,7 @@ TEST(StickEmulatorTest, BurstFrame16BitIsExact) {
 }
 
 TEST(StickEmulatorTest, ReproducesTheCapturedThirdPartyFrames) {
-    // docs/RECEIVER-PROTOCOL.md section 5, worked examples (8-bit captures).
+    // docs/receiver-protocol.md section 5, worked examples (8-bit captures).
     StickConfig config;
     config.first_ticks = 0x414AA0;
     StickEmulator fast = make(

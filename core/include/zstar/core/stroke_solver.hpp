@@ -1,5 +1,5 @@
 // From a buffered stroke (rest, motion, rest) to a displacement: the `thesis` method as the
-// 2010 thesis wrote it, and the `default` method (docs/ALGORITHM.md B.0-B.10).
+// 2010 thesis wrote it, and the `default` method (docs/algorithm.md B.0-B.10).
 #pragma once
 
 #include <cstddef>
@@ -51,7 +51,7 @@ struct ThesisMethodConfig {
     std::size_t min_rest_samples = 3;
 };
 
-/// Tunables of the default method (docs/ALGORITHM.md B.1-B.6). Times in seconds (converted to whole
+/// Tunables of the default method (docs/algorithm.md B.1-B.6). Times in seconds (converted to whole
 /// samples with the input's dt), accelerations in counts (LSB, the input's lsb_g).
 struct DefaultMethodConfig {
     FirConfig fir;  ///< the zero-phase low-pass run centred on the whole record (B.2)

@@ -30,7 +30,7 @@ struct BurstSample {
     std::uint8_t data_status = 0;  ///< per-sample `dd` byte, meaning undocumented
 };
 
-/// A `[`...`]` burst frame (docs/RECEIVER-PROTOCOL.md section 5).
+/// A `[`...`]` burst frame (docs/receiver-protocol.md section 5).
 struct BurstFrame {
     std::uint32_t ticks = 0;        ///< 24-bit receive time, 4 us per tick (not unwrapped)
     std::uint8_t manage = 0;        ///< raw manage byte `mm`

@@ -1,5 +1,5 @@
 // Every choice the ZSTAR3 documentation leaves open, as named configuration with the defaults of
-// docs/RECEIVER-PROTOCOL.md section 10, plus the session's timing.
+// docs/receiver-protocol.md section 10, plus the session's timing.
 #pragma once
 
 #include <array>

@@ -1,5 +1,5 @@
 // Sans-I/O emulation of the ZSTAR3 USB stick: answers commands and produces burst frames byte for
-// byte as docs/RECEIVER-PROTOCOL.md (section 10 defaults) describes. Written independently of the
+// byte as docs/receiver-protocol.md (section 10 defaults) describes. Written independently of the
 // driver.
 #pragma once
 

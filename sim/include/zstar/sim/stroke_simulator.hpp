@@ -1,6 +1,6 @@
 // A seedable simulator of the surgical pointer: rest, minimum-jerk strokes with the button held,
 // tilt, tremor, sensor errors and noise, quantised to receiver counts
-// (docs/ALGORITHM.md section 6).
+// (docs/algorithm.md section 6).
 #pragma once
 
 #include <array>
@@ -21,7 +21,7 @@ struct Range {
     double max = 0;
 };
 
-/// What the hand does, per stroke (docs/ALGORITHM.md 6.2). Angles in degrees, lengths in metres,
+/// What the hand does, per stroke (docs/algorithm.md 6.2). Angles in degrees, lengths in metres,
 /// times in seconds. `preset_motion()` gives the values of each preset.
 struct MotionParams {
     Range distance_m{0.03, 0.03};  ///< stroke length D, uniform
@@ -41,7 +41,7 @@ struct MotionParams {
     double lift_sigma_m = 0.0;       ///< vertical bump h ~ N(0, sigma): z = h sin^2(pi tau)
 };
 
-/// The motion parameters of a preset (docs/ALGORITHM.md 6.2 table; Replica: the thesis recordings).
+/// The motion parameters of a preset (docs/algorithm.md 6.2 table; Replica: the thesis recordings).
 [[nodiscard]] MotionParams preset_motion(Preset preset) noexcept;
 
 /// Everything the simulator draws from. Invalid values make the constructor throw
