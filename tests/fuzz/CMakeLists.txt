@@ -65,8 +65,8 @@ zstar_fuzz_target(zstar_config_fuzz
   CORPUS ${_here}/corpus_config DICT ${_here}/config.dict MAX_LEN 4096
   SOURCES config_fuzz.cpp ${_src}/daemon/src/config.cpp)
 target_include_directories(zstar_config_fuzz PRIVATE ${_src}/daemon/src)
-target_link_libraries(zstar_config_fuzz PRIVATE zstar::core zstar::driver zstar::proto zstar::igtl
-                      zstar::fake spdlog::spdlog)
+target_link_libraries(zstar_config_fuzz PRIVATE zstar::version zstar::core zstar::driver
+                      zstar::proto zstar::igtl zstar::fake spdlog::spdlog)
 # Each input builds and frees a few KiB of configuration objects; ASan's default 256 MiB
 # quarantine of freed memory would alone reach the RSS limit, so it is kept small here.
 set_tests_properties(zstar_config_fuzz_corpus zstar_config_fuzz_bounded PROPERTIES
