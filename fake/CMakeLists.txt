@@ -1,6 +1,7 @@
 # zstar::fake: the ZSTAR3 stick emulator and its pty runner (zstar-fake, zstard --simulate, tests).
 add_library(zstar_fake STATIC
   src/stick_emulator.cpp
+  src/fault_injector.cpp
   src/pty_stick.cpp
   src/sources.cpp
 )

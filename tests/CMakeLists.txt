@@ -9,19 +9,32 @@ set(ZSTAR_TEST_COMPILE_OPTIONS "" CACHE STRING "Extra compile options for test c
 # Where the optional cross-checks find ../shared (datasets, zfake.py). Tests skip when absent.
 set(ZSTAR_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "shared/ folder for cross-checks")
 
-add_library(zstar_test_support STATIC
+# Test support in two layers, as the libraries are: zstar_test_common (temporary directories,
+# deadline waits, data paths, receiver frame bytes) needs no project library and no I/O, so the
+# suites of the sans-I/O libraries (core, proto, igtl, sim) link it alone; zstar_test_support
+# adds what drives real I/O (Asio loops, scripted byte streams, child processes, socket
+# clients) and links the driver.
+add_library(zstar_test_common STATIC
   support/frames.cpp
+  support/test_util.cpp
+)
+target_include_directories(zstar_test_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(zstar_test_common PUBLIC GTest::gtest)
+target_compile_options(zstar_test_common PRIVATE ${ZSTAR_TEST_COMPILE_OPTIONS})
+target_compile_definitions(zstar_test_common PUBLIC
+  ZSTAR_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  ZSTAR_SHARED_DIR="${ZSTAR_SHARED_DIR}")
+zstar_target_warnings(zstar_test_common)
+
+add_library(zstar_test_support STATIC
+  support/asio_util.cpp
   support/process.cpp
   support/scripted_byte_stream.cpp
   support/socket_client.cpp
-  support/test_util.cpp
 )
-target_include_directories(zstar_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
-target_link_libraries(zstar_test_support PUBLIC zstar::driver GTest::gmock nlohmann_json::nlohmann_json)
+target_link_libraries(zstar_test_support PUBLIC zstar_test_common zstar::driver GTest::gmock
+                      nlohmann_json::nlohmann_json)
 target_compile_options(zstar_test_support PRIVATE ${ZSTAR_TEST_COMPILE_OPTIONS})
-target_compile_definitions(zstar_test_support PUBLIC
-  ZSTAR_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
-  ZSTAR_SHARED_DIR="${ZSTAR_SHARED_DIR}")
 zstar_target_warnings(zstar_test_support)
 
 # Suites where more than one thread runs (fake sticks on their own thread, clients beside the
@@ -32,10 +45,19 @@ set(ZSTAR_THREADED_SUITES
   zstar_ctl_tests zstar_daemon_tests zstar_integration_tests zstar_daemon_e2e_tests
   zstar_igtl_integration_tests)
 
+# zstar_add_test_suite(<name> <label> [SANS_IO] <sources...>)
+# SANS_IO: the suite of a sans-I/O library links zstar_test_common only (checked at the end of
+# this file: no driver, no Asio, no I/O support); the others link zstar_test_support.
 function(zstar_add_test_suite name label)
-  add_executable(${name} ${ARGN})
+  cmake_parse_arguments(T "SANS_IO" "" "" ${ARGN})
+  add_executable(${name} ${T_UNPARSED_ARGUMENTS})
   set_property(GLOBAL APPEND PROPERTY ZSTAR_TEST_SUITES ${name})
-  target_link_libraries(${name} PRIVATE zstar_test_support GTest::gtest_main)
+  if(T_SANS_IO)
+    set_property(GLOBAL APPEND PROPERTY ZSTAR_SANS_IO_SUITES ${name})
+    target_link_libraries(${name} PRIVATE zstar_test_common GTest::gtest_main)
+  else()
+    target_link_libraries(${name} PRIVATE zstar_test_support GTest::gtest_main)
+  endif()
   target_compile_options(${name} PRIVATE ${ZSTAR_TEST_COMPILE_OPTIONS})
   zstar_target_warnings(${name})
   # One label per test: gtest_discover_tests flattens a list of labels into its PROPERTIES.
@@ -48,6 +70,7 @@ function(zstar_add_test_suite name label)
 endfunction()
 
 zstar_add_test_suite(zstar_driver_tests unit
+  unit/driver/capture_decoder_test.cpp
   unit/driver/capture_faults_test.cpp
   unit/driver/capture_test.cpp
   unit/driver/commands_test.cpp
@@ -57,7 +80,7 @@ zstar_add_test_suite(zstar_driver_tests unit
   unit/driver/timestamp_test.cpp
 )
 
-zstar_add_test_suite(zstar_core_tests unit
+zstar_add_test_suite(zstar_core_tests unit SANS_IO
   unit/core/attitude_test.cpp
   unit/core/calibration_test.cpp
   unit/core/default_method_test.cpp
@@ -70,20 +93,22 @@ zstar_add_test_suite(zstar_core_tests unit
 target_link_libraries(zstar_core_tests PRIVATE zstar::core)
 
 # Property tests of the pipeline over the C++ stroke simulator (core + sim only).
-zstar_add_test_suite(zstar_core_property_tests unit unit/core/pipeline_property_test.cpp)
+zstar_add_test_suite(zstar_core_property_tests unit SANS_IO
+  unit/core/pipeline_property_test.cpp)
 target_link_libraries(zstar_core_property_tests PRIVATE zstar::core zstar::sim)
 
-zstar_add_test_suite(zstar_proto_tests unit
+zstar_add_test_suite(zstar_proto_tests unit SANS_IO
   unit/proto/codec_test.cpp
   unit/proto/decode_test.cpp
   unit/proto/request_encode_test.cpp
   unit/proto/requests_test.cpp
   unit/proto/socket_path_test.cpp
+  unit/proto/strokes_request_test.cpp
 )
 target_link_libraries(zstar_proto_tests PRIVATE zstar::proto)
 
 # OpenIGTLink messages and the request reader, decoded back with Debian's library.
-zstar_add_test_suite(zstar_igtl_tests unit
+zstar_add_test_suite(zstar_igtl_tests unit SANS_IO
   unit/igtl/messages_test.cpp
   unit/igtl/request_reader_test.cpp
 )
@@ -93,12 +118,15 @@ zstar_add_test_suite(zstar_daemon_tests unit
   unit/daemon/adapters_test.cpp
   unit/daemon/config_test.cpp
   unit/daemon/sd_notify_test.cpp
+  unit/daemon/stroke_history_test.cpp
 )
 target_link_libraries(zstar_daemon_tests PRIVATE zstar::daemon_lib)
 
 zstar_add_test_suite(zstar_sim_fake_tests unit
   unit/sim/stroke_simulator_test.cpp
   unit/fake/stick_emulator_test.cpp
+  unit/fake/replay_bytes_test.cpp
+  unit/fake/fault_injector_test.cpp
 )
 target_link_libraries(zstar_sim_fake_tests PRIVATE zstar::sim zstar::fake)
 
@@ -109,6 +137,7 @@ zstar_add_test_suite(zstar_ctl_tests unit
   unit/ctl/fake_daemon.cpp
   unit/ctl/format_test.cpp
   unit/ctl/igtl_check_test.cpp
+  unit/ctl/plot_history_test.cpp
   unit/ctl/stillness_test.cpp
   unit/ctl/svg_plot_test.cpp
 )
@@ -136,10 +165,12 @@ zstar_add_test_suite(zstar_daemon_e2e_tests integration
   integration/daemon_e2e_test.cpp
   integration/zstard_process_test.cpp
   integration/zstard_signals_test.cpp
+  integration/stroke_history_test.cpp
 )
 target_link_libraries(zstar_daemon_e2e_tests PRIVATE zstar::daemon_lib zstar::fake)
-target_compile_definitions(zstar_daemon_e2e_tests PRIVATE ZSTARD_EXE="$<TARGET_FILE:zstard>")
-add_dependencies(zstar_daemon_e2e_tests zstard)
+target_compile_definitions(zstar_daemon_e2e_tests PRIVATE ZSTARD_EXE="$<TARGET_FILE:zstard>"
+  ZSTARCTL_EXE="$<TARGET_FILE:zstarctl>")
+add_dependencies(zstar_daemon_e2e_tests zstard zstarctl)
 
 # OpenIGTLink end to end: the server in process on real TCP sockets (clients written against
 # Debian's OpenIGTLink library, and raw hostile ones), and the zstard binary on the fake receiver.
@@ -233,6 +264,18 @@ foreach(program IN LISTS _zstar_programs)
 endforeach()
 get_property(_zstar_suites GLOBAL PROPERTY ZSTAR_TEST_SUITES)
 add_custom_target(zstar_all_tests DEPENDS ${_zstar_suites} ${_zstar_programs})
+
+# The suites of the sans-I/O libraries stay sans-I/O: no driver, no Asio, no I/O test support.
+get_property(_zstar_sans_io_suites GLOBAL PROPERTY ZSTAR_SANS_IO_SUITES)
+foreach(suite IN LISTS _zstar_sans_io_suites)
+  get_target_property(_deps ${suite} LINK_LIBRARIES)
+  foreach(dep IN LISTS _deps)
+    if(dep MATCHES "^(zstar_test_support|zstar(::|_)(driver|daemon_lib|fake|ctl)|Boost::)")
+      message(FATAL_ERROR "${suite} is a SANS_IO suite but links ${dep}: test the I/O in the "
+                          "driver, daemon or integration suites (tests/CMakeLists.txt)")
+    endif()
+  endforeach()
+endforeach()
 
 if(ZSTAR_FUZZ)
   add_subdirectory(fuzz)

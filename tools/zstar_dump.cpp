@@ -45,7 +45,8 @@ struct Options {
 };
 
 /// Prints samples (every Nth) and every event; tracks the stroke button for a readable trace.
-class Printer final : public driver::ReceiverListener {
+/// The link listener of a live receiver and the sample sink of both live and file decoding.
+class Printer final : public driver::ReceiverListener, public driver::SampleSink {
 public:
     Printer(unsigned every, bool quiet)
         : every_(every == 0 ? 1 : every)
@@ -206,7 +207,7 @@ int run_live(const Options& opt, const std::shared_ptr<spdlog::logger>& log) {
     ro.record_path = opt.record;
     ro.record_metadata["tool"] = "zstar-dump";
     Printer printer(opt.every, opt.quiet);
-    driver::Receiver receiver(io.get_executor(), std::move(locator), ro, printer, log);
+    driver::Receiver receiver(io.get_executor(), std::move(locator), ro, printer, printer, log);
     if (usb != nullptr) {
         // Hot-plug only wakes the receiver up to rescan; the callback runs on libusb's thread.
         std::error_code ec;

@@ -75,6 +75,10 @@ struct Pipeline::SensorState {
 
 Pipeline::Pipeline(const PipelineConfig& config)
     : config_(config) {
+    // One rate: both filters are designed at the rate the samples arrive at (a FirConfig left at
+    // its 120 Hz default would put the cut-off elsewhere on a stick configured for another rate).
+    config_.fir.sample_rate_hz = config_.sample_rate_hz;
+    config_.default_method.fir.sample_rate_hz = config_.sample_rate_hz;
     if (!(config_.sample_rate_hz > 0)) {
         throw std::invalid_argument("pipeline: sample_rate_hz must be positive");
     }

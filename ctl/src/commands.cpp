@@ -1,10 +1,13 @@
 // watch, status, devices, record and plot: a request, then a loop over the daemon's lines.
 #include "commands.hpp"
 
+#include <cstdint>
 #include <deque>
 #include <fstream>
+#include <functional>
 #include <istream>
 #include <ostream>
+#include <string>
 #include <utility>
 #include <variant>
 #include <vector>
@@ -383,6 +386,96 @@ int write_plot(const std::vector<PlotStroke>& strokes,
     return 0;
 }
 
+/// How the history phase of a live plot ended.
+enum class History {
+    Drawn,    ///< the strokes are in: draw them
+    Wait,     ///< none to draw (a reason was printed): wait for new ones
+    Failed,   ///< the daemon went away or cannot be reached (printed)
+    Stopped,  ///< the user stopped
+};
+
+/// Asks for the daemon's last `last` strokes (?STROKES, 1.4) and keeps them (`keep`). Says why
+/// when it falls back to waiting, and when it has fewer strokes than asked.
+History ask_history(Connection& conn,
+                    const PlotOptions& options,
+                    std::size_t last,
+                    const std::function<void(const proto::Stroke&)>& keep,
+                    std::size_t& kept,
+                    Io& io) {
+    proto::StrokesRequest request;
+    request.last = static_cast<std::uint32_t>(last);
+    request.sensor = options.sensor;
+    request.path = true;
+    try {
+        conn.send(proto::encode(request));
+    } catch (const std::exception& e) {
+        io.err << "zstarctl: " << e.what() << "\n";
+        return History::Failed;
+    }
+    std::optional<proto::Strokes> summary;
+    std::optional<std::string> refused;
+    const auto on_message = [&](const proto::Message& message, const std::string&) {
+        if (const auto* s = std::get_if<proto::Stroke>(&message)) {
+            if (wanted(*s, options.sensor)) {
+                keep(*s);
+                ++kept;
+            }
+        } else if (const auto* done = std::get_if<proto::Strokes>(&message)) {
+            summary = *done;
+            return false;
+        } else if (const auto* error = std::get_if<proto::Error>(&message)) {
+            refused = error->message;  // a daemon before 1.4: "unknown request ?STROKES"
+            return false;
+        }
+        return true;
+    };
+    constexpr std::chrono::seconds kAnswerTimeout{5};
+    const PumpEnd end =
+        pump_messages(conn, io, on_message, std::chrono::steady_clock::now() + kAnswerTimeout);
+    const std::string waiting = ": waiting for " + std::to_string(last) + " new " +
+                                (last == 1 ? "stroke" : "strokes") + " instead\n";
+    if (refused) {
+        io.err << "zstarctl: zstard keeps no strokes to draw (it predates protocol 1.4; it "
+                  "answered: "
+               << *refused << ")" << waiting;
+        return History::Wait;
+    }
+    if (!summary) {
+        if (end == PumpEnd::Closed) {
+            io.err << "zstarctl: zstard closed the connection\n";
+            return History::Failed;
+        }
+        if (end == PumpEnd::Stopped) {
+            return History::Stopped;
+        }
+        io.err << "zstarctl: no answer to ?STROKES from zstard within " << kAnswerTimeout.count()
+               << " s" << waiting;
+        return History::Wait;
+    }
+    if (kept == 0) {
+        if (summary->limit == 0) {
+            io.err << "zstarctl: zstard keeps no strokes (its daemon.stroke_history is 0)"
+                   << waiting;
+        } else {
+            io.err << "zstarctl: zstard has no finished stroke"
+                   << (options.sensor ? " of sensor " + std::to_string(*options.sensor) : "")
+                   << " yet" << waiting;
+        }
+        return History::Wait;
+    }
+    if (kept < last) {
+        io.out << "drew " << kept << " of the " << last << " strokes asked: ";
+        if (last > summary->limit && kept >= summary->limit) {
+            io.out << "zstard keeps " << summary->limit << " (daemon.stroke_history)\n";
+        } else {
+            io.out << "zstard had only " << kept
+                   << (options.sensor ? " of sensor " + std::to_string(*options.sensor) : "")
+                   << " (--wait waits for new ones)\n";
+        }
+    }
+    return History::Drawn;
+}
+
 }  // namespace
 
 int run_plot(const std::string& socket_path, const PlotOptions& options, Io& io) {
@@ -393,6 +486,14 @@ int run_plot(const std::string& socket_path, const PlotOptions& options, Io& io)
         if (strokes.size() > last) {
             strokes.pop_front();
         }
+    };
+    const auto draw = [&] {
+        const std::vector<PlotStroke> v(strokes.begin(), strokes.end());
+        return write_plot(
+            v,
+            "Last " + std::to_string(v.size()) + (v.size() == 1 ? " stroke" : " strokes"),
+            options.out,
+            io);
     };
 
     if (!options.from.empty()) {
@@ -419,6 +520,26 @@ int run_plot(const std::string& socket_path, const PlotOptions& options, Io& io)
             v, "Last " + std::to_string(v.size()) + " strokes of " + options.from, options.out, io);
     }
 
+    std::optional<Connection> conn = connect_or_report(socket_path, io);
+    if (!conn) {
+        return 1;
+    }
+    if (!options.wait) {
+        // The strokes just made, from the daemon's history: drawn at once.
+        std::size_t kept = 0;
+        switch (ask_history(*conn, options, last, keep, kept, io)) {
+            case History::Drawn:
+                return draw();
+            case History::Failed:
+                return 1;
+            case History::Stopped:
+                return 0;
+            case History::Wait:
+                strokes.clear();  // a history cut short is not drawn: the new strokes are
+                break;
+        }
+    }
+
     const proto::WatchRequest watch{.enable = true,
                                     .samples = false,
                                     .positions = false,
@@ -426,8 +547,10 @@ int run_plot(const std::string& socket_path, const PlotOptions& options, Io& io)
                                     .sensor = options.sensor,
                                     .rate = std::nullopt,
                                     .path = true};
-    std::optional<Connection> conn = connect_and_watch(socket_path, watch, io);
-    if (!conn) {
+    try {
+        conn->send(proto::encode(watch));
+    } catch (const std::exception& e) {
+        io.err << "zstarctl: " << e.what() << "\n";
         return 1;
     }
     io.out << "waiting for " << last << (last == 1 ? " stroke" : " strokes")
@@ -452,12 +575,7 @@ int run_plot(const std::string& socket_path, const PlotOptions& options, Io& io)
                << "no stroke arrived, nothing to draw\n";
         return 1;
     }
-    const std::vector<PlotStroke> v(strokes.begin(), strokes.end());
-    const int rc =
-        write_plot(v,
-                   "Last " + std::to_string(v.size()) + (v.size() == 1 ? " stroke" : " strokes"),
-                   options.out,
-                   io);
+    const int rc = draw();
     if (end == PumpEnd::Closed) {
         io.err << "zstarctl: zstard closed the connection\n";
         return 1;

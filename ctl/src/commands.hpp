@@ -56,9 +56,12 @@ struct PlotOptions {
     int last = 10;     ///< strokes to draw
     std::string from;  ///< an ndjson recording; empty: live from the daemon
     std::optional<int> sensor;
+    bool wait = false;  ///< live: wait for `last` new strokes instead of the daemon's last ones
 };
-/// Writes the SVG of the last `last` strokes. Live, it waits for that many (Ctrl-C draws what
-/// has arrived so far).
+/// Writes the SVG of the last `last` strokes. Live, it asks the daemon for the strokes it keeps
+/// (?STROKES, protocol 1.4) and draws those at once (saying so when there are fewer than
+/// `last`); with `wait`, or when the daemon keeps none (older than 1.4, history off, no stroke
+/// yet), it waits for `last` new ones (Ctrl-C draws what has arrived so far).
 int run_plot(const std::string& socket_path, const PlotOptions& options, Io& io);
 
 struct CalibrateOptions {

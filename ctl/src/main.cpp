@@ -140,16 +140,24 @@ int main(int argc, char** argv) {
     CLI::App* cmd_plot = app.add_subcommand("plot", "SVG figure of the last N stroke trajectories");
     cmd_plot->footer(
         "P_x against P_y in cm, every stroke from a common origin, equal aspect, ticks, a scale\n"
-        "bar and a legend with each stroke's length. Live it waits for N strokes (Ctrl-C draws\n"
-        "those that have arrived); --from reads a `zstarctl record` file at once.\n"
-        "Example: zstarctl plot --from session.ndjson --last 20 --out session.svg");
+        "bar and a legend with each stroke's length. Live it draws at once the last N strokes\n"
+        "zstard keeps (daemon.stroke_history, 32 by default; fewer if it has fewer, and it says\n"
+        "so); with --wait, or if zstard keeps none (older than protocol 1.4, history off, no\n"
+        "stroke yet), it waits for N new strokes (Ctrl-C draws those that have arrived).\n"
+        "--from reads a `zstarctl record` file at once.\n"
+        "Examples: zstarctl plot --last 5\n"
+        "          zstarctl plot --from session.ndjson --last 20 --out session.svg");
     add_socket(cmd_plot);
     cmd_plot->add_option("--out", plot.out, "SVG file to write")->capture_default_str();
     cmd_plot->add_option("--last", plot.last, "number of strokes")
         ->capture_default_str()
         ->check(CLI::Range(1, 1000));
-    cmd_plot->add_option("--from", plot.from, "a recording from `zstarctl record` (ndjson)")
-        ->check(CLI::ExistingFile);
+    CLI::Option* plot_from =
+        cmd_plot->add_option("--from", plot.from, "a recording from `zstarctl record` (ndjson)")
+            ->check(CLI::ExistingFile);
+    cmd_plot
+        ->add_flag("--wait", plot.wait, "wait for N new strokes instead of drawing zstard's last N")
+        ->excludes(plot_from);
     cmd_plot->add_option("--sensor", plot.sensor, "only this sensor (default: all)")
         ->check(CLI::Range(0, zstar::kMaxSensorIndex));
 

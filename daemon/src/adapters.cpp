@@ -2,6 +2,9 @@
 #include "adapters.hpp"
 
 #include <array>
+#include <utility>
+#include <variant>
+#include <vector>
 
 namespace zstar::daemon {
 namespace {
@@ -37,36 +40,24 @@ std::vector<std::string> reason_names(core::ReasonSet reasons) {
     return names;
 }
 
-std::optional<proto::Message> to_proto(const core::Event& event, const EventSelection& sel) {
-    if (const auto* s = std::get_if<core::SampleOut>(&event)) {
-        if (!sel.samples) {
-            return std::nullopt;
-        }
-        return proto::Sample{
-            s->sensor, s->t_s, array3(s->accel_body_mps2), s->buttons, s->interpolated};
-    }
-    if (const auto* p = std::get_if<core::PositionUpdate>(&event)) {
-        if (!sel.positions) {
-            return std::nullopt;
-        }
-        return proto::Position{p->sensor, p->stroke, p->t_s, array3(p->position_m), true};
-    }
-    if (const auto* st = std::get_if<core::StrokeStarted>(&event)) {
-        if (!sel.stroke_starts) {
-            return std::nullopt;
-        }
-        return proto::StrokeStart{st->sensor, st->stroke, st->t_s};
-    }
-    if (const auto* g = std::get_if<core::GapFilled>(&event)) {
-        if (!sel.gaps) {
-            return std::nullopt;
-        }
-        return proto::Gap{g->sensor, g->first_seq, g->samples, g->filled};
-    }
-    const auto& r = std::get<core::StrokeEnded>(event).result;
-    if (!sel.strokes) {
-        return std::nullopt;
-    }
+proto::Sample to_proto(const core::SampleOut& s) {
+    return proto::Sample{s.sensor, s.t_s, array3(s.accel_body_mps2), s.buttons, s.interpolated};
+}
+
+proto::Position to_proto(const core::PositionUpdate& p) {
+    return proto::Position{p.sensor, p.stroke, p.t_s, array3(p.position_m), true};
+}
+
+proto::StrokeStart to_proto(const core::StrokeStarted& st) {
+    return proto::StrokeStart{st.sensor, st.stroke, st.t_s};
+}
+
+proto::Gap to_proto(const core::GapFilled& g) {
+    return proto::Gap{g.sensor, g.first_seq, g.samples, g.filled};
+}
+
+proto::Stroke to_proto(const core::StrokeEnded& stroke) {
+    const auto& r = stroke.result;
     proto::Stroke m;
     m.sensor = r.sensor;
     m.stroke = r.stroke;
@@ -78,15 +69,17 @@ std::optional<proto::Message> to_proto(const core::Event& event, const EventSele
     m.distance = r.distance_m;
     m.confidence = r.confidence;
     m.reasons = reason_names(r.reasons);
-    if (sel.path) {
-        std::vector<proto::PathPoint> path;
-        path.reserve(r.path.size());
-        for (const auto& p : r.path) {
-            path.push_back(proto::PathPoint{p.t_s, array3(p.position_m)});
-        }
-        m.path = std::move(path);
+    std::vector<proto::PathPoint> path;
+    path.reserve(r.path.size());
+    for (const auto& p : r.path) {
+        path.push_back(proto::PathPoint{p.t_s, array3(p.position_m)});
     }
+    m.path = std::move(path);
     return m;
+}
+
+proto::Message to_message(const core::Event& event) {
+    return std::visit([](const auto& e) { return proto::Message{to_proto(e)}; }, event);
 }
 
 void PipelineFeeder::on_sample(const driver::Sample& sample) {

@@ -4,7 +4,6 @@
 
 #include <array>
 #include <cstdint>
-#include <optional>
 #include <string>
 #include <vector>
 
@@ -22,18 +21,17 @@ namespace zstar::daemon {
 /// The wire names of a stroke's reasons, in core::kConfidenceReasons order ("low_signal", ...).
 [[nodiscard]] std::vector<std::string> reason_names(core::ReasonSet reasons);
 
-struct EventSelection {
-    bool samples = false;
-    bool positions = false;
-    bool stroke_starts = true;
-    bool strokes = true;
-    bool gaps = true;
-    bool path = true;
-};
-
-/// The message for `event`, or nullopt if the selection leaves it out.
-[[nodiscard]] std::optional<proto::Message> to_proto(const core::Event& event,
-                                                     const EventSelection& selection);
+/// One typed adapter per pipeline event: the message a client reads for it. What reaches which
+/// client is decided once, later, by that client's WATCH policy (and what the pipeline emits at
+/// all by PipelineConfig::emit_*), not here.
+[[nodiscard]] proto::Sample to_proto(const core::SampleOut& sample);
+[[nodiscard]] proto::Position to_proto(const core::PositionUpdate& position);
+[[nodiscard]] proto::StrokeStart to_proto(const core::StrokeStarted& start);
+[[nodiscard]] proto::Gap to_proto(const core::GapFilled& gap);
+/// With its trajectory (`path`, as the pipeline computed it); no `time` (the daemon stamps it).
+[[nodiscard]] proto::Stroke to_proto(const core::StrokeEnded& stroke);
+/// Any event, through the adapter of its type.
+[[nodiscard]] proto::Message to_message(const core::Event& event);
 
 /// Driver samples into a pipeline: adapts each sample, and restarts a sensor in the pipeline
 /// when the driver starts a new epoch (a reconnect restarts the device clock and seq).

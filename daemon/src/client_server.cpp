@@ -58,6 +58,16 @@ constexpr std::size_t kSensorSlots = kMaxSensors + 1;
 /// ?STATUS={"clients":true}; costs one request more per this many clients connected: its work
 /// and size grow with them, its cost to the asking client's budget grows alike.
 constexpr std::size_t kClientsPerRequestToken = 16;
+/// ?STROKES; (1.4) costs one request more per this many bytes of history it sends. Its lines
+/// are shared (the history holds them anyway: a client costs a pointer per line, no copy), so
+/// memory is not what it spends; writing is: each byte is written to this client on demand,
+/// some 5-10 KB per stroke with its path. At one request, a burst of 20 requests for a history of
+/// 32 such strokes would have the daemon write several MB for one client at once, and a few MB
+/// a second after that. Charged by the bytes, the budget bounds what any request can make the
+/// daemon write on demand alike: about this much per request (32 KiB, the size of a client's
+/// own replies' bound), 320 KiB/s at the default rate; a history too large for a whole burst
+/// costs a whole burst (TokenBucket), so it is never refused for good.
+constexpr std::size_t kHistoryBytesPerToken = 32 * 1024;
 /// Requests one client gets answered before the others (and the device) have their turn.
 constexpr unsigned kRequestsPerTurn = 4;
 /// A STATUS listing every client is encoded once for all who ask within this time.
@@ -75,11 +85,11 @@ std::size_t slot_of(int sensor) noexcept {
                                                     : kSensorSlots - 1;
 }
 
+}  // namespace
+
 std::shared_ptr<const std::string> encode_shared(const proto::Message& m) {
     return std::make_shared<const std::string>(proto::encode(m));
 }
-
-}  // namespace
 
 struct ClientServer::Impl {
     class Session;
@@ -461,13 +471,19 @@ private:
                     continue;
                 }
                 const proto::Request request = proto::parse_request(item->line);
-                if (!requests_.take(cost(request))) {
+                // What ?STROKES sends decides what it costs: its lines are picked first (shared
+                // pointers: nothing is copied), and dropped if it is over the limit.
+                StrokeHistoryReply history;
+                if (const auto* sr = std::get_if<proto::StrokesRequest>(&request)) {
+                    history = server_->handler.strokes(*sr);
+                }
+                if (!requests_.take(cost(request, history))) {
                     rate_limited();
                     continue;
                 }
                 limited_ = false;
                 ++answered;
-                handle(request);
+                handle(request, history);
             } catch (const std::exception& e) {
                 // A failing RequestHandler must not unwind io_context::run().
                 server_->logger->error("client {}: request failed: {}", id_, e.what());
@@ -486,7 +502,7 @@ private:
         }
     }
 
-    void handle(const proto::Request& request) {
+    void handle(const proto::Request& request, const StrokeHistoryReply& history) {
         Impl& s = *server_;
         if (const auto* w = std::get_if<proto::WatchRequest>(&request)) {
             apply(*w);
@@ -508,17 +524,47 @@ private:
             enqueue_reply(proto::Message{s.handler.poll()});
         } else if (std::holds_alternative<proto::VersionRequest>(request)) {
             enqueue_reply(proto::Message{s.handler.version()});
+        } else if (std::holds_alternative<proto::StrokesRequest>(request)) {
+            send_history(history);
         } else {
             bad_request(std::get<proto::BadRequest>(request).reason);
         }
     }
 
-    /// What a request takes from the client's budget (TokenBucket): 1, and for the full STATUS
-    /// one more per kClientsPerRequestToken clients, so that the work and bytes a client can
-    /// make the daemon spend per second stay bounded however many others are connected.
-    [[nodiscard]] double cost(const proto::Request& request) const {
+    /// ?STROKES (1.4): the kept STROKE lines, then the STROKES summary. The lines are the
+    /// history's own shared strings, queued as broadcast STROKE lines are: against the queue's
+    /// bounds (bytes and lines), never dropped, and a client whose queue cannot take them is
+    /// disconnected (overflow), as for any stroke. They are not replies: a pointer each is all
+    /// they cost this client, so a history larger than the reply bound is delivered whole.
+    void send_history(const StrokeHistoryReply& history) {
+        for (const auto& line : history.lines) {
+            if (closed_) {
+                return;
+            }
+            if (line) {
+                enqueue(line);
+            }
+        }
+        enqueue_reply(proto::Message{
+            proto::Strokes{static_cast<std::uint32_t>(history.lines.size()), history.limit}});
+    }
+
+    /// What a request takes from the client's budget (TokenBucket): 1, for the full STATUS one
+    /// more per kClientsPerRequestToken clients, and for ?STROKES one more per
+    /// kHistoryBytesPerToken bytes of `history`, so that the work and bytes a client can make
+    /// the daemon spend per second stay bounded however many others are connected and however
+    /// long the history is.
+    [[nodiscard]] double cost(const proto::Request& request,
+                              const StrokeHistoryReply& history) const {
         if (const auto* st = std::get_if<proto::StatusRequest>(&request); st && st->clients) {
             return 1.0 + static_cast<double>(server_->sessions.size() / kClientsPerRequestToken);
+        }
+        if (std::holds_alternative<proto::StrokesRequest>(request)) {
+            std::size_t bytes = 0;
+            for (const auto& line : history.lines) {
+                bytes += line ? line->size() : 0;
+            }
+            return 1.0 + static_cast<double>(bytes / kHistoryBytesPerToken);
         }
         return 1.0;
     }

@@ -16,6 +16,7 @@
 
 #include "zstar/driver/asio.hpp"
 #include "zstar/proto/messages.hpp"
+#include "zstar/proto/requests.hpp"
 
 namespace zstar::daemon {
 
@@ -39,6 +40,9 @@ struct OutboundMessage {
     int sensor = -1;  ///< -1: not about one sensor
     double t = 0;     ///< device seconds (rate limiting of SAMPLE/POSITION)
 };
+
+/// `m` serialised once (one JSON line), to be shared by every client it goes to.
+[[nodiscard]] std::shared_ptr<const std::string> encode_shared(const proto::Message& m);
 
 struct ClientServerOptions {
     std::string socket_path;        ///< bound (stale socket unlinked first) unless listen_fd >= 0
@@ -72,6 +76,13 @@ struct ClientServerOptions {
     int send_buffer_bytes = 32 * 1024;     ///< SO_SNDBUF per client (bounds kernel memory)
 };
 
+/// The answer to ?STROKES (1.4): STROKE lines the daemon keeps anyway (shared, as broadcast
+/// ones are: a pointer each per client), and the history's capacity.
+struct StrokeHistoryReply {
+    std::vector<std::shared_ptr<const std::string>> lines;  ///< oldest first, '\n' included
+    std::uint32_t limit = 0;  ///< the most strokes kept (0: no history)
+};
+
 /// What the server asks the rest of the daemon to answer requests. Called on the executor.
 class RequestHandler {
 public:
@@ -81,6 +92,13 @@ public:
     /// Device-side counters; the server adds its own (clients, per-client drops).
     virtual proto::Status status() = 0;
     virtual proto::Poll poll() = 0;
+    /// ?STROKES (1.4): the kept strokes `request` selects. The server queues the lines as
+    /// shared messages (the client's queue bounds, not its reply bounds), then the STROKES
+    /// summary as a reply. By default nothing is kept.
+    virtual StrokeHistoryReply strokes(const proto::StrokesRequest& request) {
+        static_cast<void>(request);
+        return {};
+    }
 };
 
 struct ClientServerStats {

@@ -6,6 +6,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -43,6 +44,39 @@ std::string trim(const std::string& s) {
         where += ":" + std::to_string(e->line);
     }
     throw ConfigError(where + ": " + key + ": " + why);
+}
+
+/// A figure for a message: "60", "0.25", not std::to_string's "60.000000".
+std::string format_number(double v) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%g", v);
+    return text;
+}
+
+/// A rule across keys: each key is named with the line that sets it ("default" when the file
+/// leaves it out), and the message is anchored at the last of those lines, the one most likely
+/// just edited; so the user sees every line to look at, not only the one that tipped it over.
+[[noreturn]] void fail_across(const ConfigFile& f,
+                              std::initializer_list<std::string_view> keys,
+                              const std::string& why) {
+    std::string where = f.path.empty() ? std::string("config") : f.path;
+    std::string names;
+    int anchor = 0;
+    for (const auto key : keys) {
+        const auto it = f.entries.find(std::string(key));
+        names += names.empty() ? "" : ", ";
+        names += std::string(key) + " = ";
+        if (it == f.entries.end()) {
+            names += "default";
+        } else {
+            names += it->second.value + " (line " + std::to_string(it->second.line) + ")";
+            anchor = std::max(anchor, it->second.line);
+        }
+    }
+    if (anchor > 0) {
+        where += ":" + std::to_string(anchor);
+    }
+    throw ConfigError(where + ": " + names + ": " + why);
 }
 
 double to_double(const ConfigFile& f, const std::string& key, const ConfigFile::Entry& e) {
@@ -276,6 +310,40 @@ ConfigFile ConfigFile::load(const std::string& path) {
     return parse(text.str(), path);
 }
 
+namespace {
+
+/// The rules between [pipeline]/[default] keys, checked here so that the message names the
+/// lines; core::Pipeline checks them again for callers that build a configuration in code.
+void check_pipeline_across_keys(const ConfigFile& file, const core::PipelineConfig& c) {
+    const double nyquist_hz = 0.5 * c.sample_rate_hz;
+    if (!(c.fir.cutoff_hz < nyquist_hz)) {
+        fail_across(file,
+                    {"pipeline.fir_cutoff_hz", "pipeline.sample_rate_hz"},
+                    "the filter cut-off must lie below half the sample rate (" +
+                        format_number(nyquist_hz) + " Hz)");
+    }
+    const double window_s = c.pre_rest_max_s + c.max_stroke_s + c.post_rest_s;
+    const double need = std::round(window_s * c.sample_rate_hz) + 16;  // as core rounds
+    if (static_cast<double>(c.history_samples) < need) {
+        fail_across(file,
+                    {"pipeline.history_samples",
+                     "pipeline.pre_rest_max_s",
+                     "pipeline.max_stroke_s",
+                     "pipeline.post_rest_s",
+                     "pipeline.sample_rate_hz"},
+                    "the history must hold the longest stroke window and its rests: at least " +
+                        format_number(need) + " samples");
+    }
+    const auto& d = c.default_method;
+    if (d.ref_slice_far_s < d.ref_slice_near_s) {
+        fail_across(file,
+                    {"default.ref_slice_far_s", "default.ref_slice_near_s"},
+                    "the far end of the reference slice must not come before its near end");
+    }
+}
+
+}  // namespace
+
 void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
     auto number = [&file](double& field, double min, double max) {
         return real_setter(file, field, min, max);
@@ -366,7 +434,8 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
         return true;
     };
     apply_sections(file, {"pipeline", "default", "thesis"}, setters, per_sensor);
-    // Let the pipeline validate the combination (throws std::invalid_argument).
+    check_pipeline_across_keys(file, c);
+    // Let the pipeline validate what is left (throws std::invalid_argument).
     try {
         static_cast<void>(core::Pipeline(c));
     } catch (const std::invalid_argument& ex) {
@@ -401,6 +470,7 @@ void apply_daemon_config(const ConfigFile& file, ServiceOptions& o, std::string&
         {"daemon.client_queue_messages", integer(o.clients.max_queue_messages, 16, 1L << 20)},
         {"daemon.client_reply_bytes", integer(o.clients.max_reply_bytes, 1024, 64L << 20)},
         {"daemon.client_replies", integer(o.clients.max_replies, 1, 65536)},
+        {"daemon.stroke_history", integer(o.stroke_history, 0, 1024)},
         {"daemon.max_requests_per_s", real_setter(file, o.clients.max_requests_per_s, 0.1, 1e5)},
         {"daemon.request_burst", real_setter(file, o.clients.request_burst, 1, 1e5)},
         {"daemon.max_bad_requests", integer(o.clients.max_bad_requests, 1, 1000)},
@@ -477,6 +547,17 @@ void apply_daemon_config(const ConfigFile& file, ServiceOptions& o, std::string&
         }
     }
     o.clients.idle_timeout = std::chrono::seconds(idle_s);
+    if (o.clients.soft_queue_bytes > o.clients.max_queue_bytes) {
+        fail_across(file,
+                    {"daemon.client_soft_queue_bytes", "daemon.client_queue_bytes"},
+                    "samples are dropped from the soft bound on, which must not exceed the hard "
+                    "bound that disconnects");
+    }
+    if (r.backoff_initial > r.backoff_max) {
+        fail_across(file,
+                    {"receiver.backoff_initial_ms", "receiver.backoff_max_ms"},
+                    "the first reopen delay must not exceed the longest one");
+    }
 }
 
 }  // namespace zstar::daemon

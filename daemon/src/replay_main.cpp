@@ -20,24 +20,27 @@ namespace {
 
 using namespace zstar;
 
-/// Prints selected events as protocol lines on a buffered stdout.
+/// Prints the pipeline's events as protocol lines on a buffered stdout. What is printed is what
+/// the pipeline emits (PipelineConfig::emit_*, set from the flags); `path` follows emit_path.
 class LinePrinter final : public core::EventSink {
 public:
-    explicit LinePrinter(const daemon::EventSelection& selection)
-        : selection_(selection) {}
+    explicit LinePrinter(bool path)
+        : path_(path) {}
     void on_event(const core::Event& event) override {
-        if (auto message = daemon::to_proto(event, selection_)) {
-            const std::string line = proto::encode(*message);
-            std::fwrite(line.data(), 1, line.size(), stdout);
-        }
-        if (std::holds_alternative<core::StrokeEnded>(event)) {
+        proto::Message message = daemon::to_message(event);
+        if (auto* stroke = std::get_if<proto::Stroke>(&message)) {
             ++strokes_;
+            if (!path_) {
+                stroke->path.reset();
+            }
         }
+        const std::string line = proto::encode(message);
+        std::fwrite(line.data(), 1, line.size(), stdout);
     }
     [[nodiscard]] std::uint64_t strokes() const noexcept { return strokes_; }
 
 private:
-    daemon::EventSelection selection_;
+    bool path_;
     std::uint64_t strokes_ = 0;
 };
 
@@ -104,10 +107,6 @@ int main(int argc, char** argv) {
 
     static char buffer[1 << 16];
     std::setvbuf(stdout, buffer, _IOFBF, sizeof buffer);
-    daemon::EventSelection selection;
-    selection.samples = samples;
-    selection.positions = positions;
-    selection.path = config.emit_path;
 
     int status = 0;
     for (const auto& path : files) {
@@ -129,7 +128,7 @@ int main(int argc, char** argv) {
         receiver.mode16 = mode16;
         driver::CaptureDecoder decoder(receiver);
         core::Pipeline pipeline(config);
-        LinePrinter printer(selection);
+        LinePrinter printer(config.emit_path);
         daemon::PipelineFeeder feeder(pipeline, printer);
         decoder.decode(capture, feeder);
         pipeline.flush(printer);

@@ -17,10 +17,6 @@
 namespace zstar::daemon {
 namespace {
 
-std::shared_ptr<const std::string> shared_line(const proto::Message& m) {
-    return std::make_shared<const std::string>(proto::encode(m));
-}
-
 bool is_active(driver::LinkState s) {
     return s == driver::LinkState::Streaming || s == driver::LinkState::Polling ||
            s == driver::LinkState::Stale;
@@ -104,9 +100,10 @@ void Service::start() {
     } else {
         locator = std::make_unique<driver::PathLocator>(options_.device);
     }
-    driver::ReceiverListener& listener = *this;
+    driver::ReceiverListener& link = *this;
+    // Samples go straight from the driver to the pipeline; the service sees only link events.
     receiver_ = std::make_unique<driver::Receiver>(
-        io_.get_executor(), std::move(locator), options_.receiver, listener, log_.driver);
+        io_.get_executor(), std::move(locator), options_.receiver, link, feeder_, log_.driver);
     if (usb_ != nullptr) {
         std::error_code ec;
         // Hot-plug arrivals only wake the receiver to rescan; the callback runs on libusb's thread.
@@ -159,7 +156,7 @@ void Service::stop() {
     farewell.activated = false;
     farewell.state = "stopped";
     farewell.sensors.clear();
-    clients_->stop(shared_line(farewell));
+    clients_->stop(encode_shared(farewell));
     if (igtl_server_) {
         igtl_->stop();
         const igtl::Status bye{igtl::StatusCode::ShutDown, "SHUT_DOWN", "zstard stopping"};
@@ -225,14 +222,6 @@ void Service::on_sensor(const driver::SensorInfo& info) {
                       info.calibration.from_device ? "" : " (default)");
 }
 
-void Service::on_sample(const driver::Sample& sample) {
-    feeder_.on_sample(sample);
-}
-
-void Service::on_gap(const driver::Gap& gap) {
-    feeder_.on_gap(gap);
-}
-
 void Service::on_connected(const std::string& path) {
     connected_ = true;  // the DEVICE event follows with the state (handshaking)
     log_.daemon->info("receiver connected on {}", path);
@@ -254,54 +243,59 @@ void Service::on_disconnected(const std::error_code& ec, std::string_view reason
 // --- pipeline events
 // -------------------------------------------------------------------------------
 
+// The pipeline's event stream has two outputs, each a sink of it: OpenIGTLink (IgtlOutput) and
+// the Unix-socket clients (ClientServer, where each client's WATCH policy is the one filter).
+// One visit here picks the typed adapter and the fan-out class of each event.
 void Service::on_event(const core::Event& event) {
-    static const EventSelection kAll{true, true, true, true, true, true};
     if (igtl_) {
         igtl_->on_event(event);  // strokes go out below, after their Unix-socket line is made
     }
-    if (const auto* s = std::get_if<core::SampleOut>(&event)) {
-        auto message = std::get<proto::Sample>(*to_proto(event, kAll));
-        last_sample_[s->sensor & 15U] = message;
-        if (clients_->client_count() == 0) {
-            return;  // nobody to serialise for
-        }
-        clients_->publish(
-            OutboundMessage{shared_line(message), nullptr, MessageKind::Sample, s->sensor, s->t_s});
+    std::visit([this](const auto& e) { publish(e); }, event);
+}
+
+void Service::publish(const core::SampleOut& sample) {
+    const proto::Sample& message = *(last_sample_[sample.sensor & 15U] = to_proto(sample));
+    if (clients_->client_count() == 0) {
+        return;  // kept for POLL; nobody to serialise for
+    }
+    clients_->publish(OutboundMessage{
+        encode_shared(message), nullptr, MessageKind::Sample, sample.sensor, sample.t_s});
+}
+
+void Service::publish(const core::PositionUpdate& position) {
+    const proto::Position& message = *(last_position_[position.sensor & 15U] = to_proto(position));
+    if (clients_->client_count() == 0) {
         return;
     }
-    if (const auto* p = std::get_if<core::PositionUpdate>(&event)) {
-        auto message = std::get<proto::Position>(*to_proto(event, kAll));
-        last_position_[p->sensor & 15U] = message;
-        if (clients_->client_count() == 0) {
-            return;
-        }
-        clients_->publish(OutboundMessage{
-            shared_line(message), nullptr, MessageKind::Position, p->sensor, p->t_s});
-        return;
-    }
-    if (const auto* st = std::get_if<core::StrokeStarted>(&event)) {
-        clients_->publish(OutboundMessage{shared_line(*to_proto(event, kAll)),
-                                          nullptr,
-                                          MessageKind::StrokeStart,
-                                          st->sensor,
-                                          st->t_s});
-        return;
-    }
-    if (const auto* g = std::get_if<core::GapFilled>(&event)) {
-        clients_->publish(OutboundMessage{
-            shared_line(*to_proto(event, kAll)), nullptr, MessageKind::Gap, g->sensor, 0});
-        return;
-    }
-    const auto& result = std::get<core::StrokeEnded>(event).result;
+    clients_->publish(OutboundMessage{
+        encode_shared(message), nullptr, MessageKind::Position, position.sensor, position.t_s});
+}
+
+void Service::publish(const core::StrokeStarted& start) {
+    clients_->publish(OutboundMessage{encode_shared(to_proto(start)),
+                                      nullptr,
+                                      MessageKind::StrokeStart,
+                                      start.sensor,
+                                      start.t_s});
+}
+
+void Service::publish(const core::GapFilled& gap) {
+    clients_->publish(
+        OutboundMessage{encode_shared(to_proto(gap)), nullptr, MessageKind::Gap, gap.sensor, 0});
+}
+
+void Service::publish(const core::StrokeEnded& ended) {
+    const auto& result = ended.result;
     ++strokes_;
-    auto stroke = std::get<proto::Stroke>(*to_proto(event, kAll));
+    proto::Stroke stroke = to_proto(ended);
     stroke.time = iso8601_now();
-    auto with_path = shared_line(stroke);
+    auto with_path = encode_shared(stroke);
     stroke.path.reset();
-    auto without_path = shared_line(stroke);
+    auto without_path = encode_shared(stroke);
     if (igtl_) {
         igtl_->on_stroke(result, *without_path);
     }
+    stroke_history_.add(result.sensor, with_path, without_path);  // shared, not copied
     clients_->publish(OutboundMessage{std::move(with_path),
                                       std::move(without_path),
                                       MessageKind::Stroke,
@@ -344,7 +338,7 @@ proto::Device Service::device_message() const {
 
 void Service::publish_device() {
     clients_->publish(
-        OutboundMessage{shared_line(device_message()), nullptr, MessageKind::Device, -1, 0});
+        OutboundMessage{encode_shared(device_message()), nullptr, MessageKind::Device, -1, 0});
 }
 
 proto::Devices Service::devices() {
@@ -406,6 +400,10 @@ bool Service::reopen_recording() {
     }
     receiver_->reopen_recording();
     return true;
+}
+
+StrokeHistoryReply Service::strokes(const proto::StrokesRequest& request) {
+    return stroke_history_.select(request);
 }
 
 proto::Poll Service::poll() {

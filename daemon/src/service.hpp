@@ -2,9 +2,13 @@
 // one Asio event loop, systemd notification and the watchdog.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <chrono>
+#include <cstddef>
 #include <cstdint>
+#include <deque>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -53,6 +57,63 @@ struct ServiceOptions {
     /// else /run/zstard); a socket elsewhere needs an existing directory.
     std::string runtime_directory = "/run/zstard";
     std::string release = kRelease;  ///< the VERSION banner's release
+    /// Finished strokes kept for ?STROKES (1.4; `daemon.stroke_history`), 0: none.
+    std::size_t stroke_history = 32;
+};
+
+/// The last finished strokes, for ?STROKES (1.4): the STROKE lines already made for the
+/// broadcast (with and without path), shared with every client queue that holds them, so
+/// keeping and sending them copies nothing. Single-threaded.
+class StrokeHistory {
+public:
+    explicit StrokeHistory(std::size_t capacity)
+        : capacity_(capacity) {}
+
+    /// Keeps a stroke of `sensor`; past `capacity` strokes the oldest goes (none are kept with
+    /// capacity 0).
+    void add(unsigned sensor,
+             std::shared_ptr<const std::string> with_path,
+             std::shared_ptr<const std::string> without_path) {
+        if (capacity_ == 0) {
+            return;
+        }
+        if (entries_.size() == capacity_) {
+            entries_.pop_front();
+        }
+        entries_.push_back(Entry{sensor, std::move(with_path), std::move(without_path)});
+    }
+
+    /// The last `request.last` strokes (default, and at most, all kept) of `request.sensor`
+    /// (default -1: every sensor), oldest first, with their path unless `request.path` is
+    /// false.
+    [[nodiscard]] StrokeHistoryReply select(const proto::StrokesRequest& request) const {
+        StrokeHistoryReply reply;
+        constexpr std::uint32_t kAll = std::numeric_limits<std::uint32_t>::max();
+        reply.limit = static_cast<std::uint32_t>(std::min<std::size_t>(capacity_, kAll));
+        const std::size_t want = std::min<std::size_t>(request.last.value_or(kAll), capacity_);
+        const int sensor = request.sensor.value_or(-1);
+        const bool path = request.path.value_or(true);
+        for (auto it = entries_.rbegin(); it != entries_.rend() && reply.lines.size() < want;
+             ++it) {
+            if (sensor < 0 || static_cast<int>(it->sensor) == sensor) {
+                reply.lines.push_back(path || !it->without_path ? it->with_path : it->without_path);
+            }
+        }
+        std::reverse(reply.lines.begin(), reply.lines.end());
+        return reply;
+    }
+
+    [[nodiscard]] std::size_t size() const noexcept { return entries_.size(); }
+    [[nodiscard]] std::size_t capacity() const noexcept { return capacity_; }
+
+private:
+    struct Entry {
+        unsigned sensor = 0;
+        std::shared_ptr<const std::string> with_path;
+        std::shared_ptr<const std::string> without_path;
+    };
+    std::size_t capacity_;
+    std::deque<Entry> entries_;
 };
 
 struct ServiceLoggers {
@@ -100,17 +161,21 @@ private:
     // driver::ReceiverListener
     void on_state(driver::LinkState state, std::string_view reason) override;
     void on_sensor(const driver::SensorInfo& info) override;
-    void on_sample(const driver::Sample& sample) override;
-    void on_gap(const driver::Gap& gap) override;
     void on_connected(const std::string& path) override;
     void on_disconnected(const std::error_code& ec, std::string_view reason) override;
     // core::EventSink
     void on_event(const core::Event& event) override;
+    void publish(const core::SampleOut& sample);
+    void publish(const core::PositionUpdate& position);
+    void publish(const core::StrokeStarted& start);
+    void publish(const core::GapFilled& gap);
+    void publish(const core::StrokeEnded& ended);
     // RequestHandler
     proto::Version version() override;
     proto::Devices devices() override;
     proto::Status status() override;
     proto::Poll poll() override;
+    StrokeHistoryReply strokes(const proto::StrokesRequest& request) override;
 
     proto::Device device_message() const;
     void publish_device();
@@ -133,6 +198,8 @@ private:
     std::array<std::optional<proto::Sample>, kMaxSensors> last_sample_{};
     std::array<std::optional<proto::Position>, kMaxSensors> last_position_{};
     std::uint64_t strokes_ = 0;
+    /// After options_ (declaration order): its capacity is the option.
+    StrokeHistory stroke_history_{options_.stroke_history};
     std::uint64_t samples_at_last_ping_ = 0;
     bool connected_ = false;
     bool stopping_ = false;

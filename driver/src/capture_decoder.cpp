@@ -4,37 +4,15 @@
 #include <algorithm>
 #include <variant>
 
-#include "zstar/driver/commands.hpp"
 #include "zstar/driver/protocol.hpp"
 
 namespace zstar::driver {
-namespace {
-
-/// Parameter bytes that follow each command letter the host may have sent.
-std::size_t parameter_bytes(std::uint8_t letter) {
-    switch (letter) {
-        case 'N':
-        case 'g':
-        case 'M':
-        case 'a':
-        case '>':
-            return 1;
-        case 'X':
-        case 'h':
-        case 'j':
-        case 'L':
-            return 2;
-        default:
-            return 0;
-    }
-}
-
-}  // namespace
 
 CaptureDecoder::CaptureDecoder(const ReceiverConfig& config)
     : config_(config)
     , framer_(framer_config(config))
-    , decoder_(config) {}
+    , decoder_(config)
+    , watch_(HostWatch::away_after(config)) {}
 
 void CaptureDecoder::decode(const Capture& capture, SampleSink& sink) {
     if (capture.raw) {
@@ -43,70 +21,85 @@ void CaptureDecoder::decode(const Capture& capture, SampleSink& sink) {
     for (const auto& record : capture.records) {
         const std::span<const std::uint8_t> bytes(
             reinterpret_cast<const std::uint8_t*>(record.bytes.data()), record.bytes.size());
+        // A raw file's one record has time 0: it is not a host time.
+        const auto time =
+            capture.raw ? std::nullopt : std::optional<std::chrono::nanoseconds>(record.time);
         if (record.direction == Direction::ToDevice) {
-            on_host_bytes(bytes);
+            on_host_bytes(bytes, time);
         } else {
-            on_device_bytes(bytes, sink);
+            on_device_bytes(bytes, sink, time);
         }
     }
 }
 
-void CaptureDecoder::on_host_bytes(std::span<const std::uint8_t> bytes) {
-    std::size_t i = 0;
-    while (i < bytes.size()) {
-        const std::uint8_t letter = bytes[i];
-        const std::size_t params = parameter_bytes(letter);
-        const std::uint8_t param0 = i + 1 < bytes.size() ? bytes[i + 1] : 0;
-        i += 1 + params;
-        std::optional<Command> cmd;
-        switch (letter) {
-            case 'x':
-                streaming_ = false;
-                cmd = command::stop_burst();
-                break;
-            case 'R':
-            case 'r': {
-                config_.mode16 = letter == 'r';
-                const auto epoch = decoder_.epoch() + 1;
-                decoder_ = SampleDecoder(config_);
-                decoder_.reset(epoch);
-                cmd = command::select_mode(config_);
-                break;
+void CaptureDecoder::host_activity(std::optional<std::chrono::nanoseconds> time) noexcept {
+    now_ = time;
+    if (time) {
+        watch_.wake(*time);  // a record is a host wake-up, as a read or a write is live
+    } else {
+        watch_.forget();
+    }
+}
+
+void CaptureDecoder::on_host_bytes(std::span<const std::uint8_t> bytes,
+                                   std::optional<std::chrono::nanoseconds> time) {
+    host_activity(time);
+    host_pending_.insert(host_pending_.end(), bytes.begin(), bytes.end());
+    std::span<const std::uint8_t> rest(host_pending_);
+    while (!rest.empty()) {
+        const command::Recognised recognised = command::recognise(rest, config_);
+        if (recognised.truncated) {
+            break;  // the rest of its parameters come with the next host bytes
+        }
+        apply(recognised, rest.front());
+        rest = rest.subspan(recognised.consumed);
+    }
+    host_pending_.erase(host_pending_.begin(),
+                        host_pending_.end() - static_cast<std::ptrdiff_t>(rest.size()));
+}
+
+void CaptureDecoder::apply(const command::Recognised& recognised, std::uint8_t letter) {
+    last_command_ = letter;
+    if (!recognised.command) {
+        return;  // not a command the driver sends: no reply expected, no state changed
+    }
+    const Command& cmd = *recognised.command;
+    switch (letter) {
+        case 'x':
+            streaming_ = false;
+            break;
+        case 'R':
+        case 'r': {
+            // The live session selects the mode right after opening the port: a new epoch.
+            config_.mode16 = letter == 'r';
+            const auto epoch = decoder_.epoch() + 1;
+            decoder_ = SampleDecoder(config_);
+            decoder_.reset(epoch);
+            if (now_) {
+                watch_.reset(*now_);
+            } else {
+                watch_.forget();
             }
-            case 'C':
-                cmd = command::hello();
-                break;
-            case 'n':
-                cmd = command::read_connected();
-                break;
-            case 'N':
-                focus_ = static_cast<std::uint8_t>(param0 & 0x0FU);
-                cmd = command::focus(focus_, config_.index_encoding);
-                break;
-            case 'W':
-                cmd = command::identify();
-                break;
-            case 'K':
-                cmd = command::calibration(config_.mode16);
-                break;
-            case 'X':
-                streaming_ = true;
-                cmd = command::start_burst(0, config_.mask_msb_first);
-                break;
-            case 'v':
-                cmd = command::poll_extended();
-                break;
-            default:
-                break;
+            break;
         }
-        last_command_ = letter;
-        if (cmd && cmd->reply.length > 0) {
-            framer_.expect_reply(cmd->reply);
-        }
+        case 'N':
+            focus_ = recognised.sensor;
+            break;
+        case 'X':
+            streaming_ = true;
+            break;
+        default:
+            break;
+    }
+    if (cmd.reply.length > 0) {
+        framer_.expect_reply(cmd.reply);
     }
 }
 
-void CaptureDecoder::on_device_bytes(std::span<const std::uint8_t> bytes, SampleSink& sink) {
+void CaptureDecoder::on_device_bytes(std::span<const std::uint8_t> bytes,
+                                     SampleSink& sink,
+                                     std::optional<std::chrono::nanoseconds> time) {
+    host_activity(time);
     // Feed in read-sized pieces, as the live session does: the framer bounds its buffer.
     constexpr std::size_t kChunk = 4096;
     for (std::size_t at = 0; at < bytes.size(); at += kChunk) {
@@ -121,7 +114,11 @@ void CaptureDecoder::drain(SampleSink& sink) {
             if (!streaming_) {
                 continue;  // the live session drops these too
             }
-            static_cast<void>(decoder_.decode(*burst, sink));
+            // The same host-time hint as ReceiverProtocol::handle_frame, from the record times.
+            const auto since_last = now_ ? watch_.since_last(burst->sensor, *now_) : std::nullopt;
+            if (decoder_.decode(*burst, sink, since_last) && now_) {
+                watch_.accepted(burst->sensor, *now_);
+            }
         } else if (const auto* reply = std::get_if<Reply>(&*frame)) {
             if (last_command_ == 'K') {
                 if (auto cal = parse_calibration(*reply, config_.mode16)) {

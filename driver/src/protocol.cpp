@@ -16,6 +16,10 @@ std::int16_t be16(const Reply& r, std::size_t at) {
         static_cast<std::uint16_t>((r.bytes[at] << 8U) | r.bytes[at + 1]));
 }
 
+HostWatch::Time host_time(Clock::time_point now) noexcept {
+    return std::chrono::duration_cast<HostWatch::Time>(now.time_since_epoch());
+}
+
 }  // namespace
 
 FramerConfig framer_config(const ReceiverConfig& config) noexcept {
@@ -49,11 +53,15 @@ std::string_view to_string(LinkState state) noexcept {
     return "unknown";
 }
 
-ReceiverProtocol::ReceiverProtocol(ReceiverConfig config, ProtocolListener& listener)
+ReceiverProtocol::ReceiverProtocol(ReceiverConfig config,
+                                   ProtocolListener& link,
+                                   SampleSink& samples)
     : config_(std::move(config))
-    , listener_(listener)
+    , link_(link)
+    , samples_(samples)
     , framer_(framer_config(config_))
-    , decoder_(config_) {}
+    , decoder_(config_)
+    , watch_(HostWatch::away_after(config_)) {}
 
 void ReceiverProtocol::start(Clock::time_point now) {
     framer_.reset();
@@ -69,8 +77,7 @@ void ReceiverProtocol::start(Clock::time_point now) {
     focused_ = false;
     decoder_.reset(decoder_.epoch() + 1);
     epoch_start_ = now;
-    watched_since_.fill(std::nullopt);
-    last_wakeup_ = now;
+    watch_.reset(host_time(now));
     for (unsigned i = 0; i < sensors_.size(); ++i) {
         sensors_[i] = SensorInfo{};
         sensors_[i].index = static_cast<std::uint8_t>(i);
@@ -129,19 +136,12 @@ void ReceiverProtocol::set_state(LinkState state, std::string_view reason) {
         return;
     }
     state_ = state;
-    listener_.on_state(state, reason);
+    link_.on_state(state, reason);
 }
 
 void ReceiverProtocol::note_wakeup(Clock::time_point now) noexcept {
-    // While a port is open the session's timers wake it at least every min(keepalive, rearm)
-    // (3 s by default). A longer pause means the host did not run (stopped, suspended, starved):
-    // frames read now may have waited in buffers, so host time says nothing about radio time.
-    const auto away_after =
-        2 * std::min(config_.keepalive_interval, config_.rearm_after) + std::chrono::seconds(1);
-    if (now - last_wakeup_ > away_after) {
-        watched_since_.fill(std::nullopt);
-    }
-    last_wakeup_ = std::max(last_wakeup_, now);
+    // A pause longer than the session's timers allow means the host did not run (HostWatch).
+    watch_.wake(host_time(now));
 }
 
 void ReceiverProtocol::on_bytes(std::span<const std::uint8_t> bytes, Clock::time_point now) {
@@ -162,7 +162,7 @@ void ReceiverProtocol::on_bytes(std::span<const std::uint8_t> bytes, Clock::time
             // Only answers in the inferred layout mean anything; the framer counts the rest.
             if (async->parsed) {
                 ++stats_.async_answers;
-                listener_.on_async(*async);
+                link_.on_async(*async);
             }
         }
         // TextReply: only `I` produces text and the session does not send it.
@@ -216,7 +216,7 @@ void ReceiverProtocol::handle_reply(const Reply& reply, Clock::time_point now) {
         }
         case Step::Calibrate:
             decode_calibration(reply);
-            listener_.on_sensor(sensors_[sensor_cursor_]);
+            link_.on_sensor(sensors_[sensor_cursor_]);
             ++sensor_cursor_;
             next_sensor_step(now);
             break;
@@ -282,15 +282,10 @@ void ReceiverProtocol::handle_frame(const BurstFrame& frame, Clock::time_point n
         ++stats_.unexpected_sensor_frames;
         return;
     }
-    auto& watched = watched_since_[frame.sensor & 0x0FU];
-    std::optional<std::chrono::nanoseconds> since_last;
-    if (watched) {
-        since_last = std::chrono::duration_cast<std::chrono::nanoseconds>(now - *watched);
-    }
-    if (!decoder_.decode(frame, listener_, since_last)) {
+    if (!decoder_.decode(frame, samples_, watch_.since_last(frame.sensor, host_time(now)))) {
         return;
     }
-    watched = now;
+    watch_.accepted(frame.sensor, host_time(now));
     got_frame_ = true;
     last_frame_ = now;
     next_rearm_ = now + config_.rearm_after;
@@ -346,7 +341,7 @@ void ReceiverProtocol::emit_polled(const Reply& reply, Clock::time_point now) {
             decoder_.to_g(sample.counts[axis], axis, decoder_.calibration(sensor), true);
     }
     ++stats_.polled_samples;
-    listener_.on_sample(sample);
+    samples_.on_sample(sample);
 }
 
 void ReceiverProtocol::on_timer(Clock::time_point now) {

@@ -24,14 +24,15 @@ constexpr std::size_t kReadChunk = 4096;
 Receiver::Receiver(boost::asio::any_io_executor executor,
                    std::unique_ptr<DeviceLocator> locator,
                    ReceiverOptions options,
-                   ReceiverListener& listener,
+                   ReceiverListener& link,
+                   SampleSink& samples,
                    std::shared_ptr<spdlog::logger> logger)
     : executor_(executor)
     , locator_(std::move(locator))
     , options_(std::move(options))
-    , listener_(listener)
+    , listener_(link)
     , log_(logger ? std::move(logger) : null_logger())
-    , protocol_(options_.protocol, *this)
+    , protocol_(options_.protocol, *this, samples)
     , watcher_(executor, [this] { wake(); })
     , record_timer_(executor)
     , read_buffer_(kReadChunk)
@@ -457,12 +458,6 @@ void Receiver::on_state(LinkState state, std::string_view reason) {
 
 void Receiver::on_sensor(const SensorInfo& info) {
     listener_.on_sensor(info);
-}
-void Receiver::on_sample(const Sample& sample) {
-    listener_.on_sample(sample);
-}
-void Receiver::on_gap(const Gap& gap) {
-    listener_.on_gap(gap);
 }
 void Receiver::on_async(const AsyncAnswer& answer) {
     listener_.on_async(answer);

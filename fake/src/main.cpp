@@ -8,6 +8,7 @@
 #include <iostream>
 #include <optional>
 #include <string>
+#include <utility>
 
 #include <signal.h>
 #include <time.h>
@@ -82,7 +83,11 @@ int run(const Options& opt) {
 
     zstar::fake::SampleSource source;
     if (!opt.replay.empty()) {
-        pty_options.burst_bytes = zstar::fake::load_replay_bytes(opt.replay);
+        auto replay = zstar::fake::load_replay_bytes(opt.replay);
+        if (!replay.warning.empty()) {
+            std::fprintf(stderr, "zstar-fake: warning: %s\n", replay.warning.c_str());
+        }
+        pty_options.burst_bytes = std::move(replay.bytes);
     } else {
         zstar::sim::SimConfig sim;
         sim.seed = opt.seed;

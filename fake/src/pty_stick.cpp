@@ -11,7 +11,6 @@
 #include <condition_variable>
 #include <deque>
 #include <mutex>
-#include <random>
 #include <system_error>
 #include <thread>
 #include <utility>
@@ -132,8 +131,7 @@ struct PtyStick::Impl {
     Impl(PtyStickOptions opts, SampleSource source)
         : options(std::move(opts))
         , emulator(options.stick, std::move(source))
-        , faults(options.faults)
-        , rng(options.faults.seed) {
+        , injector(options.faults) {
         if (options.burst_bytes) {
             emulator.set_burst_bytes(std::move(*options.burst_bytes));
             options.burst_bytes.reset();
@@ -170,12 +168,9 @@ struct PtyStick::Impl {
     Clock::time_point next_drip{};
     Clock::time_point io_backoff_until{};
 
-    Faults faults;
-    std::mt19937_64 rng;
+    FaultInjector injector;
 
     std::uint64_t frames_sent = 0;
-    std::uint64_t frames_dropped = 0;
-    std::uint64_t frames_truncated = 0;
     std::uint64_t plug_count = 0;
     std::uint64_t wakeups = 0;
 
@@ -213,8 +208,6 @@ struct PtyStick::Impl {
         queue.push_back(Chunk{std::move(bytes), 0, frame});
     }
 
-    double uniform() { return std::uniform_real_distribution<double>(0.0, 1.0)(rng); }
-
     /// One radio period through the fault injector into the queue. False if nothing came out.
     bool produce_period() {
         std::optional<std::vector<std::uint8_t>> period = emulator.next_period();
@@ -222,30 +215,8 @@ struct PtyStick::Impl {
         if (!period || period->empty()) {
             return false;
         }
-        const bool overflow = queued > options.max_queue_bytes;
-        for (std::vector<std::uint8_t>& chunk : split_before_frames(*period)) {
-            if (chunk.front() != '[') {
-                enqueue(std::move(chunk), false);  // async answers (and replayed non-frames)
-                continue;
-            }
-            if (overflow || (faults.lost_frames > 0 && uniform() < faults.lost_frames)) {
-                ++frames_dropped;
-                continue;
-            }
-            if (faults.garbage > 0 && uniform() < faults.garbage) {
-                std::vector<std::uint8_t> junk(
-                    std::uniform_int_distribution<std::size_t>(1, 40)(rng));
-                for (std::uint8_t& b : junk) {
-                    b = static_cast<std::uint8_t>(
-                        std::uniform_int_distribution<unsigned>(0, 255)(rng));
-                }
-                enqueue(std::move(junk), false);
-            }
-            if (faults.truncated > 0 && chunk.size() > 1 && uniform() < faults.truncated) {
-                chunk.resize(std::uniform_int_distribution<std::size_t>(1, chunk.size() - 1)(rng));
-                ++frames_truncated;
-            }
-            enqueue(std::move(chunk), true);
+        for (OutputChunk& chunk : injector.apply(*period, queued > options.max_queue_bytes)) {
+            enqueue(std::move(chunk.bytes), chunk.frame);
         }
         return true;
     }
@@ -326,7 +297,8 @@ struct PtyStick::Impl {
     void write_out(Clock::time_point now) {
         while (!queue.empty()) {
             Chunk& chunk = queue.front();
-            const std::size_t len = faults.slow_drip ? 1 : chunk.bytes.size() - chunk.offset;
+            const std::size_t len =
+                injector.faults().slow_drip ? 1 : chunk.bytes.size() - chunk.offset;
             const ssize_t n = ::write(pty.master, chunk.bytes.data() + chunk.offset, len);
             if (n < 0) {
                 if (errno == EINTR) {
@@ -346,8 +318,8 @@ struct PtyStick::Impl {
                 }
                 queue.pop_front();
             }
-            if (faults.slow_drip) {
-                next_drip = now + faults.drip_interval;
+            if (injector.faults().slow_drip) {
+                next_drip = now + injector.faults().drip_interval;
                 return;
             }
         }
@@ -407,7 +379,7 @@ struct PtyStick::Impl {
                 if (now >= io_backoff_until) {
                     events |= POLLIN;
                     bool want_write = !queue.empty() && !stalled;
-                    if (want_write && faults.slow_drip && now < next_drip) {
+                    if (want_write && injector.faults().slow_drip && now < next_drip) {
                         want_write = false;
                         at_most(next_drip);
                     }
@@ -584,8 +556,7 @@ void PtyStick::inject(std::vector<std::uint8_t> bytes) {
 
 void PtyStick::set_faults(const Faults& faults) {
     std::lock_guard<std::mutex> lock(impl_->mutex);
-    impl_->faults = faults;
-    impl_->rng.seed(faults.seed);
+    impl_->injector.set(faults);
     impl_->wake();
 }
 
@@ -618,12 +589,12 @@ std::uint64_t PtyStick::frames_sent() const {
 
 std::uint64_t PtyStick::frames_dropped() const {
     std::lock_guard<std::mutex> lock(impl_->mutex);
-    return impl_->frames_dropped;
+    return impl_->injector.counts().frames_dropped;
 }
 
 std::uint64_t PtyStick::frames_truncated() const {
     std::lock_guard<std::mutex> lock(impl_->mutex);
-    return impl_->frames_truncated;
+    return impl_->injector.counts().frames_truncated;
 }
 
 std::uint64_t PtyStick::plug_count() const {

@@ -84,17 +84,18 @@ SampleSource sequence_source(std::vector<SensorSample> samples) {
     };
 }
 
-std::vector<std::uint8_t> load_replay_bytes(const std::string& path) {
-    const driver::Capture capture = driver::Capture::load(path);
-    std::vector<std::uint8_t> out;
+ReplayBytes load_replay_bytes(const std::string& path) {
+    const driver::Capture capture = driver::Capture::load(path, driver::TailPolicy::Accept);
+    ReplayBytes out;
     for (const driver::CaptureRecord& record : capture.records) {
         if (record.direction != driver::Direction::FromDevice) {
             continue;
         }
         for (const std::byte b : record.bytes) {
-            out.push_back(std::to_integer<std::uint8_t>(b));
+            out.bytes.push_back(std::to_integer<std::uint8_t>(b));
         }
     }
+    out.warning = capture.truncation_warning(path);
     return out;
 }
 

@@ -185,6 +185,10 @@ json to_json(const Poll& m) {
             {"positions", std::move(positions)}};
 }
 
+json to_json(const Strokes& m) {
+    return {{"class", "STROKES"}, {"count", m.count}, {"limit", m.limit}};
+}
+
 }  // namespace
 
 std::string encode(const Message& message) {
@@ -206,7 +210,8 @@ const char* class_name(const Message& message) noexcept {
                                              "DEVICE",
                                              "DEVICES",
                                              "STATUS",
-                                             "POLL"};
+                                             "POLL",
+                                             "STROKES"};
     return kNames[message.index()];
 }
 

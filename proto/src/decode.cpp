@@ -324,6 +324,13 @@ Poll decode_poll(const json& j) {
     return p;
 }
 
+Strokes decode_strokes(const json& j) {
+    Strokes s;
+    s.count = integer<std::uint32_t>(j, "count");
+    s.limit = integer<std::uint32_t>(j, "limit");
+    return s;
+}
+
 Decoded decode_object(const json& j) {
     const json* cls = field(j, "class");
     if (cls == nullptr || !cls->is_string()) {
@@ -365,6 +372,9 @@ Decoded decode_object(const json& j) {
     }
     if (name == "POLL") {
         return Message{decode_poll(j)};
+    }
+    if (name == "STROKES") {
+        return Message{decode_strokes(j)};
     }
     return UnknownClass{name};
 }

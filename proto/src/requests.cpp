@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <string>
 #include <string_view>
 #include <variant>
@@ -19,6 +20,8 @@ using json = nlohmann::json;
 
 /// Highest WATCH rate accepted, Hz (well above the 120 Hz sample rate).
 constexpr double kMaxRate = 1000.0;
+/// Highest STROKES `last` accepted: anything that fits the member.
+constexpr std::uint64_t kMaxStrokesLast = 0xFFFFFFFFU;
 /// Longest piece of the client's text quoted back in an ERROR message.
 constexpr std::size_t kMaxQuoted = 32;
 
@@ -74,6 +77,36 @@ bool read_bool(const json& body,
     return true;
 }
 
+/// Reads an optional sensor index field (-1 = all, 0..15); false (with `error` set) otherwise.
+/// Integers only: 3.0 or 1e300 are refused rather than silently converted.
+bool read_sensor(const json& body,
+                 std::optional<int>& out,
+                 std::string& error,
+                 const char* request) {
+    const auto it = body.find("sensor");
+    if (it == body.end()) {
+        return true;
+    }
+    bool ok = false;
+    if (it->is_number_unsigned()) {
+        const auto v = it->get<std::uint64_t>();
+        ok = v <= static_cast<std::uint64_t>(kMaxSensorIndex);
+        if (ok) {
+            out = static_cast<int>(v);
+        }
+    } else if (it->is_number_integer()) {
+        const auto v = it->get<std::int64_t>();
+        ok = v >= -1 && v <= kMaxSensorIndex;
+        if (ok) {
+            out = static_cast<int>(v);
+        }
+    }
+    if (!ok) {
+        error = std::string(request) + ": \"sensor\" must be an integer from -1 (all) to 15";
+    }
+    return ok;
+}
+
 Request parse_watch(const json& body) {
     WatchRequest w;
     std::string error;
@@ -83,25 +116,8 @@ Request parse_watch(const json& body) {
         !read_bool(body, "strokes", w.strokes, error) || !read_bool(body, "path", w.path, error)) {
         return bad(std::move(error));
     }
-    if (const auto it = body.find("sensor"); it != body.end()) {
-        // Integers only: 3.0 or 1e300 are refused rather than silently converted.
-        bool ok = false;
-        if (it->is_number_unsigned()) {
-            const auto v = it->get<std::uint64_t>();
-            ok = v <= static_cast<std::uint64_t>(kMaxSensorIndex);
-            if (ok) {
-                w.sensor = static_cast<int>(v);
-            }
-        } else if (it->is_number_integer()) {
-            const auto v = it->get<std::int64_t>();
-            ok = v >= -1 && v <= kMaxSensorIndex;
-            if (ok) {
-                w.sensor = static_cast<int>(v);
-            }
-        }
-        if (!ok) {
-            return bad("WATCH: \"sensor\" must be an integer from -1 (all) to 15");
-        }
+    if (!read_sensor(body, w.sensor, error, "WATCH")) {
+        return bad(std::move(error));
     }
     if (const auto it = body.find("rate"); it != body.end()) {
         if (!it->is_number()) {
@@ -127,6 +143,27 @@ Request parse_status(const std::optional<json>& body) {
         return bad(std::move(error));
     }
     r.clients = clients.value_or(false);
+    return r;
+}
+
+Request parse_strokes(const std::optional<json>& body) {
+    StrokesRequest r;
+    if (!body) {
+        return r;
+    }
+    std::string error;
+    if (!read_bool(*body, "path", r.path, error, "STROKES") ||
+        !read_sensor(*body, r.sensor, error, "STROKES")) {
+        return bad(std::move(error));
+    }
+    if (const auto it = body->find("last"); it != body->end()) {
+        // A positive integer that fits 32 bits; more than the daemon keeps means all it keeps.
+        if (!it->is_number_unsigned() || it->get<std::uint64_t>() == 0 ||
+            it->get<std::uint64_t>() > kMaxStrokesLast) {
+            return bad("STROKES: \"last\" must be an integer from 1 to 4294967295");
+        }
+        r.last = static_cast<std::uint32_t>(it->get<std::uint64_t>());
+    }
     return r;
 }
 
@@ -179,6 +216,9 @@ Request parse_request(std::string_view line) {
         }
         if (name == "VERSION") {
             return VersionRequest{};
+        }
+        if (name == "STROKES") {
+            return parse_strokes(body);
         }
         return bad("unknown request ?" + quote(name));
     } catch (...) {
@@ -237,6 +277,20 @@ std::string encode_request(const PollRequest&) {
 
 std::string encode_request(const VersionRequest&) {
     return request_line("VERSION", {});
+}
+
+std::string encode_request(const StrokesRequest& r) {
+    nlohmann::ordered_json body = nlohmann::ordered_json::object();
+    if (r.last) {
+        body["last"] = *r.last;
+    }
+    if (r.sensor) {
+        body["sensor"] = *r.sensor;
+    }
+    if (r.path) {
+        body["path"] = *r.path;
+    }
+    return request_line("STROKES", body);
 }
 
 std::string encode_request(const BadRequest&) {

@@ -1,7 +1,8 @@
 # libFuzzer targets for the parsers that take hostile input: receiver bytes (Framer +
 # TimestampUnwrapper), client requests (LineDecoder + parse_request), the daemon's lines as a
-# client reads them (proto::decode), configuration files and OpenIGTLink clients' bytes
-# (RequestReader).
+# client reads them (proto::decode), configuration files, OpenIGTLink clients' bytes
+# (RequestReader), capture files (Capture + CaptureDecoder), and the whole receive chain from
+# receiver bytes to client lines.
 # Clang only. The parsers' sources are compiled into each fuzzer so that they carry coverage
 # instrumentation; the libraries they merely reach are linked as they are.
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
@@ -83,6 +84,27 @@ target_link_libraries(zstar_igtl_requests_fuzz PRIVATE OpenIGTLink::OpenIGTLink)
 # ASan's quarantine is kept small so that the bounded run stays under the RSS limit.
 set_tests_properties(zstar_igtl_requests_fuzz_corpus zstar_igtl_requests_fuzz_bounded PROPERTIES
   ENVIRONMENT "ASAN_OPTIONS=quarantine_size_mb=32")
+
+# The whole receive chain: a fake stick and hostile bytes -> ReceiverProtocol -> the daemon's
+# adapters -> Pipeline -> the lines clients read, decoded again. The protocol, the decoder, the
+# pipeline and the adapters carry coverage; the fake stick, the simulator and proto are linked.
+zstar_fuzz_target(zstar_receive_chain_fuzz
+  CORPUS ${_here}/corpus_receive_chain DICT ${_here}/receive_chain.dict MAX_LEN 4096
+  SOURCES receive_chain_fuzz.cpp ${_src}/driver/src/protocol.cpp
+          ${_src}/driver/src/sample_decoder.cpp ${_src}/core/src/pipeline.cpp
+          ${_src}/core/src/default_method.cpp ${_src}/core/src/thesis_method.cpp
+          ${_src}/daemon/src/adapters.cpp)
+target_include_directories(zstar_receive_chain_fuzz PRIVATE ${_src}/daemon/src)
+target_link_libraries(zstar_receive_chain_fuzz PRIVATE zstar::driver zstar::core zstar::proto
+                      zstar::fake zstar::sim)
+set_tests_properties(zstar_receive_chain_fuzz_corpus zstar_receive_chain_fuzz_bounded PROPERTIES
+  ENVIRONMENT "ASAN_OPTIONS=quarantine_size_mb=32")
+
+# The capture reader (both tail policies) and the offline decoder zstar-replay runs after it.
+zstar_fuzz_target(zstar_capture_fuzz
+  CORPUS ${_here}/corpus_capture DICT ${_here}/capture.dict MAX_LEN 16384
+  SOURCES capture_fuzz.cpp ${_src}/driver/src/capture.cpp ${_src}/driver/src/capture_decoder.cpp)
+target_link_libraries(zstar_capture_fuzz PRIVATE zstar::driver)
 
 # What `./run.sh test` builds with clang: the fuzzers and what they link, nothing else.
 get_property(_zstar_fuzzers GLOBAL PROPERTY ZSTAR_FUZZ_TARGETS)

@@ -39,7 +39,8 @@ constexpr std::string_view kClasses[] = {"VERSION",
                                          "DEVICE",
                                          "DEVICES",
                                          "STATUS",
-                                         "POLL"};
+                                         "POLL",
+                                         "STROKES"};
 static_assert(std::size(kClasses) == std::variant_size_v<Message>);
 
 /// The index in Message of class `name`, or -1.

@@ -34,6 +34,11 @@ void check_request(const std::string& line) {
             check(std::isfinite(*w->rate) && *w->rate >= 0 && *w->rate <= 1000,
                   "WATCH rate out of range");
         }
+    } else if (const auto* st = std::get_if<StrokesRequest>(&r)) {
+        check(!st->last || *st->last >= 1, "STROKES last out of range");
+        if (st->sensor) {
+            check(*st->sensor >= -1 && *st->sensor <= 15, "STROKES sensor out of range");
+        }
     } else if (const auto* b = std::get_if<BadRequest>(&r)) {
         check(b->reason.size() <= 128, "ERROR reason too long");
         for (char c : b->reason) {

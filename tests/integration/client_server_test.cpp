@@ -23,6 +23,7 @@
 
 #include "zstar/proto/codec.hpp"
 
+#include "asio_util.hpp"
 #include "test_util.hpp"
 
 namespace zstar::daemon {
@@ -58,6 +59,13 @@ public:
         p.samples.push_back(proto::Sample{1, 2.5, {0, 0, 9.81}, 0, false});
         return p;
     }
+    /// ?STROKES (1.4): `history` as it is, whatever was asked.
+    StrokeHistoryReply strokes(const proto::StrokesRequest& request) override {
+        last_strokes_request = request;
+        return history;
+    }
+    StrokeHistoryReply history;
+    proto::StrokesRequest last_strokes_request;
 };
 
 /// A client on the test's io_context: reads continuously (unless told not to), splits lines,
@@ -994,6 +1002,141 @@ TEST_F(ClientServerTest, ABurstOfDisconnectsGivesMemoryBackOnce) {
     EXPECT_LE(server_->stats().memory_trims, 1U);
     stays->send("?VERSION;\n");
     ASSERT_TRUE(run([&] { return stays->count("VERSION") == 2; }));
+}
+
+// --- ?STROKES (1.4) ------------------------------------------------------------------------------
+
+/// A history of `n` STROKE lines with `points` path points each (shared, as the daemon's).
+StrokeHistoryReply history_of(std::uint32_t n, std::size_t points, std::uint32_t limit) {
+    StrokeHistoryReply h;
+    h.limit = limit;
+    for (std::uint32_t i = 1; i <= n; ++i) {
+        h.lines.push_back(stroke_msg(0, i, points).line);
+    }
+    return h;
+}
+
+std::size_t bytes_of(const StrokeHistoryReply& h) {
+    std::size_t total = 0;
+    for (const auto& l : h.lines) {
+        total += l->size();
+    }
+    return total;
+}
+
+/// The history goes out as shared lines, oldest first, then the STROKES summary; the request
+/// reaches the handler as parsed. A history far over the reply bound (32 KiB) is delivered
+/// whole to a client that reads late: its lines are counted against the queue's bounds, not
+/// its replies'.
+TEST_F(ClientServerTest, StrokeHistoryLargerThanTheReplyBoundIsDeliveredWhole) {
+    options_.send_buffer_bytes = 4096;
+    handler_.history = history_of(24, 60, 32);
+    const std::size_t total = bytes_of(handler_.history);
+    ASSERT_GT(total, 3 * options_.max_reply_bytes);
+    ASSERT_LT(total, options_.max_queue_bytes);
+    start();
+    auto late = connect(/*reading=*/false, /*receive_buffer=*/4096);
+    ASSERT_TRUE(run([&] { return server_->client_count() == 1; }));
+    late->send("?STROKES={\"last\":24,\"sensor\":0,\"path\":true};\n");
+    // Held by the server, well past the reply bound, and the client still connected.
+    ASSERT_TRUE(run([&] {
+        const auto clients = server_->client_status();
+        return server_->stats().disconnected_overflow > 0 ||
+               (!clients.empty() && clients[0].queued_bytes > 2 * options_.max_reply_bytes);
+    }));
+    EXPECT_EQ(server_->stats().disconnected_overflow, 0U);
+    EXPECT_EQ(handler_.last_strokes_request,
+              (proto::StrokesRequest{.last = 24, .sensor = 0, .path = true}));
+    late->start_reading();
+    ASSERT_TRUE(run([&] { return late->count("STROKES") == 1; }));
+    EXPECT_EQ(server_->stats().disconnected_overflow, 0U);
+    EXPECT_FALSE(late->eof());
+    EXPECT_EQ(late->count("STROKE"), 24U);
+    EXPECT_EQ(late->count("ERROR"), 0U);
+    EXPECT_EQ(late->bad_lines(), 0U);
+    // VERSION, the 24 strokes in order, STROKES last.
+    const auto& lines = late->lines();
+    ASSERT_EQ(lines.size(), 26U);
+    EXPECT_EQ(lines.front()["class"], "VERSION");
+    for (std::size_t i = 1; i <= 24; ++i) {
+        EXPECT_EQ(lines[i]["class"], "STROKE");
+        EXPECT_EQ(lines[i]["stroke"], i);
+        EXPECT_EQ(lines[i]["path"].size(), 60U);
+    }
+    EXPECT_EQ(lines.back(), json::parse(R"({"class":"STROKES","count":24,"limit":32})"));
+}
+
+/// An empty history (or none kept) is the summary alone; the request needs no WATCH.
+TEST_F(ClientServerTest, EmptyStrokeHistoryIsTheSummaryAlone) {
+    start();
+    auto c = connect_ready();
+    c->send("?STROKES;\n");
+    ASSERT_TRUE(run([&] { return c->count("STROKES") == 1; }));
+    EXPECT_EQ(*c->last("STROKES"), json::parse(R"({"class":"STROKES","count":0,"limit":0})"));
+    EXPECT_EQ(handler_.last_strokes_request, proto::StrokesRequest{});
+    c->send("?STROKES={\"last\":0};\n");
+    ASSERT_TRUE(run([&] { return c->count("ERROR") == 1; }));
+    EXPECT_NE(c->last("ERROR")->at("message").get<std::string>().find("last"), std::string::npos);
+}
+
+/// A history the client's queue cannot take disconnects it (overflow), as a broadcast STROKE
+/// would; nothing of it is dropped silently.
+TEST_F(ClientServerTest, StrokeHistoryPastTheQueueBoundDisconnectsLikeAnyOverflow) {
+    options_.send_buffer_bytes = 4096;
+    options_.soft_queue_bytes = 16 * 1024;
+    options_.max_queue_bytes = 64 * 1024;
+    handler_.history = history_of(40, 60, 40);
+    ASSERT_GT(bytes_of(handler_.history), 2 * options_.max_queue_bytes);
+    start();
+    auto bystander = connect_ready();
+    watch(*bystander, R"({"enable":true})");
+    auto late = connect(/*reading=*/false, /*receive_buffer=*/4096);
+    ASSERT_TRUE(run([&] { return server_->client_count() == 2; }));
+    late->send("?STROKES;\n");
+    ASSERT_TRUE(run([&] { return server_->stats().disconnected_overflow == 1; }));
+    EXPECT_EQ(server_->client_count(), 1U);
+    late->start_reading();
+    ASSERT_TRUE(run([&] { return late->eof(); }));
+    EXPECT_EQ(late->count("STROKES"), 0U);
+    EXPECT_LT(late->count("STROKE"), 40U);
+    server_->publish(stroke_msg(0, 99, 3));
+    sync({bystander.get()});
+    EXPECT_EQ(bystander->count("STROKE"), 1U);
+}
+
+/// ?STROKES costs one request more per 32 KiB of history it sends: with a burst of 20 and no
+/// refill to speak of, a ~100 KiB history is answered 5 times (4 each), then the ERROR; a short
+/// history costs 1.
+TEST_F(ClientServerTest, StrokeHistoryCostsOneRequestPer32KiBItSends) {
+    options_.request_burst = 20;
+    options_.max_requests_per_s = 0.01;
+    handler_.history = history_of(18, 80, 32);
+    const std::size_t total = bytes_of(handler_.history);
+    ASSERT_GE(total, 3 * 32 * 1024);
+    ASSERT_LT(total, 4 * 32 * 1024);
+    start();
+    auto c = connect_ready();
+    std::string six;
+    for (int i = 0; i < 6; ++i) {
+        six += "?STROKES;\n";
+    }
+    c->send(six);
+    ASSERT_TRUE(run([&] { return c->count("STROKES") + c->count("ERROR") == 6; }, 5s));
+    EXPECT_EQ(c->count("STROKES"), 5U);
+    EXPECT_EQ(c->count("STROKE"), 5U * 18U);
+    ASSERT_EQ(c->count("ERROR"), 1U);
+    EXPECT_NE(c->last("ERROR")->at("message").get<std::string>().find("too many requests"),
+              std::string::npos);
+
+    auto d = connect_ready();
+    handler_.history = history_of(2, 3, 32);  // a few hundred bytes: one request each
+    std::string twenty;
+    for (int i = 0; i < 20; ++i) {
+        twenty += "?STROKES;\n";
+    }
+    d->send(twenty);
+    ASSERT_TRUE(run([&] { return d->count("STROKES") == 20; }));
+    EXPECT_EQ(d->count("ERROR"), 0U);
 }
 
 }  // namespace

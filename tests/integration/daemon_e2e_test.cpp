@@ -49,9 +49,8 @@ std::vector<json> offline_strokes(const std::vector<std::uint8_t>& bytes) {
     struct Collect final : core::EventSink {
         std::vector<json> strokes;
         void on_event(const core::Event& e) override {
-            if (std::holds_alternative<core::StrokeEnded>(e)) {
-                strokes.push_back(
-                    json::parse(proto::encode(*daemon::to_proto(e, daemon::EventSelection{}))));
+            if (const auto* ended = std::get_if<core::StrokeEnded>(&e)) {
+                strokes.push_back(json::parse(proto::encode(daemon::to_proto(*ended))));
             }
         }
     } collect;

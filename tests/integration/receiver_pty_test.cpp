@@ -14,6 +14,7 @@
 #include "zstar/fake/sources.hpp"
 #include "zstar/sensors.hpp"
 
+#include "asio_util.hpp"
 #include "test_util.hpp"
 
 namespace zstar {
@@ -21,7 +22,7 @@ namespace {
 
 using namespace std::chrono_literals;
 
-struct Collector final : driver::ReceiverListener {
+struct Collector final : driver::ReceiverListener, driver::SampleSink {
     std::uint64_t samples = 0;
     std::array<std::uint64_t, kMaxSensors> per_sensor{};
     std::uint64_t lost_samples = 0;
@@ -73,6 +74,7 @@ protected:
         receiver_ = std::make_unique<driver::Receiver>(io_.get_executor(),
                                                        std::make_unique<driver::PathLocator>(link_),
                                                        receiver_options_,
+                                                       collector_,
                                                        collector_);
         receiver_->start();
     }

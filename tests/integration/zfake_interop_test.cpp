@@ -14,6 +14,7 @@
 #include "zstar/driver/capture_decoder.hpp"
 #include "zstar/driver/receiver.hpp"
 
+#include "asio_util.hpp"
 #include "test_util.hpp"
 
 extern char** environ;
@@ -23,7 +24,7 @@ namespace {
 
 using namespace std::chrono_literals;
 
-struct Recorder final : driver::ReceiverListener {
+struct Recorder final : driver::ReceiverListener, driver::SampleSink {
     std::vector<driver::Sample> samples;
     std::uint64_t lost = 0;
     void on_state(driver::LinkState, std::string_view) override {}
@@ -103,7 +104,7 @@ void stream_dataset(const std::string& name, bool mode16) {
     options.protocol.mode16 = mode16;
     Recorder live;
     driver::Receiver receiver(
-        io.get_executor(), std::make_unique<driver::PathLocator>(link), options, live);
+        io.get_executor(), std::make_unique<driver::PathLocator>(link), options, live, live);
     receiver.start();
     ASSERT_TRUE(test::run_until(
         io, [&] { return live.samples.size() >= expected.samples.size(); }, 60s))

@@ -213,18 +213,19 @@ std::string stroke_lines(const driver::Capture& capture, bool mode16) {
         out += std::string("# method ") + std::string(core::to_string(method)) + "\n";
         struct Printer final : core::EventSink {
             std::string* out = nullptr;
-            daemon::EventSelection selection;
             void on_event(const core::Event& e) override {
-                if (auto m = daemon::to_proto(e, selection)) {
-                    *out += proto::encode(*m);
+                proto::Message m = daemon::to_message(e);
+                if (auto* stroke = std::get_if<proto::Stroke>(&m)) {
+                    stroke->path.reset();  // as --no-path
                 }
+                *out += proto::encode(m);
             }
         } printer;
         printer.out = &out;
-        printer.selection.path = false;
         core::PipelineConfig pc;
         pc.method = method;
         pc.emit_samples = false;
+        pc.emit_positions = false;
         pc.emit_path = false;
         core::Pipeline pipeline(pc);
         daemon::PipelineFeeder feed(pipeline, printer);

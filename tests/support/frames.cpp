@@ -52,4 +52,38 @@ std::vector<std::uint8_t> bytes(std::string_view text) {
     return {text.begin(), text.end()};
 }
 
+std::vector<std::uint8_t> mini_stick(std::span<const std::uint8_t> in) {
+    std::vector<std::uint8_t> out;
+    for (std::size_t i = 0; i < in.size(); ++i) {
+        switch (in[i]) {
+            case 'R':
+                out.push_back('N');
+                break;
+            case 'C':
+                out.push_back('c');
+                break;
+            case 'n':
+                out.insert(out.end(), {0x00, 0x00, 0x01});
+                break;
+            case 'N':
+                out.push_back('n');
+                out.push_back(i + 1 < in.size() ? in[++i] : 0);
+                break;
+            case 'W':
+                out.insert(out.end(), {0x02, 0x01, 0x00, 0x03, 0x00});
+                break;
+            case 'K':
+                out.insert(out.end(), {'X', 0x00, 0x3F, 'Y', 0x00, 0x3F, 'Z', 0x00, 0x3F});
+                break;
+            case 'X':
+                out.insert(out.end(), {'x', 0x00, 0x01});
+                i += 2;
+                break;
+            default:
+                break;
+        }
+    }
+    return out;
+}
+
 }  // namespace zstar::test

@@ -3,7 +3,9 @@
 
 #include <array>
 #include <cstdint>
+#include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace zstar::test {
@@ -28,5 +30,10 @@ std::string rest_frame(std::uint32_t ticks,
                        bool mode16 = false);
 
 std::vector<std::uint8_t> bytes(std::string_view text);
+
+/// What a minimal stick answers to the driver's start-up commands (8-bit, sensor 0 connected,
+/// identification and the default `K`): `R` N, `C` c, `n` 00 00 01, `N` i -> n i, `W`, `K`,
+/// `X` mask -> x 00 01. It sends no frames of its own; a test adds them.
+std::vector<std::uint8_t> mini_stick(std::span<const std::uint8_t> in);
 
 }  // namespace zstar::test

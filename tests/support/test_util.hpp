@@ -1,4 +1,6 @@
-// Small helpers shared by the test suites: deadline waits, temporary directories.
+// Small helpers shared by every test suite: deadline waits, temporary directories, data paths.
+// No I/O library here (zstar_test_common): the suites of the sans-I/O libraries link only this.
+// run_until (an Asio loop) is in asio_util.hpp.
 #pragma once
 
 #include <chrono>
@@ -6,15 +8,7 @@
 #include <functional>
 #include <string>
 
-#include "zstar/driver/asio.hpp"
-
 namespace zstar::test {
-
-/// Runs `io` until `predicate` holds or `timeout` passes; returns the predicate's last value.
-/// Never sleeps a fixed time: it only waits for handlers.
-bool run_until(boost::asio::io_context& io,
-               const std::function<bool()>& predicate,
-               std::chrono::milliseconds timeout);
 
 /// Polls `predicate` (for state owned by other threads) every millisecond until it holds.
 bool wait_until(const std::function<bool()>& predicate, std::chrono::milliseconds timeout);

@@ -233,6 +233,7 @@ TEST(PlotTest, LiveWaitsForNStrokesAndKeepsTheLast) {
         });
     PlotOptions plot;
     plot.last = 2;
+    plot.wait = true;  // the old behaviour: new strokes only (plot_history_test.cpp: the history)
     plot.out = dir.file("live.svg");
     Streams s;
     EXPECT_EQ(run_plot(path, plot, s.io), 0) << s.err.str();

@@ -46,29 +46,40 @@ TEST(AdaptersTest, StrokeBecomesAStrokeMessageWithNamedReasons) {
     e.result.reasons = core::ConfidenceReason::LowSignal | core::ConfidenceReason::LostFrames;
     e.result.path = {core::PathPoint{1.0, Eigen::Vector3d::Zero()},
                      core::PathPoint{2.0, Eigen::Vector3d(0.03, 0.04, 0)}};
-    EventSelection sel;
-    auto m = to_proto(e, sel);
-    ASSERT_TRUE(m.has_value());
-    const auto& s = std::get<proto::Stroke>(*m);
+    const proto::Stroke s = to_proto(e);
     EXPECT_EQ(s.sensor, 2U);
     EXPECT_EQ(s.stroke, 7U);
     EXPECT_DOUBLE_EQ(s.displacement[1], 0.04);
     EXPECT_EQ(s.reasons, (std::vector<std::string>{"low_signal", "lost_frames"}));
     ASSERT_TRUE(s.path.has_value());
-    EXPECT_EQ(s.path->size(), 2U);
-    sel.path = false;
-    EXPECT_FALSE(std::get<proto::Stroke>(*to_proto(e, sel)).path.has_value());
+    ASSERT_EQ(s.path->size(), 2U);
+    EXPECT_DOUBLE_EQ((*s.path)[1].t, 2.0);
+    EXPECT_DOUBLE_EQ((*s.path)[1].p[0], 0.03);
+    EXPECT_FALSE(s.time.has_value());  // the daemon stamps it when it publishes
 }
 
-TEST(AdaptersTest, SelectionFiltersSamplesAndPositions) {
-    EventSelection sel;
-    EXPECT_FALSE(to_proto(core::SampleOut{}, sel).has_value());
-    EXPECT_FALSE(to_proto(core::PositionUpdate{}, sel).has_value());
-    sel.samples = true;
-    sel.positions = true;
-    EXPECT_TRUE(std::holds_alternative<proto::Sample>(*to_proto(core::SampleOut{}, sel)));
-    EXPECT_TRUE(std::get<proto::Position>(*to_proto(core::PositionUpdate{}, sel)).provisional);
-    EXPECT_TRUE(std::holds_alternative<proto::StrokeStart>(*to_proto(core::StrokeStarted{}, sel)));
+// Each event goes through the adapter of its own type: to_message gives the class that the
+// typed adapter gives, with the same content.
+TEST(AdaptersTest, EveryEventBecomesTheMessageOfItsType) {
+    core::SampleOut sample;
+    sample.sensor = 3;
+    sample.t_s = 1.5;
+    sample.accel_body_mps2 = Eigen::Vector3d(0.1, 0.2, 9.8);
+    sample.buttons = 1;
+    sample.interpolated = true;
+    EXPECT_EQ(std::get<proto::Sample>(to_message(sample)),
+              (proto::Sample{3, 1.5, {0.1, 0.2, 9.8}, 1, true}));
+    core::PositionUpdate position;
+    position.sensor = 1;
+    position.stroke = 4;
+    position.t_s = 2.0;
+    position.position_m = Eigen::Vector3d(0.01, 0.02, 0);
+    const auto p = std::get<proto::Position>(to_message(position));
+    EXPECT_EQ(p, (proto::Position{1, 4, 2.0, {0.01, 0.02, 0}, true}));
+    EXPECT_EQ(std::get<proto::StrokeStart>(to_message(core::StrokeStarted{2, 9, 3.0})),
+              (proto::StrokeStart{2, 9, 3.0}));
+    EXPECT_TRUE(std::holds_alternative<proto::Gap>(to_message(core::GapFilled{})));
+    EXPECT_TRUE(std::holds_alternative<proto::Stroke>(to_message(core::StrokeEnded{})));
 }
 
 TEST(AdaptersTest, EveryReasonHasItsOwnWireName) {

@@ -227,5 +227,64 @@ TEST(ConfigTest, AppliesClientBoundsAndRequestRate) {
     }
 }
 
+// Rules between keys name every key of the rule with its line (or "default"), anchored at the
+// last line that sets one of them (issue 9, defect 6).
+TEST(ConfigTest, CrossKeyErrorsNameEveryKeyAndLine) {
+    const auto message = [](const std::string& text) -> std::string {
+        const auto file = ConfigFile::parse(text, "x.conf");
+        try {
+            core::PipelineConfig c;
+            apply_pipeline_config(file, c);
+            ServiceOptions o;
+            std::string level;
+            apply_daemon_config(file, o, level);
+        } catch (const ConfigError& e) {
+            return e.what();
+        }
+        return "no error";
+    };
+    EXPECT_EQ(message("[pipeline]\nsample_rate_hz = 100\n# c\nfir_cutoff_hz = 55\n"),
+              "x.conf:4: pipeline.fir_cutoff_hz = 55 (line 4), pipeline.sample_rate_hz = 100 "
+              "(line 2): the filter cut-off must lie below half the sample rate (50 Hz)");
+    EXPECT_EQ(message("[pipeline]\nfir_cutoff_hz = 61\n"),
+              "x.conf:2: pipeline.fir_cutoff_hz = 61 (line 2), pipeline.sample_rate_hz = default: "
+              "the filter cut-off must lie below half the sample rate (60 Hz)");
+    const std::string history =
+        message("[pipeline]\nhistory_samples = 1000\n\n\nmax_stroke_s = 9\n");
+    EXPECT_EQ(history.rfind("x.conf:5: pipeline.history_samples = 1000 (line 2), "
+                            "pipeline.pre_rest_max_s = default, pipeline.max_stroke_s = 9 (line "
+                            "5), pipeline.post_rest_s = default, pipeline.sample_rate_hz = default",
+                            0),
+              0U)
+        << history;
+    EXPECT_NE(history.find("at least 1348 samples"), std::string::npos) << history;  // 11.1 s
+    EXPECT_NE(message("[default]\nref_slice_near_s = 0.5\nref_slice_far_s = 0.3\n")
+                  .find("x.conf:3: default.ref_slice_far_s = 0.3 (line 3), "
+                        "default.ref_slice_near_s = 0.5 (line 2)"),
+              std::string::npos);
+    EXPECT_NE(message("[daemon]\nclient_queue_bytes = 8192\nclient_soft_queue_bytes = 16384\n")
+                  .find("x.conf:3: daemon.client_soft_queue_bytes = 16384 (line 3), "
+                        "daemon.client_queue_bytes = 8192 (line 2)"),
+              std::string::npos);
+    EXPECT_NE(message("[receiver]\nbackoff_initial_ms = 5000\n")
+                  .find("x.conf:2: receiver.backoff_initial_ms = 5000 (line 2), "
+                        "receiver.backoff_max_ms = default: the first reopen delay"),
+              std::string::npos);
+    // Within the rules: accepted.
+    EXPECT_EQ(message("[pipeline]\nsample_rate_hz = 100\nfir_cutoff_hz = 49\n[receiver]\n"
+                      "backoff_initial_ms = 100\nbackoff_max_ms = 100\n"),
+              "no error");
+}
+
+// The filters follow the pipeline's sample rate: a FirConfig left at 120 Hz would put the
+// cut-off elsewhere on a stick configured for another rate.
+TEST(ConfigTest, FiltersAreDesignedAtThePipelineRate) {
+    core::PipelineConfig c;
+    apply_pipeline_config(ConfigFile::parse("[pipeline]\nsample_rate_hz = 50\n", "r.conf"), c);
+    const core::Pipeline pipeline(c);
+    EXPECT_DOUBLE_EQ(pipeline.config().fir.sample_rate_hz, 50.0);
+    EXPECT_DOUBLE_EQ(pipeline.config().default_method.fir.sample_rate_hz, 50.0);
+}
+
 }  // namespace
 }  // namespace zstar::daemon

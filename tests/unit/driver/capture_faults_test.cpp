@@ -34,6 +34,7 @@
 #include "zstar/driver/error.hpp"
 #include "zstar/driver/receiver.hpp"
 
+#include "asio_util.hpp"
 #include "frames.hpp"
 #include "scripted_byte_stream.hpp"
 #include "test_util.hpp"
@@ -400,43 +401,7 @@ TEST(CaptureFullDiskTest, AHeaderThatDoesNotFitLeavesNoFile) {
 
 // --- Through the Receiver ------------------------------------------------------------------
 
-/// Answers the start-up commands like the stick (8-bit, sensor 0 connected); as in
-/// receiver_scripted_test.cpp.
-std::vector<std::uint8_t> mini_stick(std::span<const std::uint8_t> in) {
-    std::vector<std::uint8_t> out;
-    for (std::size_t i = 0; i < in.size(); ++i) {
-        switch (in[i]) {
-            case 'R':
-                out.push_back('N');
-                break;
-            case 'C':
-                out.push_back('c');
-                break;
-            case 'n':
-                out.insert(out.end(), {0x00, 0x00, 0x01});
-                break;
-            case 'N':
-                out.push_back('n');
-                out.push_back(i + 1 < in.size() ? in[++i] : 0);
-                break;
-            case 'W':
-                out.insert(out.end(), {0x02, 0x01, 0x00, 0x03, 0x00});
-                break;
-            case 'K':
-                out.insert(out.end(), {'X', 0x00, 0x3F, 'Y', 0x00, 0x3F, 'Z', 0x00, 0x3F});
-                break;
-            case 'X':
-                out.insert(out.end(), {'x', 0x00, 0x01});
-                i += 2;
-                break;
-            default:
-                break;
-        }
-    }
-    return out;
-}
-
-struct SampleCounter final : ReceiverListener {
+struct SampleCounter final : ReceiverListener, SampleSink {
     std::size_t samples = 0;
     void on_state(LinkState, std::string_view) override {}
     void on_sensor(const SensorInfo&) override {}
@@ -463,12 +428,13 @@ public:
                                               std::make_unique<PathLocator>("/dev/null"),
                                               options,
                                               listener,
+                                              listener,
                                               logger);
         receiver->set_stream_opener(
             [this](const std::string&, std::error_code&) -> std::unique_ptr<ByteStream> {
                 auto stream = std::make_unique<test::ScriptedByteStream>(io.get_executor());
                 stream->set_responder([this](std::span<const std::uint8_t> in) {
-                    auto out = mini_stick(in);
+                    auto out = test::mini_stick(in);
                     if (std::find(in.begin(), in.end(), 'X') != in.end()) {
                         for (int k = 0; k < 10; ++k) {
                             append_frame(out);

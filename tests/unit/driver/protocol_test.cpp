@@ -19,7 +19,7 @@ using namespace std::chrono_literals;
 using test::bytes;
 using test::rest_frame;
 
-struct Recorder final : ProtocolListener {
+struct Recorder final : ProtocolListener, SampleSink {
     std::vector<LinkState> states;
     std::vector<SensorInfo> sensors;
     std::vector<Sample> samples;
@@ -40,7 +40,7 @@ class ProtocolTest : public ::testing::Test {
 protected:
     void make(ReceiverConfig config = {}) {
         config_ = config;
-        protocol_ = std::make_unique<ReceiverProtocol>(config, rec_);
+        protocol_ = std::make_unique<ReceiverProtocol>(config, rec_, rec_);
     }
     std::string out() { return str(protocol_->take_output()); }
     void feed(std::string_view text) { protocol_->on_bytes(bytes(text), now_); }

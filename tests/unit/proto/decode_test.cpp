@@ -119,7 +119,8 @@ std::vector<Message> full_messages() {
             full_device(),
             Devices{{full_device(), Device{}}},
             full_status(),
-            full_poll()};
+            full_poll(),
+            Strokes{5, 32}};
 }
 
 template <std::size_t... I>

@@ -96,6 +96,8 @@ TEST(RequestEncodeTest, EveryRequestParsesBack) {
                                            StatusRequest{.clients = true},
                                            PollRequest{},
                                            VersionRequest{},
+                                           StrokesRequest{},
+                                           StrokesRequest{.last = 3, .sensor = 0, .path = false},
                                            WatchRequest{},
                                            watch_with([](WatchRequest& w) { w.enable = true; })};
     for (const Request& r : requests) {

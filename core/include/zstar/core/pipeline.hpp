@@ -29,7 +29,7 @@ struct PipelineConfig {
     SensorCalibration calibration;
     std::array<SensorCalibration, kMaxSensors> per_sensor_calibration{};
     std::array<bool, kMaxSensors> has_sensor_calibration{};
-    FirConfig fir;                    ///< the causal filter (thesis) and the centred one (default)
+    FirConfig fir;                    ///< the causal filter (thesis); designed at sample_rate_hz
     std::uint8_t button_mask = 0x01;  ///< which button marks a stroke (bit i = button i+1)
     unsigned debounce_samples = 2;    ///< a change must hold this many samples (0: none)
     double pre_rest_max_s = 1.5;      ///< rest kept before a press for the default method

@@ -15,6 +15,7 @@
 #include "zstar/driver/commands.hpp"
 #include "zstar/driver/frame.hpp"
 #include "zstar/driver/framer.hpp"
+#include "zstar/driver/host_watch.hpp"
 #include "zstar/driver/receiver_config.hpp"
 #include "zstar/driver/sample_decoder.hpp"
 #include "zstar/sensors.hpp"
@@ -57,9 +58,11 @@ struct ProtocolStats {
     std::uint64_t bad_replies = 0;
 };
 
-/// Receives the session's events; called synchronously from the ReceiverProtocol methods.
-class ProtocolListener : public SampleSink {
+/// Receives the session's link events (samples and gaps go to a separate SampleSink); called
+/// synchronously from the ReceiverProtocol methods.
+class ProtocolListener {
 public:
+    virtual ~ProtocolListener() = default;
     virtual void on_state(LinkState state, std::string_view reason) = 0;
     virtual void on_sensor(const SensorInfo& info) = 0;
     virtual void on_async(const AsyncAnswer& answer) { static_cast<void>(answer); }
@@ -68,9 +71,11 @@ public:
 /// Drive it with start() once the port is open, on_bytes() for what was read and on_timer() at
 /// deadline(). Write take_output() to the port after every call; discard the port's pending
 /// input when take_input_flush() is true. When failed() the port should be closed and reopened.
+/// Link events go to `link`, decoded samples and gaps (burst and polled) to `samples`; both must
+/// outlive the protocol.
 class ReceiverProtocol {
 public:
-    ReceiverProtocol(ReceiverConfig config, ProtocolListener& listener);
+    ReceiverProtocol(ReceiverConfig config, ProtocolListener& link, SampleSink& samples);
 
     void start(Clock::time_point now);
     void on_bytes(std::span<const std::uint8_t> bytes, Clock::time_point now);
@@ -124,7 +129,8 @@ private:
     void note_wakeup(Clock::time_point now) noexcept;
 
     ReceiverConfig config_;
-    ProtocolListener& listener_;
+    ProtocolListener& link_;
+    SampleSink& samples_;
     Framer framer_;
     SampleDecoder decoder_;
     ProtocolStats stats_;
@@ -153,10 +159,9 @@ private:
     Clock::time_point next_keepalive_{};
     bool got_frame_ = false;
     /// Per sensor: when its last accepted frame arrived, while the host has been running since
-    /// (no pause between two calls longer than the session's timers allow); the decoder measures
-    /// silences longer than half a timer wrap with it. Reset when the host was away.
-    std::array<std::optional<Clock::time_point>, kMaxSensors> watched_since_{};
-    Clock::time_point last_wakeup_{};
+    /// (every call is a wake-up); the decoder measures silences longer than half a timer wrap
+    /// with it. CaptureDecoder keeps one the same way from a capture's record times.
+    HostWatch watch_;
 };
 
 }  // namespace zstar::driver

@@ -53,7 +53,8 @@ struct RecordingState {
     std::string stopped_reason;
 };
 
-/// Protocol events plus the link's comings and goings. Called on the receiver's executor.
+/// Protocol link events plus the link's comings and goings (samples go to the Receiver's
+/// SampleSink). Called on the receiver's executor.
 class ReceiverListener : public ProtocolListener {
 public:
     virtual void on_connected(const std::string& path) { static_cast<void>(path); }
@@ -77,7 +78,8 @@ struct ReceiverStats {
 /// from that executor, or before run()). Never throws from handlers; reconnects forever with a
 /// capped back-off until stop(). A failure to open the capture file throws from start(); a
 /// write failure later stops the recording at a record boundary (recording() says why) and
-/// streaming goes on.
+/// streaming goes on. Link events go to `link`; samples and gaps go straight from the protocol to
+/// `samples`. Both must outlive the receiver.
 class Receiver : private ProtocolListener {
 public:
     using StreamOpener =
@@ -86,7 +88,8 @@ public:
     Receiver(boost::asio::any_io_executor executor,
              std::unique_ptr<DeviceLocator> locator,
              ReceiverOptions options,
-             ReceiverListener& listener,
+             ReceiverListener& link,
+             SampleSink& samples,
              std::shared_ptr<spdlog::logger> logger = nullptr);
     ~Receiver() override;
     Receiver(const Receiver&) = delete;
@@ -121,8 +124,6 @@ private:
     // ProtocolListener: forwarded to the user's listener after the receiver's own bookkeeping.
     void on_state(LinkState state, std::string_view reason) override;
     void on_sensor(const SensorInfo& info) override;
-    void on_sample(const Sample& sample) override;
-    void on_gap(const Gap& gap) override;
     void on_async(const AsyncAnswer& answer) override;
 
     void attempt_open();

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "zstar/fake/fault_injector.hpp"
 #include "zstar/fake/stick_emulator.hpp"
 
 namespace zstar::fake {
@@ -15,16 +16,6 @@ namespace zstar::fake {
 enum class Pacing : std::uint8_t {
     RealTime,  ///< one radio period every 33.33 ms of wall time
     Fast,      ///< as fast as the reader drains the pty
-};
-
-/// Faults injected into the burst stream, drawn from a seeded generator (reproducible).
-struct Faults {
-    double lost_frames = 0;  ///< probability that a frame is not sent
-    double garbage = 0;      ///< probability of 1..40 random bytes before a frame
-    double truncated = 0;    ///< probability that a frame is cut short
-    bool slow_drip = false;  ///< write one byte per write() call, drip_interval apart
-    std::chrono::microseconds drip_interval{500};
-    std::uint64_t seed = 1;
 };
 
 struct PtyStickOptions {

@@ -28,8 +28,17 @@ SampleSource constant_source(SensorSample sample = SensorSample{{0, 0, 63}, 0},
 /// Plays `samples` once for each sensor independently (sensor i gets samples[0], [1], ...).
 SampleSource sequence_source(std::vector<SensorSample> samples);
 
-/// The FromDevice bytes of a capture (or the whole of a raw dump), in order, for
-/// StickEmulator::set_burst_bytes. Throws std::system_error (from driver::Capture::load).
-std::vector<std::uint8_t> load_replay_bytes(const std::string& path);
+/// What a capture (or raw dump) gives the fake to replay.
+struct ReplayBytes {
+    std::vector<std::uint8_t> bytes;  ///< the FromDevice bytes, in order
+    /// Non-empty when the file's last record was cut short (a crash or a full disk while it was
+    /// recorded): the complete records before it are replayed, and this says what was left out.
+    std::string warning;
+};
+
+/// The FromDevice bytes of a capture (or the whole of a raw dump), for
+/// StickEmulator::set_burst_bytes. Throws std::system_error (from driver::Capture::load) for a
+/// file that is not a capture or is damaged before its last record.
+ReplayBytes load_replay_bytes(const std::string& path);
 
 }  // namespace zstar::fake

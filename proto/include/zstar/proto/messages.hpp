@@ -17,7 +17,8 @@ inline constexpr int kProtoMajor = 1;
 /// only the asking client), STATUS queued_bytes and requests_limited, the request rate limit.
 /// 1.3: GAP filled (every loss is a GAP), DEVICE on every link state change, stroke numbers
 /// unique per sensor for the daemon's lifetime, polled readings counted in STATUS.
-inline constexpr int kProtoMinor = 3;
+/// 1.4: ?STROKES; (the daemon's last finished strokes) and its STROKES summary.
+inline constexpr int kProtoMinor = 4;
 
 struct Version {
     std::string release;
@@ -181,6 +182,15 @@ struct Poll {
     bool operator==(const Poll&) const = default;
 };
 
+/// The end of the answer to ?STROKES; (1.4): the `count` STROKE lines before it, oldest first,
+/// were the history; the daemon keeps at most `limit` (0: it keeps none).
+struct Strokes {
+    std::uint32_t count = 0;
+    std::uint32_t limit = 0;
+
+    bool operator==(const Strokes&) const = default;
+};
+
 using Message = std::variant<Version,
                              Sample,
                              StrokeStart,
@@ -192,6 +202,7 @@ using Message = std::variant<Version,
                              Device,
                              Devices,
                              Status,
-                             Poll>;
+                             Poll,
+                             Strokes>;
 
 }  // namespace zstar::proto

@@ -48,6 +48,16 @@ struct PollRequest {
 struct VersionRequest {
     bool operator==(const VersionRequest&) const = default;
 };
+/// ?STROKES; or ?STROKES={...}; (1.4): the last finished STROKE lines the daemon keeps, oldest
+/// first, then a STROKES summary (PROTOCOL.md). Absent fields take the defaults; unknown fields
+/// are ignored, as in WATCH.
+struct StrokesRequest {
+    std::optional<std::uint32_t> last;  ///< at most this many, 1 or more; default: all kept
+    std::optional<int> sensor;          ///< only this sensor, -1 = all (the default)
+    std::optional<bool> path;           ///< with `path` (the default true)
+
+    bool operator==(const StrokesRequest&) const = default;
+};
 
 /// A line that is not a valid request: `reason` is what the ERROR message says.
 struct BadRequest {
@@ -56,8 +66,13 @@ struct BadRequest {
     bool operator==(const BadRequest&) const = default;
 };
 
-using Request = std::
-    variant<WatchRequest, DevicesRequest, StatusRequest, PollRequest, VersionRequest, BadRequest>;
+using Request = std::variant<WatchRequest,
+                             DevicesRequest,
+                             StatusRequest,
+                             PollRequest,
+                             VersionRequest,
+                             StrokesRequest,
+                             BadRequest>;
 
 /// Parses one line (without its newline). Never throws: malformed JSON, unknown names, wrong
 /// types and out-of-range values give BadRequest with a message naming the problem (the
@@ -66,7 +81,7 @@ using Request = std::
 Request parse_request(std::string_view line);
 
 /// The line a client sends for `request`, '\n' included: `?NAME;`, or `?NAME={...};` with only
-/// the fields that are set (WATCH: its optionals; STATUS: `"clients":true`), so that
+/// the fields that are set (WATCH, STROKES: their optionals; STATUS: `"clients":true`), so that
 /// parse_request() of it gives `request` back whenever the values are in the ranges it accepts
 /// (others are sent as they are, and answered with an ERROR). A BadRequest, which is nothing to
 /// send, gives "\n": a blank line, which the daemon ignores.
