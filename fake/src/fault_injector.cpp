@@ -37,7 +37,8 @@ std::vector<OutputChunk> FaultInjector::apply(const std::vector<std::uint8_t>& p
         if (faults_.garbage > 0 && uniform() < faults_.garbage) {
             std::vector<std::uint8_t> junk(std::uniform_int_distribution<std::size_t>(1, 40)(rng_));
             for (std::uint8_t& b : junk) {
-                b = static_cast<std::uint8_t>(std::uniform_int_distribution<unsigned>(0, 255)(rng_));
+                b = static_cast<std::uint8_t>(
+                    std::uniform_int_distribution<unsigned>(0, 255)(rng_));
             }
             ++counts_.garbage_bursts;
             out.push_back(OutputChunk{std::move(junk), false});

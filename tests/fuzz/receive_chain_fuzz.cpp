@@ -150,9 +150,7 @@ struct Chain {
         }
     }
 
-    void device(std::span<const std::uint8_t> bytes) {
-        protocol.on_bytes(bytes, now);
-    }
+    void device(std::span<const std::uint8_t> bytes) { protocol.on_bytes(bytes, now); }
 
     void advance(std::chrono::milliseconds step) {
         now += step;

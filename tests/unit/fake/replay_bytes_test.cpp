@@ -57,8 +57,7 @@ TEST(ReplayBytesTest, ACutLastRecordIsLeftOutWithAWarning) {
     std::filesystem::resize_file(path, size - 3);
     const ReplayBytes cut = load_replay_bytes(path);
     EXPECT_EQ(cut.bytes, u8("N[0102"));
-    EXPECT_NE(cut.warning.find(path + ": last record truncated"), std::string::npos)
-        << cut.warning;
+    EXPECT_NE(cut.warning.find(path + ": last record truncated"), std::string::npos) << cut.warning;
 }
 
 TEST(ReplayBytesTest, DamageBeforeTheLastRecordIsStillAnError) {
@@ -71,8 +70,7 @@ TEST(ReplayBytesTest, DamageBeforeTheLastRecordIsStillAnError) {
     EXPECT_EQ(load_replay_bytes(raw).bytes, u8("[0102030405]"));
     EXPECT_EQ(load_replay_bytes(raw).warning, "");
     EXPECT_THROW(static_cast<void>(load_replay_bytes(path)), std::system_error);
-    EXPECT_THROW(static_cast<void>(load_replay_bytes(dir.file("missing.cap"))),
-                 std::system_error);
+    EXPECT_THROW(static_cast<void>(load_replay_bytes(dir.file("missing.cap"))), std::system_error);
 }
 
 }  // namespace
