@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Fails (exit 1) when a C++ file of the repository is not formatted as .clang-format says, and
 # lists the files with how to fix them. `--fix` reformats them instead.
-#   tools/dev/check-format.sh            check every tracked *.cpp/*.hpp (ctest: zstar_format)
+#   tools/dev/check-format.sh            check every tracked or new *.cpp/*.hpp (ctest: zstar_format)
 #   tools/dev/check-format.sh --fix      rewrite them in place
 #   tools/dev/check-format.sh FILE...    only these files (the pre-commit hook)
 set -euo pipefail
@@ -21,7 +21,9 @@ fi
 if [ $# -gt 0 ]; then
     files=("$@")
 elif git rev-parse --git-dir >/dev/null 2>&1; then
-    mapfile -t files < <(git ls-files -- '*.cpp' '*.hpp')
+    # Tracked files and new ones not yet added (but not ignored ones such as build trees), so
+    # that a file created for the next commit is checked before it is committed.
+    mapfile -t files < <(git ls-files --cached --others --exclude-standard -- '*.cpp' '*.hpp')
 else
     mapfile -t files < <(find . -path ./build\* -prune -o \( -name '*.cpp' -o -name '*.hpp' \) -print)
 fi
