@@ -2,6 +2,7 @@
 add_library(zstar_daemon_lib STATIC
   src/adapters.cpp
   src/client_server.cpp
+  src/client_writer.cpp
   src/cli.cpp
   src/config.cpp
   src/igtl_output.cpp
@@ -9,6 +10,7 @@ add_library(zstar_daemon_lib STATIC
   src/logging.cpp
   src/service.cpp
   src/sd_notify.cpp
+  src/watch_policy.cpp
 )
 add_library(zstar::daemon_lib ALIAS zstar_daemon_lib)
 target_include_directories(zstar_daemon_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)

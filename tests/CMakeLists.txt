@@ -116,9 +116,12 @@ target_link_libraries(zstar_igtl_tests PRIVATE zstar::igtl)
 
 zstar_add_test_suite(zstar_daemon_tests unit
   unit/daemon/adapters_test.cpp
+  unit/daemon/client_writer_test.cpp
   unit/daemon/config_test.cpp
+  unit/daemon/text_file_test.cpp
   unit/daemon/sd_notify_test.cpp
   unit/daemon/stroke_history_test.cpp
+  unit/daemon/watch_policy_test.cpp
 )
 target_link_libraries(zstar_daemon_tests PRIVATE zstar::daemon_lib)
 

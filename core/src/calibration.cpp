@@ -1,5 +1,6 @@
 // Sensor calibration: the thesis's six-position method (docs/algorithm.md 1 step 1), the
-// least-squares ellipsoid fit (B.8), and the text file that stores the result.
+// least-squares ellipsoid fit (B.8), and the text that stores the result (the programs open
+// the files).
 #include "zstar/core/calibration.hpp"
 
 #include <algorithm>
@@ -8,10 +9,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
-#include <filesystem>
-#include <fstream>
 #include <limits>
-#include <memory>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -302,120 +300,96 @@ std::vector<double> parse_numbers(std::string_view text,
 
 }  // namespace
 
-void save_calibration(const SensorCalibration& calibration, const std::string& path) {
-    const auto closer = [](std::FILE* f) {
-        std::fclose(f);
-    };
-    const std::unique_ptr<std::FILE, decltype(closer)> file(std::fopen(path.c_str(), "w"), closer);
-    if (!file) {
-        throw std::runtime_error(path + ": cannot open for writing");
-    }
+std::string format_calibration(const SensorCalibration& calibration) {
     const Eigen::Vector3d& b = calibration.bias_g;
     const Eigen::Matrix3d& m = calibration.matrix;
     // %.17g round-trips every double exactly.
-    const int written =
-        std::fprintf(file.get(),
-                     "# zstard sensor calibration: corrected = matrix * (raw - bias), in g\n"
-                     "bias = %.17g %.17g %.17g\n"
-                     "matrix = %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g\n"
-                     "residual = %.17g\n",
-                     b.x(),
-                     b.y(),
-                     b.z(),
-                     m(0, 0),
-                     m(0, 1),
-                     m(0, 2),
-                     m(1, 0),
-                     m(1, 1),
-                     m(1, 2),
-                     m(2, 0),
-                     m(2, 1),
-                     m(2, 2),
-                     calibration.residual_g);
-    if (written < 0 || std::fflush(file.get()) != 0 || std::ferror(file.get()) != 0) {
-        throw std::runtime_error(path + ": write failed");
-    }
+    char text[512];
+    const int n =
+        std::snprintf(text,
+                      sizeof text,
+                      "# zstard sensor calibration: corrected = matrix * (raw - bias), in g\n"
+                      "bias = %.17g %.17g %.17g\n"
+                      "matrix = %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g\n"
+                      "residual = %.17g\n",
+                      b.x(),
+                      b.y(),
+                      b.z(),
+                      m(0, 0),
+                      m(0, 1),
+                      m(0, 2),
+                      m(1, 0),
+                      m(1, 1),
+                      m(1, 2),
+                      m(2, 0),
+                      m(2, 1),
+                      m(2, 2),
+                      calibration.residual_g);
+    // 13 numbers of at most 24 characters and the fixed text fit in 512 bytes.
+    return std::string(text, static_cast<std::size_t>(std::clamp(n, 0, 511)));
 }
 
-SensorCalibration load_calibration(const std::string& path) {
-    // A calibration file is a few lines; a device node, FIFO or huge file named by mistake must
-    // give an error, not a read that never ends.
-    constexpr std::uintmax_t kMaxBytes = 64 * 1024;
-    std::error_code ec;
-    const auto status = std::filesystem::status(path, ec);
-    if (!ec && std::filesystem::exists(status) && !std::filesystem::is_regular_file(status)) {
-        throw std::runtime_error(path + ": not a regular file");
-    }
-    if (const auto size = std::filesystem::file_size(path, ec); !ec && size > kMaxBytes) {
-        throw std::runtime_error(path + ": " + std::to_string(size) +
-                                 " bytes, too large for a calibration file (at most 64 KiB)");
-    }
-    std::ifstream in(path);
-    if (!in) {
-        throw std::runtime_error(path + ": cannot open for reading");
-    }
+SensorCalibration parse_calibration_text(std::string_view text, const std::string& name) {
     SensorCalibration cal;
     bool have_bias = false;
     bool have_matrix = false;
     bool have_residual = false;
     int line_no = 0;
-    std::string line;
-    while (std::getline(in, line)) {
+    while (!text.empty()) {
+        const auto newline = text.find('\n');
+        std::string_view line = text.substr(0, newline);
+        text = newline == std::string_view::npos ? std::string_view() : text.substr(newline + 1);
         ++line_no;
-        std::string_view text = line;
-        if (const auto hash = text.find('#'); hash != std::string_view::npos) {
-            text = text.substr(0, hash);
+        if (const auto hash = line.find('#'); hash != std::string_view::npos) {
+            line = line.substr(0, hash);
         }
-        text = trim(text);
-        if (text.empty()) {
+        line = trim(line);
+        if (line.empty()) {
             continue;
         }
-        const auto eq = text.find('=');
+        const auto eq = line.find('=');
         if (eq == std::string_view::npos) {
-            fail_at(path, line_no, "expected 'key = value', got '" + std::string(text) + "'");
+            fail_at(name, line_no, "expected 'key = value', got '" + std::string(line) + "'");
         }
-        const std::string_view key = trim(text.substr(0, eq));
-        const std::string_view value = text.substr(eq + 1);
+        const std::string_view key = trim(line.substr(0, eq));
+        const std::string_view value = line.substr(eq + 1);
         const auto once = [&](bool& seen) {
             if (seen) {
-                fail_at(path, line_no, "duplicate key '" + std::string(key) + "'");
+                fail_at(name, line_no, "duplicate key '" + std::string(key) + "'");
             }
             seen = true;
         };
         if (key == "bias") {
             once(have_bias);
-            const std::vector<double> v = parse_numbers(value, 3, path, line_no, key);
+            const std::vector<double> v = parse_numbers(value, 3, name, line_no, key);
             cal.bias_g = Eigen::Vector3d(v[0], v[1], v[2]);
         } else if (key == "matrix") {
             once(have_matrix);
-            const std::vector<double> v = parse_numbers(value, 9, path, line_no, key);
+            const std::vector<double> v = parse_numbers(value, 9, name, line_no, key);
             for (Eigen::Index r = 0; r < 3; ++r) {
                 for (Eigen::Index c = 0; c < 3; ++c) {
                     cal.matrix(r, c) = v[static_cast<std::size_t>(3 * r + c)];
                 }
             }
             if (!(std::abs(cal.matrix.determinant()) > 1e-6)) {
-                fail_at(path, line_no, "'matrix' is singular");
+                fail_at(name, line_no, "'matrix' is singular");
             }
         } else if (key == "residual") {
             once(have_residual);
-            const std::vector<double> v = parse_numbers(value, 1, path, line_no, key);
+            const std::vector<double> v = parse_numbers(value, 1, name, line_no, key);
             if (v[0] < 0.0) {
-                fail_at(path, line_no, "'residual' is negative");
+                fail_at(name, line_no, "'residual' is negative");
             }
             cal.residual_g = v[0];
         } else {
-            fail_at(path, line_no, "unknown key '" + std::string(key) + "'");
+            fail_at(name, line_no, "unknown key '" + std::string(key) + "'");
         }
     }
-    if (in.bad()) {
-        throw std::runtime_error(path + ": read failed");
-    }
     if (!have_bias) {
-        fail_at(path, line_no, "missing 'bias'");
+        fail_at(name, line_no, "missing 'bias'");
     }
     if (!have_matrix) {
-        fail_at(path, line_no, "missing 'matrix'");
+        fail_at(name, line_no, "missing 'matrix'");
     }
     return cal;
 }

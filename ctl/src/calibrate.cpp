@@ -30,6 +30,7 @@
 #include "zstar/proto/codec.hpp"
 #include "zstar/proto/messages.hpp"
 #include "zstar/proto/requests.hpp"
+#include "zstar/text_file.hpp"
 
 #include "commands.hpp"
 #include "format.hpp"
@@ -310,7 +311,8 @@ int run_calibrate(const std::string& socket_path, const CalibrateOptions& option
     std::optional<core::SensorCalibration> current;
     if (!options.current.empty()) {
         try {
-            current = core::load_calibration(options.current);
+            current = core::parse_calibration_text(
+                read_text_file(options.current, 64 * 1024, "calibration file"), options.current);
         } catch (const std::exception& e) {
             io.err << "zstarctl: " << e.what() << "\n";
             return 1;
@@ -435,7 +437,7 @@ int run_calibrate(const std::string& socket_path, const CalibrateOptions& option
                << " g\n";
     }
     try {
-        core::save_calibration(cal, options.out);
+        write_text_file(options.out, core::format_calibration(cal));
     } catch (const std::exception& e) {
         io.err << "zstarctl: " << e.what() << "\n";
         return 1;

@@ -12,9 +12,8 @@
 #include <algorithm>
 #include <array>
 #include <cerrno>
-#include <cmath>
-#include <limits>
 #include <stdexcept>
+#include <string_view>
 #include <system_error>
 #include <utility>
 
@@ -30,11 +29,12 @@
 
 #include "zstar/proto/codec.hpp"
 #include "zstar/proto/requests.hpp"
-#include "zstar/sensors.hpp"
 
+#include "client_writer.hpp"
 #include "log_limiter.hpp"
 #include "outbound_queue.hpp"
 #include "token_bucket.hpp"
+#include "watch_policy.hpp"
 
 namespace zstar::daemon {
 namespace {
@@ -47,14 +47,9 @@ using Clock = std::chrono::steady_clock;
 constexpr std::chrono::milliseconds kFlushTimeout{250};
 /// Pause before accepting again after an accept error (EMFILE...), so it does not spin.
 constexpr std::chrono::milliseconds kAcceptRetry{100};
-/// Slack on the rate limit, seconds of device time: samples 1/120 s apart are never split by
-/// rounding (a rate of 10 Hz keeps every 12th sample at 120 Hz).
-constexpr double kRateEpsilon = 1e-4;
 /// A client still inside one overlong request line after this many bytes is disconnected
 /// (the line itself was answered with ERROR once, at the 4 KiB cap).
 constexpr std::uint64_t kMaxOverlongBytes = 64 * 1024;
-/// Rate-limit slots: one per sensor, plus one for messages about no particular sensor.
-constexpr std::size_t kSensorSlots = kMaxSensors + 1;
 /// ?STATUS={"clients":true}; costs one request more per this many clients connected: its work
 /// and size grow with them, its cost to the asking client's budget grows alike.
 constexpr std::size_t kClientsPerRequestToken = 16;
@@ -80,11 +75,6 @@ constexpr std::chrono::seconds kTrimDelay{1};
 constexpr std::size_t kTrimAfterDisconnects = 16;
 constexpr std::size_t kTrimAfterReplyBytes = 256 * 1024;
 
-std::size_t slot_of(int sensor) noexcept {
-    return sensor >= 0 && sensor <= kMaxSensorIndex ? static_cast<std::size_t>(sensor)
-                                                    : kSensorSlots - 1;
-}
-
 }  // namespace
 
 std::shared_ptr<const std::string> encode_shared(const proto::Message& m) {
@@ -93,6 +83,7 @@ std::shared_ptr<const std::string> encode_shared(const proto::Message& m) {
 
 struct ClientServer::Impl {
     class Session;
+    class SessionWalk;
 
     Impl(asio::any_io_executor ex,
          ClientServerOptions opts,
@@ -117,7 +108,7 @@ struct ClientServer::Impl {
     void publish(const OutboundMessage& m) noexcept;
     void schedule_flush(std::shared_ptr<Session> session);
     void flush() noexcept;
-    void reap();
+    void reap() noexcept;
     void note_disconnect(std::size_t reply_bytes);
     void trim_memory();
     void unlink_socket() noexcept;
@@ -136,7 +127,7 @@ struct ClientServer::Impl {
     std::string path;
     bool bound_here = false;  ///< we created the socket file (unlinked on stop)
     bool stopped = false;
-    bool iterating_sessions = false;  ///< sessions must not be reaped (erased) meanwhile
+    bool iterating_sessions = false;  ///< a SessionWalk is on: sessions are not reaped meanwhile
     std::uint64_t next_id = 1;
     std::vector<std::shared_ptr<Session>> sessions;
     /// Sessions with lines queued since the last flush; one posted flush writes them all.
@@ -161,17 +152,45 @@ struct ClientServer::Impl {
     std::shared_ptr<int> life = std::make_shared<int>(0);
 };
 
-class ClientServer::Impl::Session : public std::enable_shared_from_this<Session> {
+/// The server calls into a list of its sessions (publish, flush, stop). A session can close
+/// from inside such a call (a bound passed, a write failed), and close_now() reaps: it would
+/// erase sessions from under the loop. While a walk is on, closing only marks the session
+/// closed; the walk reaps once it is over. The one place `iterating_sessions` is set.
+class ClientServer::Impl::SessionWalk {
+public:
+    explicit SessionWalk(Impl& server) noexcept
+        : server_(server)
+        , outer_(std::exchange(server.iterating_sessions, true)) {}
+    ~SessionWalk() {
+        server_.iterating_sessions = outer_;
+        if (!outer_) {
+            server_.reap();
+        }
+    }
+    SessionWalk(const SessionWalk&) = delete;
+    SessionWalk& operator=(const SessionWalk&) = delete;
+    SessionWalk(SessionWalk&&) = delete;
+    SessionWalk& operator=(SessionWalk&&) = delete;
+
+private:
+    Impl& server_;
+    bool outer_;  ///< inside another walk, which reaps
+};
+
+/// One client connection: its lifecycle (the read loop, request handling and the request
+/// budget, the ways and reasons it closes), its counters, and its queue bounds. What it takes of
+/// the published messages is its WatchPolicy's answer; how its lines reach the socket, its
+/// ClientWriter's business.
+class ClientServer::Impl::Session : public std::enable_shared_from_this<Session>,
+                                    private ClientWriter::Owner {
 public:
     Session(Impl& server, Protocol::socket socket, std::uint64_t id)
         : server_(&server)
         , socket_(std::move(socket))
+        , writer_(socket_, *this)
         , timer_(server.executor)
         , id_(id)
-        , requests_(server.options.max_requests_per_s, server.options.request_burst) {
-        last_t_[0].fill(std::numeric_limits<double>::quiet_NaN());
-        last_t_[1].fill(std::numeric_limits<double>::quiet_NaN());
-    }
+        , requests_(server.options.max_requests_per_s, server.options.request_burst) {}
 
     void start() {
         boost::system::error_code ec;
@@ -192,53 +211,31 @@ public:
         read();
     }
 
-    /// Fan-out entry: decides whether this client gets `m`, and queues it.
+    /// Fan-out entry: queues `m` if the client's WATCH policy takes it and, for SAMPLE and
+    /// POSITION, its queue is below the soft bound (else the message is dropped and counted).
     void offer(const OutboundMessage& m) {
         if (closed_ || closing_) {
             return;
         }
-        const bool sensor_ok = watch_.sensor < 0 || m.sensor < 0 || m.sensor == watch_.sensor;
-        bool wanted = false;
-        switch (m.kind) {
-            case MessageKind::Sample:
-                wanted = watch_.enable && watch_.samples && sensor_ok;
-                break;
-            case MessageKind::Position:
-                wanted = watch_.enable && watch_.positions && sensor_ok;
-                break;
-            case MessageKind::StrokeStart:
-            case MessageKind::Stroke:
-                wanted = watch_.enable && watch_.strokes && sensor_ok;
-                break;
-            case MessageKind::Gap:
-                wanted = watch_.enable && sensor_ok;
-                break;
-            case MessageKind::Device:
-                wanted = true;
-                break;
-        }
-        if (!wanted) {
-            return;
-        }
-        const bool lossy = m.kind == MessageKind::Sample || m.kind == MessageKind::Position;
-        if (lossy) {
-            double& last = last_t_[m.kind == MessageKind::Sample ? 0 : 1][slot_of(m.sensor)];
-            if (watch_.rate > 0 && !std::isnan(last) && m.t >= last &&
-                m.t - last < 1.0 / watch_.rate - kRateEpsilon) {
+        switch (watch_.decide(m)) {
+            case WatchPolicy::Verdict::Ignore:
+                return;
+            case WatchPolicy::Verdict::Skip:
                 ++skipped_;
                 return;
-            }
-            if (queue_.bytes() >= server_->options.soft_queue_bytes ||
-                queue_.size() >= server_->options.max_queue_messages) {
+            case WatchPolicy::Verdict::Take:
+                break;
+        }
+        if (is_lossy(m.kind)) {
+            const OutboundQueue& queue = writer_.queue();
+            if (queue.bytes() >= server_->options.soft_queue_bytes ||
+                queue.size() >= server_->options.max_queue_messages) {
                 ++dropped_;  // the oldest queued data stays: lines are never cut or reordered
                 return;
             }
-            last = m.t;
+            watch_.taken(m);
         }
-        const auto& line = m.kind == MessageKind::Stroke && !watch_.path && m.line_without_path
-                               ? m.line_without_path
-                               : m.line;
-        if (line) {
+        if (const auto& line = watch_.line(m); line) {
             enqueue(line);
         }
     }
@@ -247,29 +244,31 @@ public:
     /// or messages for any line, and for a reply (made for this client alone) the reply bounds.
     void enqueue(const std::shared_ptr<const std::string>& line, bool reply = false) {
         if (closed_ || line->empty()) {
-            return;  // an empty line would give write() a send of 0 bytes that never ends
+            return;  // an empty line would give the writer a send of 0 bytes that never ends
         }
         const ClientServerOptions& o = server_->options;
+        const OutboundQueue& queue = writer_.queue();
         const auto bound_passed = [&]() -> const char* {
-            if (queue_.bytes() + line->size() > o.max_queue_bytes ||
-                queue_.size() >= o.max_queue_messages) {
+            if (queue.bytes() + line->size() > o.max_queue_bytes ||
+                queue.size() >= o.max_queue_messages) {
                 return "overflow";
             }
             // The only reply queued may be longer than the bound (a STATUS listing every
             // client): one reply per client is still a bound per client.
-            if (reply && queue_.replies() > 0 &&
-                (queue_.reply_bytes() + line->size() > o.max_reply_bytes ||
-                 queue_.replies() >= o.max_replies)) {
+            if (reply && queue.replies() > 0 &&
+                (queue.reply_bytes() + line->size() > o.max_reply_bytes ||
+                 queue.replies() >= o.max_replies)) {
                 return "replies";
             }
             return nullptr;
         };
         const char* reason = bound_passed();
-        if (reason != nullptr && !writing_) {
-            // What the socket takes at once is not held here: write before judging. Otherwise
-            // the answers to one read's worth of requests, all queued before the posted flush,
-            // would disconnect a client that reads them as fast as they come.
-            write();
+        if (reason != nullptr) {
+            // What the socket takes at once is not held here: write before judging (the
+            // writer writes nothing while it waits for a full socket). Otherwise the answers
+            // to one read's worth of requests, all queued before the posted flush, would
+            // disconnect a client that reads them as fast as they come.
+            writer_.write_now();
             if (closed_) {
                 return;
             }
@@ -279,26 +278,15 @@ public:
             overflow(reason, line->size());
             return;
         }
-        queue_.push(line, OutboundQueue::kReliable, reply);
+        writer_.push(line, reply);
         ++sent_;
-        schedule_write();
+        // Written once the current handler is done, so that everything it publishes (the
+        // samples of all the frames one device read carried) leaves in one sendmsg.
+        writer_.flush_soon();
     }
 
-    /// Starts the write once the current handler is done, so that everything it publishes (the
-    /// samples of all the frames one device read carried) leaves in one sendmsg per client.
-    void schedule_write() {
-        if (writing_ || write_scheduled_ || closed_) {
-            return;
-        }
-        write_scheduled_ = true;
-        server_->schedule_flush(shared_from_this());
-    }
-
-    /// The server's flush: writes what was queued since schedule_write().
-    void flush() {
-        write_scheduled_ = false;
-        write();
-    }
+    /// The server's flush: writes what was queued since the writer asked for it.
+    void flush() { writer_.flush(); }
 
     /// Queues the farewell line and closes once it is written (or after kFlushTimeout).
     void farewell(const std::shared_ptr<const std::string>& line) {
@@ -306,9 +294,9 @@ public:
             return;
         }
         if (line && !line->empty() &&
-            queue_.bytes() + line->size() <= server_->options.max_queue_bytes) {
-            queue_.push(line);
-            write();
+            writer_.queue().bytes() + line->size() <= server_->options.max_queue_bytes) {
+            writer_.push(line);
+            writer_.write_now();
         }
         close_after_flush();
     }
@@ -321,10 +309,10 @@ public:
         closed_ = true;
         boost::system::error_code ec;
         socket_.shutdown(Protocol::socket::shutdown_both, ec);
-        socket_.close(ec);
+        socket_.close(ec);  // the writer stops with the socket
         timer_.cancel();
-        const std::size_t reply_bytes = queue_.reply_bytes();
-        queue_.clear();
+        const std::size_t reply_bytes = writer_.queue().reply_bytes();
+        writer_.clear();
         if (server_ != nullptr) {
             server_->logger->debug(
                 "client {} closed ({} sent, {} dropped, {} bad requests, {} over the request rate)",
@@ -350,10 +338,24 @@ public:
 
     [[nodiscard]] bool closed() const noexcept { return closed_; }
     [[nodiscard]] proto::ClientStatus status() const {
-        return {id_, sent_, dropped_, skipped_, queue_.bytes()};
+        return {id_, sent_, dropped_, skipped_, writer_.queue().bytes()};
     }
 
 private:
+    // ClientWriter::Owner. The writer calls these only while the socket is open, so server_ is
+    // set (detach() closes the socket).
+    void flush_later() override { server_->schedule_flush(shared_from_this()); }
+    void on_written() override {
+        if (closing_) {
+            finish_close();
+        }
+    }
+    void on_write_failed(std::string_view reason) override {
+        server_->logger->debug("client {}: write: {}", id_, reason);
+        close_now();
+    }
+    std::shared_ptr<void> keep_alive() override { return shared_from_this(); }
+
     /// Disconnects for a queue bound; `reason` is "overflow" (the whole queue) or "replies"
     /// (its own replies). Rate-limited: a flood of hostile clients can hit the bounds together.
     void overflow(const char* reason, std::size_t line_bytes) {
@@ -362,16 +364,17 @@ private:
         std::uint64_t suppressed = 0;
         if (s.overflow_log.allow(suppressed)) {
             const ClientServerOptions& o = s.options;
+            const OutboundQueue& queue = writer_.queue();
             s.logger->warn(
                 "client {} disconnected: {} ({} bytes in {} lines queued, {} bytes in {} of them "
                 "replies; a {} byte line would pass a bound: {} bytes / {} lines, replies {} "
                 "bytes / {}; {} lines dropped before){}",
                 id_,
                 reason,
-                queue_.bytes(),
-                queue_.size(),
-                queue_.reply_bytes(),
-                queue_.replies(),
+                queue.bytes(),
+                queue.size(),
+                queue.reply_bytes(),
+                queue.replies(),
                 line_bytes,
                 o.max_queue_bytes,
                 o.max_queue_messages,
@@ -388,7 +391,7 @@ private:
             return;
         }
         closing_ = true;
-        if (!writing_ && queue_.empty()) {
+        if (writer_.queue().empty()) {  // (a writer waiting for the socket has lines queued)
             finish_close();
             return;
         }
@@ -422,7 +425,7 @@ private:
             // EOF: the client may have half-closed after its last request (socat, nc -N). One
             // that is watching keeps being served, as gpsd does, until a write fails; others get
             // their replies, then the connection closes.
-            if (ec == asio::error::eof && watch_.enable) {
+            if (ec == asio::error::eof && watch_.enabled()) {
                 server_->logger->debug("client {}: half-closed, still watching", id_);
                 return;  // no more reads; writes go on
             }
@@ -506,7 +509,7 @@ private:
         Impl& s = *server_;
         if (const auto* w = std::get_if<proto::WatchRequest>(&request)) {
             apply(*w);
-            enqueue_reply(proto::Message{watch_});
+            enqueue_reply(proto::Message{watch_.watch()});
         } else if (std::holds_alternative<proto::DevicesRequest>(request)) {
             enqueue_reply(proto::Message{s.handler.devices()});
         } else if (const auto* st = std::get_if<proto::StatusRequest>(&request)) {
@@ -598,18 +601,8 @@ private:
     }
 
     void apply(const proto::WatchRequest& w) {
-        watch_.enable = w.enable.value_or(watch_.enable);
-        watch_.samples = w.samples.value_or(watch_.samples);
-        watch_.positions = w.positions.value_or(watch_.positions);
-        watch_.strokes = w.strokes.value_or(watch_.strokes);
-        watch_.sensor = w.sensor.value_or(watch_.sensor);
-        watch_.path = w.path.value_or(watch_.path);
-        if (w.rate && *w.rate != watch_.rate) {
-            watch_.rate = *w.rate;
-            last_t_[0].fill(std::numeric_limits<double>::quiet_NaN());
-            last_t_[1].fill(std::numeric_limits<double>::quiet_NaN());
-        }
-        if (watch_.enable && !watched_) {
+        watch_.apply(w);
+        if (watch_.enabled() && !watched_) {
             watched_ = true;
             timer_.cancel();  // the idle timeout no longer applies
         }
@@ -639,63 +632,17 @@ private:
 
     void enqueue_reply(const proto::Message& m) { enqueue(encode_shared(m), /*reply=*/true); }
 
-    /// Sends what the queue holds, straight from the loop (OutboundQueue: one sendmsg for up
-    /// to 128 lines). Only when the socket is full does it wait for POLLOUT.
-    void write() {
-        if (writing_ || closed_) {
-            return;
-        }
-        int err = 0;
-        switch (queue_.send(socket_.native_handle(), err)) {
-            case OutboundQueue::SendResult::WouldBlock:
-                wait_writable();
-                return;
-            case OutboundQueue::SendResult::Failed:
-                server_->logger->debug(
-                    "client {}: write: {}", id_, std::generic_category().message(err));
-                close_now();
-                return;
-            case OutboundQueue::SendResult::Drained:
-                break;
-        }
-        if (closing_) {
-            finish_close();
-        }
-    }
-
-    void wait_writable() {
-        writing_ = true;
-        socket_.async_wait(Protocol::socket::wait_write,
-                           [self = shared_from_this()](const boost::system::error_code& ec) {
-                               self->writing_ = false;
-                               if (self->closed_ || self->server_ == nullptr) {
-                                   return;
-                               }
-                               if (ec) {
-                                   self->server_->logger->debug(
-                                       "client {}: write: {}", self->id_, ec.message());
-                                   self->close_now();
-                                   return;
-                               }
-                               self->write();
-                           });
-    }
-
-    bool write_scheduled_ = false;
     Impl* server_;
     Protocol::socket socket_;
+    ClientWriter writer_;       ///< the queue, and writing it to socket_
     asio::steady_timer timer_;  ///< idle timeout, then the flush timeout when closing
     std::uint64_t id_;
-    proto::Watch watch_;
+    WatchPolicy watch_;
     bool watched_ = false;  ///< WATCH enable:true was seen once
     proto::LineDecoder decoder_{proto::kMaxRequestBytes};
     std::array<char, 4096> rx_{};
-    OutboundQueue queue_;   ///< not yet fully written
-    bool writing_ = false;  ///< waiting for the socket to take more
     bool closing_ = false;  ///< no more reads or messages; closes when the queue is written
     bool closed_ = false;
-    /// Device time of the last SAMPLE [0] / POSITION [1] sent, per sensor (rate limit).
-    std::array<std::array<double, kSensorSlots>, 2> last_t_{};
     std::uint64_t sent_ = 0;
     std::uint64_t dropped_ = 0;
     std::uint64_t skipped_ = 0;
@@ -848,7 +795,7 @@ void ClientServer::Impl::publish(const OutboundMessage& m) noexcept {
         return;
     }
     ++stats.messages_published;
-    iterating_sessions = true;
+    const SessionWalk walk(*this);
     try {
         for (auto& s : sessions) {
             s->offer(m);
@@ -857,8 +804,6 @@ void ClientServer::Impl::publish(const OutboundMessage& m) noexcept {
         // Only std::bad_alloc can get here; the device path must not unwind.
         logger->error("publish: {}", e.what());
     }
-    iterating_sessions = false;
-    reap();
 }
 
 void ClientServer::Impl::schedule_flush(std::shared_ptr<Session> session) {
@@ -877,7 +822,7 @@ void ClientServer::Impl::schedule_flush(std::shared_ptr<Session> session) {
 void ClientServer::Impl::flush() noexcept {
     flush_posted = false;
     flushing.swap(to_flush);
-    iterating_sessions = true;  // no reaping while iterating
+    const SessionWalk walk(*this);
     for (auto& session : flushing) {
         try {
             session->flush();
@@ -887,12 +832,10 @@ void ClientServer::Impl::flush() noexcept {
             logger->error("flush: {}", e.what());
         }
     }
-    iterating_sessions = false;
     flushing.clear();
-    reap();
 }
 
-void ClientServer::Impl::reap() {
+void ClientServer::Impl::reap() noexcept {
     std::erase_if(sessions, [](const auto& s) { return s->closed(); });
 }
 
@@ -1044,12 +987,10 @@ void ClientServer::stop(const std::shared_ptr<const std::string>& farewell) {
     s.acceptor.close(ec);
     s.accept_timer.cancel();
     s.unlink_socket();
-    s.iterating_sessions = true;  // no reaping while iterating
+    const Impl::SessionWalk walk(s);
     for (auto& session : s.sessions) {
         session->farewell(farewell);
     }
-    s.iterating_sessions = false;
-    s.reap();
 }
 
 void ClientServer::publish(const OutboundMessage& message) noexcept {

@@ -1,6 +1,7 @@
 // The client side of the daemon: a Unix stream socket (bound here or inherited from systemd),
-// one session per client with its own WATCH policy and a bounded outbound queue, fan-out of
-// messages serialised once. Nothing a client does can block the device path or other clients.
+// one session per client with its own WATCH policy (watch_policy.hpp) and a bounded outbound
+// queue written by its ClientWriter (client_writer.hpp), fan-out of messages serialised once.
+// Nothing a client does can block the device path or other clients.
 #pragma once
 
 #include <chrono>
@@ -18,28 +19,9 @@
 #include "zstar/proto/messages.hpp"
 #include "zstar/proto/requests.hpp"
 
+#include "watch_policy.hpp"  // MessageKind, OutboundMessage
+
 namespace zstar::daemon {
-
-/// How the fan-out treats a message.
-enum class MessageKind : std::uint8_t {
-    Sample,       ///< only to clients watching samples; rate-limited; dropped when a queue is full
-    Position,     ///< only to clients watching positions; rate-limited; dropped when full
-    StrokeStart,  ///< to clients watching strokes; never dropped (overflow disconnects)
-    Stroke,       ///< to clients watching strokes; never dropped
-    Gap,          ///< to watching clients; never dropped
-    Device,       ///< to every client, watching or not; never dropped
-};
-
-/// A message serialised once and shared by every client it goes to.
-struct OutboundMessage {
-    std::shared_ptr<const std::string> line;  ///< one JSON line, '\n' included
-    /// The same message without the trajectory, for clients that asked for no paths (STROKE
-    /// only; null otherwise).
-    std::shared_ptr<const std::string> line_without_path;
-    MessageKind kind = MessageKind::Device;
-    int sensor = -1;  ///< -1: not about one sensor
-    double t = 0;     ///< device seconds (rate limiting of SAMPLE/POSITION)
-};
 
 /// `m` serialised once (one JSON line), to be shared by every client it goes to.
 [[nodiscard]] std::shared_ptr<const std::string> encode_shared(const proto::Message& m);

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "zstar/sensors.hpp"
+#include "zstar/text_file.hpp"
 
 #include "service.hpp"
 
@@ -44,6 +45,12 @@ std::string trim(const std::string& s) {
         where += ":" + std::to_string(e->line);
     }
     throw ConfigError(where + ": " + key + ": " + why);
+}
+
+/// A calibration file named by a key: read here (the daemon opens files), parsed by core.
+core::SensorCalibration load_calibration_file(const std::string& path) {
+    constexpr std::uintmax_t kMaxBytes = 64 * 1024;  // a few lines; bounded like any file read
+    return core::parse_calibration_text(read_text_file(path, kMaxBytes, "calibration file"), path);
 }
 
 /// A figure for a message: "60", "0.25", not std::to_string's "60.000000".
@@ -286,28 +293,16 @@ ConfigFile ConfigFile::parse(const std::string& text, const std::string& path) {
 }
 
 ConfigFile ConfigFile::load(const std::string& path) {
-    // A configuration is a few KiB; a device node, FIFO or huge file named by mistake must give
-    // an error, not a read that never ends.
+    // A configuration is a few KiB: at most 1 MiB, and only a regular file (a device node or
+    // FIFO named by mistake gives an error, not a read that never ends).
     constexpr std::uintmax_t kMaxBytes = 1024 * 1024;
-    std::error_code ec;
-    const auto status = std::filesystem::status(path, ec);
-    if (!ec && std::filesystem::exists(status) && !std::filesystem::is_regular_file(status)) {
-        throw ConfigError(path + ": not a regular file");
+    try {
+        return parse(read_text_file(path, kMaxBytes, "configuration file"), path);
+    } catch (const ConfigError&) {
+        throw;
+    } catch (const std::runtime_error& e) {
+        throw ConfigError(e.what());
     }
-    if (const auto size = std::filesystem::file_size(path, ec); !ec && size > kMaxBytes) {
-        throw ConfigError(path + ": " + std::to_string(size) +
-                          " bytes, too large for a configuration file (at most 1 MiB)");
-    }
-    errno = 0;
-    std::ifstream in(path);
-    if (!in) {
-        const int err = errno;
-        throw ConfigError(path + ": cannot open configuration file" +
-                          (err != 0 ? std::string(": ") + std::strerror(err) : std::string()));
-    }
-    std::stringstream text;
-    text << in.rdbuf();
-    return parse(text.str(), path);
 }
 
 namespace {
@@ -387,7 +382,7 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
         {"pipeline.calibration",
          [&](const std::string& key, const ConfigFile::Entry& e) {
              try {
-                 c.calibration = core::load_calibration(e.value);
+                 c.calibration = load_calibration_file(e.value);
              } catch (const std::exception& ex) {
                  fail(file, &e, key, ex.what());
              }
@@ -426,7 +421,7 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
         }
         try {
             c.per_sensor_calibration[static_cast<std::size_t>(i)] =
-                core::load_calibration(entry.value);
+                load_calibration_file(entry.value);
         } catch (const std::exception& ex) {
             fail(file, &entry, key, ex.what());
         }

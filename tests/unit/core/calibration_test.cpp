@@ -3,8 +3,7 @@
 #include "zstar/core/calibration.hpp"
 
 #include <cmath>
-#include <filesystem>
-#include <fstream>
+#include <limits>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -242,70 +241,64 @@ TEST(CalibrationTest, EllipsoidFitRejectsDegenerateInput) {
     EXPECT_THROW(ellipsoid_fit(nan), std::invalid_argument);
 }
 
-// --- file --------------------------------------------------------------------------------------
+// --- text ------------------------------------------------------------------------------------
+// core parses and formats the calibration text; the programs open the files (zstar/text_file.hpp,
+// tested in tests/unit/daemon/text_file_test.cpp).
 
-class CalibrationFileTest : public ::testing::Test {
-protected:
-    void SetUp() override {
-        dir_ = std::filesystem::temp_directory_path() /
-               ("zstar_calibration_test_" + std::to_string(std::random_device{}()));
-        std::filesystem::create_directories(dir_);
+/// Parses `text` and returns the exception message ("" if it parsed).
+std::string parse_error(const std::string& text) {
+    try {
+        static_cast<void>(parse_calibration_text(text, "bad.cal"));
+    } catch (const std::runtime_error& e) {
+        return e.what();
     }
-    void TearDown() override { std::filesystem::remove_all(dir_); }
+    return "";
+}
 
-    [[nodiscard]] std::string write(const std::string& name, const std::string& text) const {
-        const std::string path = (dir_ / name).string();
-        std::ofstream(path) << text;
-        return path;
-    }
-
-    /// Loads `text` and returns the exception message ("" if it loaded).
-    [[nodiscard]] std::string load_error(const std::string& text) const {
-        const std::string path = write("bad.cal", text);
-        try {
-            static_cast<void>(load_calibration(path));
-        } catch (const std::runtime_error& e) {
-            return e.what();
-        }
-        return "";
-    }
-
-    std::filesystem::path dir_;
-};
-
-TEST_F(CalibrationFileTest, SaveLoadRoundTripIsExact) {
+TEST(CalibrationTextTest, FormatParseRoundTripIsExact) {
     SensorCalibration cal;
     cal.bias_g = Eigen::Vector3d(1.0 / 3.0, -0.1, 2.0e-17);
     cal.matrix << 1.0 / 1.0549, 1e-3 / 7.0, -0.0123456789012345678,  //
         0.0, 1.0 / 1.0111, std::nextafter(0.01, 1.0),                //
         -1.0 / 3e5, 0.0, 1.0 / 1.00715;
     cal.residual_g = 0.000123456789;
-    const std::string path = (dir_ / "sensor0.cal").string();
-    save_calibration(cal, path);
-    const SensorCalibration back = load_calibration(path);
+    const std::string text = format_calibration(cal);
+    EXPECT_EQ(text.rfind("# zstard sensor calibration", 0), 0U) << text;
+    EXPECT_EQ(text.back(), '\n');
+    const SensorCalibration back = parse_calibration_text(text, "sensor0.cal");
     EXPECT_EQ(back.bias_g, cal.bias_g);
     EXPECT_EQ(back.matrix, cal.matrix);
     EXPECT_EQ(back.residual_g, cal.residual_g);
+    // Extreme values still fit the formatted text whole.
+    SensorCalibration extreme;
+    extreme.bias_g = Eigen::Vector3d::Constant(-std::numeric_limits<double>::max());
+    extreme.matrix = Eigen::Matrix3d::Identity() * -std::numeric_limits<double>::denorm_min();
+    extreme.matrix(0, 0) = -1.2345678901234567e-300;
+    extreme.matrix(1, 1) = -1.2345678901234567e300;
+    extreme.matrix(2, 2) = -2.2250738585072014e-308;
+    extreme.residual_g = std::numeric_limits<double>::max();
+    const std::string big = format_calibration(extreme);
+    EXPECT_NE(big.find("residual = 1.7976931348623157e+308\n"), std::string::npos) << big;
 }
 
-TEST_F(CalibrationFileTest, LoadAcceptsCommentsBlankLinesAndAnyOrder) {
-    const std::string path = write("ok.cal",
-                                   "# hand-written\n"
-                                   "\n"
-                                   "  matrix = 1 0 0  0 1 0  0 0 1   # identity\n"
-                                   "bias=0.01\t-0.02 0.03\n");
-    const SensorCalibration cal = load_calibration(path);
+TEST(CalibrationTextTest, ParseAcceptsCommentsBlankLinesCrLfAndAnyOrder) {
+    const SensorCalibration cal = parse_calibration_text(
+        "# hand-written\r\n"
+        "\n"
+        "  matrix = 1 0 0  0 1 0  0 0 1   # id\r\n"
+        "bias=0.01\t-0.02 0.03",
+        "ok.cal");
     EXPECT_EQ(cal.bias_g, Eigen::Vector3d(0.01, -0.02, 0.03));
     EXPECT_EQ(cal.matrix, Eigen::Matrix3d::Identity());
     EXPECT_EQ(cal.residual_g, 0.0);
 }
 
-TEST_F(CalibrationFileTest, MalformedFilesThrowNamingTheLine) {
+TEST(CalibrationTextTest, MalformedTextThrowsNamingTheLine) {
     const std::string good_bias = "bias = 0 0 0\n";
     const std::string good_matrix = "matrix = 1 0 0 0 1 0 0 0 1\n";
     struct Case {
         std::string text;
-        std::string where;  // expected "file:line" suffix
+        std::string where;  // expected "file:line" prefix
         std::string what;   // expected part of the message
     };
     const std::vector<Case> cases = {
@@ -325,49 +318,11 @@ TEST_F(CalibrationFileTest, MalformedFilesThrowNamingTheLine) {
         {"", "bad.cal:0:", "missing 'bias'"},
     };
     for (const Case& c : cases) {
-        const std::string message = load_error(c.text);
-        EXPECT_NE(message.find(c.where), std::string::npos) << "text:\n"
-                                                            << c.text << "message: " << message;
+        const std::string message = parse_error(c.text);
+        EXPECT_EQ(message.rfind(c.where, 0), 0U) << "text:\n" << c.text << "message: " << message;
         EXPECT_NE(message.find(c.what), std::string::npos) << "text:\n"
                                                            << c.text << "message: " << message;
     }
-}
-
-// A device node or an oversized file named by mistake is refused before any read, so loading
-// can neither block nor fill memory.
-TEST_F(CalibrationFileTest, DeviceNodesAndHugeFilesAreRefused) {
-    for (const char* node : {"/dev/zero", "/dev/null"}) {
-        try {
-            static_cast<void>(load_calibration(node));
-            FAIL() << node << ": no exception";
-        } catch (const std::runtime_error& e) {
-            EXPECT_NE(std::string(e.what()).find("not a regular file"), std::string::npos)
-                << e.what();
-        }
-    }
-    const std::string huge = (dir_ / "huge.cal").string();
-    {
-        std::ofstream out(huge);
-        out << "bias = 0 0 0\n" << std::string(70 * 1024, '#') << "\n";
-    }
-    try {
-        static_cast<void>(load_calibration(huge));
-        FAIL() << "no exception";
-    } catch (const std::runtime_error& e) {
-        EXPECT_NE(std::string(e.what()).find("too large"), std::string::npos) << e.what();
-    }
-}
-
-TEST_F(CalibrationFileTest, MissingFilesThrowNamingTheFile) {
-    const std::string missing = (dir_ / "nope.cal").string();
-    try {
-        static_cast<void>(load_calibration(missing));
-        FAIL() << "no exception";
-    } catch (const std::runtime_error& e) {
-        EXPECT_NE(std::string(e.what()).find(missing), std::string::npos) << e.what();
-    }
-    const std::string unwritable = (dir_ / "no_such_dir" / "x.cal").string();
-    EXPECT_THROW(save_calibration(SensorCalibration{}, unwritable), std::runtime_error);
 }
 
 }  // namespace

@@ -17,6 +17,7 @@
 
 #include "zstar/core/calibration.hpp"
 #include "zstar/core/types.hpp"
+#include "zstar/text_file.hpp"
 
 #include "commands.hpp"
 #include "fake_daemon.hpp"
@@ -151,7 +152,8 @@ TEST(CalibrateFlowTest, SixPosesRecoverKnownBiasAndScale) {
     EXPECT_NE(out.str().find("Pose 6/6: place the pen with -Z up"), std::string::npos);
     EXPECT_NE(out.str().find("residual"), std::string::npos);
     ASSERT_TRUE(std::filesystem::exists(file));
-    const core::SensorCalibration cal = core::load_calibration(file);
+    const core::SensorCalibration cal =
+        core::parse_calibration_text(read_text_file(file, 64 * 1024, "calibration file"), file);
     for (Eigen::Index i = 0; i < 3; ++i) {
         EXPECT_NEAR(cal.bias_g(i), bias(i), 1e-3) << "axis " << i;
         EXPECT_NEAR(cal.matrix(i, i), 1.0 / scale(i), 1e-3) << "axis " << i;
@@ -194,7 +196,8 @@ TEST(CalibrateFlowTest, EllipsoidTakesExtraPosesUntilDone) {
 
     ASSERT_EQ(run_calibrate(h.socket, options, io), 0) << err.str() << out.str();
     EXPECT_NE(out.str().find("Pose 7: any other orientation"), std::string::npos);
-    const core::SensorCalibration cal = core::load_calibration(file);
+    const core::SensorCalibration cal =
+        core::parse_calibration_text(read_text_file(file, 64 * 1024, "calibration file"), file);
     for (Eigen::Index i = 0; i < 3; ++i) {
         EXPECT_NEAR(cal.bias_g(i), bias(i), 2e-3) << "axis " << i;
         EXPECT_NEAR(cal.matrix(i, i), 1.0 / scale(i), 2e-3) << "axis " << i;

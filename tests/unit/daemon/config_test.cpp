@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "zstar/core/calibration.hpp"
+#include "zstar/text_file.hpp"
 
 #include "service.hpp"
 #include "test_util.hpp"
@@ -91,7 +92,7 @@ TEST(ConfigTest, LoadsCalibrationFiles) {
     core::SensorCalibration cal;
     cal.bias_g = Eigen::Vector3d(0.01, -0.02, 0.03);
     cal.matrix(0, 1) = 0.01;
-    core::save_calibration(cal, dir.file("cal.txt"));
+    write_text_file(dir.file("cal.txt"), core::format_calibration(cal));
     const auto f = ConfigFile::parse("[pipeline]\ncalibration = " + dir.file("cal.txt") +
                                          "\ncalibration.sensor3 = " + dir.file("cal.txt") + "\n",
                                      "t.ini");

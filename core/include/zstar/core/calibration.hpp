@@ -5,6 +5,7 @@
 #include <array>
 #include <span>
 #include <string>
+#include <string_view>
 
 #include <Eigen/Core>
 
@@ -38,12 +39,15 @@ SensorCalibration six_position_calibration(const SixPoses& poses);
 /// fewer than 6 poses or when the poses do not span all three axes.
 SensorCalibration ellipsoid_fit(std::span<const Eigen::Vector3d> poses_g);
 
-/// Text file, one `key = value` per line, `#` comments:
+/// The calibration file's text, one `key = value` per line, `#` comments:
 ///   bias = bx by bz        (g)
 ///   matrix = m00 m01 m02 m10 m11 m12 m20 m21 m22
 ///   residual = r
-/// save() and load() throw std::runtime_error naming the file and, for load, the line.
-void save_calibration(const SensorCalibration& calibration, const std::string& path);
-SensorCalibration load_calibration(const std::string& path);
+/// Numbers are written with 17 significant digits, so parse(format(c)) gives c exactly. core
+/// does no file I/O: zstard and zstarctl read and write the files (zstar/text_file.hpp).
+[[nodiscard]] std::string format_calibration(const SensorCalibration& calibration);
+/// Parses that text; throws std::runtime_error "NAME:LINE: what" (`name` is the file's path).
+[[nodiscard]] SensorCalibration parse_calibration_text(std::string_view text,
+                                                       const std::string& name);
 
 }  // namespace zstar::core
