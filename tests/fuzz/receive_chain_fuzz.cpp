@@ -201,9 +201,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 
     Chain chain(receiver, pipeline, stick, fake::simulated_source(sim));
     Script script(std::span<const std::uint8_t>(data + 2, size - 2));
-    // At most 30 s of radio periods per input (about 10 strokes), so that one input stays well
-    // inside -timeout=1 with three sensors under the sanitizers.
-    unsigned periods_left = 900;
+    // At most 900 sensor-frames per input (30 s of strokes at one sensor, 10 s at three), so
+    // that one input stays well inside -timeout=1 under the sanitizers on a loaded machine (a
+    // 30 s input at three sensors in 16-bit mode took 0.6-1.3 s there).
+    unsigned periods_left = 900 / stick.sensors;
     while (!script.done() && periods_left > 0) {
         const std::uint8_t op = script.next();
         const unsigned arg = op >> 3U;
