@@ -106,6 +106,10 @@ struct PoolStats {
     /// replugs). A gap as long as it is the host's or the fake's, not zstard's.
     double stick_pause_ms = 0;
     double stick_pause_interval_ms = 0;
+    /// The fake receiver's worker late on its radio schedule (a period produced that long after
+    /// its time): the host not running it. Subtracted from the gaps it falls in.
+    double stick_late_ms = 0;
+    double stick_late_interval_ms = 0;
     /// Gaps over the threshold: when, where (printed with the next report, to explain it).
     std::vector<std::string> events;
 };
@@ -119,12 +123,14 @@ public:
     Pool(const Options& o,
          std::string socket,
          const std::atomic<int>& epoch,
-         std::function<std::uint64_t()> frames_sent)
+         std::function<std::uint64_t()> frames_sent,
+         std::function<zstar::fake::PtyStick::Lateness()> lateness)
         : socket_(std::move(socket))
         , epoch_(epoch)
         , max_gap_ms_(o.max_gap_ms)
         , t0_(bench::now_s())
         , frames_sent_(std::move(frames_sent))
+        , lateness_(std::move(lateness))
         , rng_(o.seed) {
         const unsigned n = std::max(5U, o.clients);
         const unsigned watchers = std::max(1U, n / 5);
@@ -190,6 +196,7 @@ public:
         stats_.gap_interval_ms = 0;
         stats_.pause_interval_ms = 0;
         stats_.stick_pause_interval_ms = 0;
+        stats_.stick_late_interval_ms = 0;
         stats_.events.clear();
         return s;
     }
@@ -406,13 +413,9 @@ private:
                 ++d.out_of_order;
             }
             const double gap = (stamp - c.last_arrival[s]) * 1e3;
-            double own = 0;  // this process not running: neither the fake nor the clients
-            for (const auto& [end, ms] : pauses_) {
-                if (end > c.last_arrival[s] && end <= stamp) {
-                    own += ms;
-                }
-            }
-            const double net = std::max(0.0, gap - own);
+            // Only a gap well over a radio period can hold a pause worth subtracting.
+            const double net =
+                gap > 40 ? std::max(0.0, gap - paused_ms(c.last_arrival[s], stamp)) : gap;
             d.gap_ms = std::max(d.gap_ms, gap);
             d.gap_net_ms = std::max(d.gap_net_ms, net);
             if (gap > max_gap_ms_ && d.events.size() < 4) {
@@ -436,9 +439,16 @@ private:
             turn = stamp;
             // Kept for the gaps that span them (the longest a stalled zstard ever took: 5 s).
             if (d.pause_ms > 1) {
-                pauses_.emplace_back(stamp, d.pause_ms);
+                pauses_.emplace_back(stamp - d.pause_ms / 1e3, stamp);
             }
-            while (!pauses_.empty() && pauses_.front().first < stamp - 10) {
+            // The fake receiver's worker late on its radio schedule: the frames it did not
+            // write were not zstard's to deliver.
+            if (const auto [at, late] = lateness_(); late > 1ms) {
+                const double end = std::chrono::duration<double>(at.time_since_epoch()).count();
+                pauses_.emplace_back(end - std::chrono::duration<double>(late).count(), end);
+                d.stick_late_ms = std::chrono::duration<double, std::milli>(late).count();
+            }
+            while (!pauses_.empty() && pauses_.front().second < stamp - 10) {
                 pauses_.pop_front();
             }
             // The fake receiver's pauses, from its first frame after each (re)plug on.
@@ -525,6 +535,9 @@ private:
             stats_.stick_pause_ms = std::max(stats_.stick_pause_ms, d.stick_pause_ms);
             stats_.stick_pause_interval_ms =
                 std::max(stats_.stick_pause_interval_ms, d.stick_pause_ms);
+            stats_.stick_late_ms = std::max(stats_.stick_late_ms, d.stick_late_ms);
+            stats_.stick_late_interval_ms =
+                std::max(stats_.stick_late_interval_ms, d.stick_late_ms);
             stats_.watcher_eofs += d.watcher_eofs;
             stats_.connects += d.connects;
             stats_.refused += d.refused;
@@ -538,6 +551,27 @@ private:
         }
     }
 
+    /// How long, within [from, to], the soak itself was not running (the union of its client
+    /// thread's and its fake receiver's pauses, which may overlap), in ms.
+    [[nodiscard]] double paused_ms(double from, double to) const {
+        std::vector<std::pair<double, double>> within;
+        for (const auto& [start, end] : pauses_) {
+            if (end > from && start < to) {
+                within.emplace_back(std::max(start, from), std::min(end, to));
+            }
+        }
+        std::sort(within.begin(), within.end());
+        double total = 0;
+        double covered = from;  // the union so far ends here
+        for (const auto& [start, end] : within) {
+            if (end > covered) {
+                total += end - std::max(start, covered);
+                covered = end;
+            }
+        }
+        return total * 1e3;
+    }
+
     std::size_t pick(std::size_t n) {
         return std::uniform_int_distribution<std::size_t>(0, n - 1)(rng_);
     }
@@ -546,9 +580,11 @@ private:
     const std::atomic<int>& epoch_;
     double max_gap_ms_;
     double t0_;
-    /// The client thread's pauses of the last 10 s: (when it ran again, how long, ms).
+    /// The soak's own pauses of the last 10 s, (start, end) in s: its client thread not
+    /// running, its fake receiver's worker late on the radio schedule.
     std::deque<std::pair<double, double>> pauses_;
     std::function<std::uint64_t()> frames_sent_;  ///< by the fake receiver
+    std::function<zstar::fake::PtyStick::Lateness()> lateness_;
     std::uint64_t frames_ = 0;
     double frames_at_ = 0;
     int frames_epoch_ = -1;
@@ -924,7 +960,12 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
 
     std::atomic<int> epoch{0};
-    Pool pool(o, socket, epoch, [&stick] { return stick.frames_sent(); });
+    Pool pool(
+        o,
+        socket,
+        epoch,
+        [&stick] { return stick.frames_sent(); },
+        [&stick] { return stick.take_lateness(); });
     Control control(socket);
     pool.start();
     std::atomic<bool> attacking{false};
@@ -982,9 +1023,11 @@ int main(int argc, char** argv) {
         }
         if (!p.events.empty()) {
             std::printf(
-                "        (meanwhile the fake receiver wrote no frame for up to %.1f ms, "
-                "the soak's client thread paused up to %.1f ms; load %s)\n",
+                "        (meanwhile the fake receiver wrote no frame for up to %.1f ms and "
+                "ran up to %.1f ms late on its schedule, the soak's client thread paused up "
+                "to %.1f ms; load %s)\n",
                 p.stick_pause_interval_ms,
+                p.stick_late_interval_ms,
                 p.pause_interval_ms,
                 loadavg().c_str());
         }
@@ -1151,12 +1194,13 @@ int main(int argc, char** argv) {
     check(end_fds >= 0 && end_fds <= baseline_fds, line);
     check(alive, alive ? "zstard ran to the end" : "zstard died during the run");
     std::printf(
-        "%s (zstard log: %s; load %s; longest pauses of the fake receiver %.1f ms, of "
-        "the client thread %.1f ms)\n",
+        "%s (zstard log: %s; load %s; the fake receiver's longest pause %.1f ms and lateness "
+        "%.1f ms, the client thread's longest pause %.1f ms)\n",
         pass ? "PASS" : "FAIL",
         log.c_str(),
         loadavg().c_str(),
         p.stick_pause_ms,
+        p.stick_late_ms,
         p.pause_ms);
     if (!o.keep && pass) {
         std::error_code ec;

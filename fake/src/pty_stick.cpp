@@ -171,6 +171,7 @@ struct PtyStick::Impl {
     FaultInjector injector;
 
     std::uint64_t frames_sent = 0;
+    PtyStick::Lateness lateness;  ///< the worst since take_lateness()
     std::uint64_t plug_count = 0;
     std::uint64_t wakeups = 0;
 
@@ -242,6 +243,9 @@ struct PtyStick::Impl {
             schedule_active = true;
             schedule_start = now;
             period_index = 1;
+        }
+        if (const nanoseconds late = now - deadline(period_index); late > lateness.late) {
+            lateness = {now, late};
         }
         if (now - deadline(period_index) > kMaxCatchUp) {
             skip_missed(now);
@@ -585,6 +589,11 @@ bool PtyStick::wait_finished(std::chrono::milliseconds timeout) const {
 std::uint64_t PtyStick::frames_sent() const {
     std::lock_guard<std::mutex> lock(impl_->mutex);
     return impl_->frames_sent;
+}
+
+PtyStick::Lateness PtyStick::take_lateness() {
+    std::lock_guard<std::mutex> lock(impl_->mutex);
+    return std::exchange(impl_->lateness, Lateness{});
 }
 
 std::uint64_t PtyStick::frames_dropped() const {

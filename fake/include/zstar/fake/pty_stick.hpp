@@ -88,6 +88,16 @@ public:
     /// Bytes queued but not yet written to the master.
     [[nodiscard]] std::size_t queued_bytes() const;
 
+    /// How far the worker fell behind the radio schedule (RealTime pacing).
+    struct Lateness {
+        std::chrono::steady_clock::time_point at{};  ///< when the late period was produced
+        std::chrono::nanoseconds late{0};            ///< after its scheduled time
+    };
+    /// The worst lateness since the previous call, then forgotten. A period produced late is
+    /// the worker thread not running on time (a loaded host): the reader cannot be blamed for
+    /// the gap it makes, and a benchmark subtracts it (bench/soak.cpp).
+    [[nodiscard]] Lateness take_lateness();
+
 private:
     struct Impl;
     std::unique_ptr<Impl> impl_;
