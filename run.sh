@@ -10,6 +10,9 @@
 #                    sticks, clients and child processes run beside the daemon's loop)
 #   ./run.sh soak    zstard for 2 minutes under client churn, replugs and request floods, with
 #                    pass thresholds (SOAK_SECONDS=seconds to change)
+#   ./run.sh tidy    clang-tidy (.clang-tidy) on the sources changed since origin/main (on it:
+#                    the last commit), at most TIDY_MAX_FILES=16 of them; fails on any finding
+#                    (TIDY_ALL=1: every source, about 5 1/2 minutes on 2 cores)
 #   ./run.sh build   dependencies and build only
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -24,6 +27,7 @@ PACKAGES=(
     umockdev libumockdev-dev            # USB discovery tests (emulated sysfs/usbfs)
     clang libclang-rt-14-dev            # libFuzzer targets
     clang-format                        # the formatting check (tools/dev/check-format.sh)
+    clang-tidy                          # the lint job (./run.sh tidy, tools/dev/check-tidy.sh)
     python3 python3-numpy python3-scipy # cross-check against ../shared/sim (skipped if absent)
     systemd                             # systemd-analyze verify, systemd-socket-activate (tests)
 )
@@ -67,6 +71,10 @@ stage() {
 configure_build() {
     cmake --preset "$1" "${launcher[@]}" >/dev/null
     cmake --build --preset "$1" -j "$JOBS"
+}
+
+configure_only() {
+    cmake --preset "$1" "${launcher[@]}" >/dev/null
 }
 
 run_tests() {
@@ -122,12 +130,24 @@ case "${1:-}" in
         (cd build && stage "soak" bench/zstar-soak --duration "${SOAK_SECONDS:-120}" \
             --report-every 30 --replug-every 30 --attack-every 50)
         ;;
+    tidy)
+        # Needs only the configure step (compile_commands.json, the generated version header);
+        # after `test` it reuses build/. The changed files only: the whole tree does not fit CI.
+        stage "packages" deps
+        stage "tidy configure" configure_only dev
+        if [ -n "${TIDY_ALL:-}" ]; then
+            stage "tidy" env JOBS="$JOBS" tools/dev/check-tidy.sh --all
+        else
+            stage "tidy" env JOBS="$JOBS" TIDY_MAX_FILES="${TIDY_MAX_FILES:-16}" \
+                tools/dev/check-tidy.sh
+        fi
+        ;;
     build)
         deps
         configure_build dev
         ;;
     *)
-        sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'
+        awk 'NR > 1 && !/^#/ { exit } NR > 1 { sub(/^# ?/, ""); print }' "$0"  # the header
         exit 2
         ;;
 esac

@@ -397,6 +397,7 @@ double percentile(std::vector<double> v, double p) {
 
 }  // namespace
 
+// NOLINTNEXTLINE(bugprone-exception-escape): a bench: std::terminate prints what failed
 int main(int argc, char** argv) {
     std::string zstard = "daemon/zstard";
     double seconds = 8;

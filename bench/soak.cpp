@@ -473,9 +473,7 @@ private:
                 if (c.fd < 0) {
                     continue;
                 }
-                if (c.role == Role::Stalled) {
-                    lost_connection(c, now, d);
-                } else if (!drain(c, 1U << 20, stamp, d)) {
+                if (c.role == Role::Stalled || !drain(c, 1U << 20, stamp, d)) {
                     lost_connection(c, now, d);
                 }
             }
@@ -835,6 +833,7 @@ void print_header() {
 
 }  // namespace
 
+// NOLINTNEXTLINE(bugprone-exception-escape): a bench: std::terminate prints what failed
 int main(int argc, char** argv) {
     Options o;
     CLI::App app{
@@ -1011,7 +1010,7 @@ int main(int argc, char** argv) {
                     cpu,
                     status ? std::to_string(field(status, "clients")).c_str() : "n/a",
                     static_cast<unsigned long long>(p.samples),
-                    static_cast<unsigned long long>(p.lost + p.interpolated),
+                    static_cast<unsigned long long>(p.lost) + p.interpolated,
                     p.gap_interval_ms,
                     static_cast<unsigned long long>(per_client_dropped(status)),
                     static_cast<unsigned long long>(field(status, "clients_dropped")),

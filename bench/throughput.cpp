@@ -64,6 +64,7 @@ double seconds_since(Clock::time_point t0) {
 
 }  // namespace
 
+// NOLINTNEXTLINE(bugprone-exception-escape): a bench: std::terminate prints what failed
 int main(int argc, char** argv) {
     double hours = 1.0;
     std::uint64_t seed = 1;

@@ -254,6 +254,7 @@ int run_live(const Options& opt, const std::shared_ptr<spdlog::logger>& log) {
 
 }  // namespace
 
+// NOLINTNEXTLINE(bugprone-exception-escape): a set-up bug (CLI11 options) may terminate
 int main(int argc, char** argv) {
     Options opt;
     CLI::App app{

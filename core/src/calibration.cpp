@@ -221,7 +221,7 @@ SensorCalibration ellipsoid_fit(std::span<const Eigen::Vector3d> poses_g) {
 
     // Rank check at the solution: a flat direction means the poses cannot fix the parameters.
     const Eigen::JacobiSVD<Eigen::MatrixXd> svd(jac);
-    const Eigen::VectorXd sv = svd.singularValues();
+    const Eigen::VectorXd& sv = svd.singularValues();
     if (!p.allFinite() || !(sv(sv.size() - 1) > 1e-7 * sv(0))) {
         throw std::invalid_argument(
             "ellipsoid_fit: the poses do not determine bias, scale and cross-axis terms "

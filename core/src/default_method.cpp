@@ -73,7 +73,7 @@ Slice find_reference(std::span<const Eigen::Vector3d> x,
         return {};
     }
     preferred = std::clamp(preferred, lo, hi);
-    const Slice first = make_slice(
+    Slice first = make_slice(
         x, static_cast<std::size_t>(preferred), static_cast<std::size_t>(preferred) + len);
     if (first.max_dev <= quiet_g) {
         return first;

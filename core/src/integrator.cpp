@@ -22,6 +22,7 @@ void integrate(IntegratorKind kind,
     Eigen::Vector3d x3 = Eigen::Vector3d::Zero();  // x_{k-3}
     const Eigen::Vector3d zero = Eigen::Vector3d::Zero();
     for (std::size_t k = 0; k < n; ++k) {
+        // NOLINTNEXTLINE(performance-unnecessary-copy-initialization): y[k] may be x[k]
         const Eigen::Vector3d x0 = x[k];
         switch (kind) {
             case IntegratorKind::RunningSum: {

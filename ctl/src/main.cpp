@@ -37,6 +37,7 @@ void install_sigint() {
 
 }  // namespace
 
+// NOLINTNEXTLINE(bugprone-exception-escape): a set-up bug (CLI11 options) may terminate
 int main(int argc, char** argv) {
     using namespace zstar::ctl;
     CLI::App app{

@@ -560,14 +560,16 @@ private:
     [[nodiscard]] double cost(const proto::Request& request,
                               const StrokeHistoryReply& history) const {
         if (const auto* st = std::get_if<proto::StatusRequest>(&request); st && st->clients) {
-            return 1.0 + static_cast<double>(server_->sessions.size() / kClientsPerRequestToken);
+            const std::size_t whole_tokens = server_->sessions.size() / kClientsPerRequestToken;
+            return 1.0 + static_cast<double>(whole_tokens);
         }
         if (std::holds_alternative<proto::StrokesRequest>(request)) {
             std::size_t bytes = 0;
             for (const auto& line : history.lines) {
                 bytes += line ? line->size() : 0;
             }
-            return 1.0 + static_cast<double>(bytes / kHistoryBytesPerToken);
+            const std::size_t whole_tokens = bytes / kHistoryBytesPerToken;
+            return 1.0 + static_cast<double>(whole_tokens);
         }
         return 1.0;
     }

@@ -11,7 +11,7 @@
 namespace zstar::daemon {
 
 bool is_log_level(const std::string& level) {
-    static const char* kLevels[] = {
+    static const char* const kLevels[] = {
         "trace", "debug", "info", "warn", "warning", "error", "critical", "off"};
     for (const char* l : kLevels) {
         if (level == l) {

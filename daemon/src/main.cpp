@@ -1,12 +1,18 @@
 // zstard: parse flags and configuration, set up logging, run the Service on one event loop;
 // signals: every terminating one stops in order, SIGHUP reloads, SIGUSR1/SIGUSR2 log a status.
 #include <algorithm>
+#include <charconv>
 #include <csignal>
+#include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <iostream>
 #include <set>
 #include <string>
+#include <string_view>
 #include <vector>
+
+#include <sys/mman.h>
 
 #include <CLI/CLI.hpp>
 
@@ -88,6 +94,72 @@ void reload(
     current.log_level = fresh->log_level;
 }
 
+/// Unmaps the file pages that start-up left mapped; returns the KiB that were resident. The kernel
+/// maps a file's pages 64 KiB around each page fault (fault-around), so parsing the command line
+/// and the configuration, setting up the loggers and starting the service leave most of libstdc++,
+/// libc, libm, spdlog and zstard's own code resident (5.8 MiB of RSS), though the event loop runs
+/// a fraction of it: about 3 MiB map back. Only private, non-writable file mappings holding no
+/// private copy of a page (smaps Anonymous: 0) are released: their pages come back unchanged
+/// from the page cache on the next touch (a minor fault; other processes keep them mapped).
+/// Relocated pages (RELRO) are private copies and stay.
+std::size_t release_start_up_pages() noexcept {
+    std::FILE* smaps = std::fopen("/proc/self/smaps", "re");
+    if (smaps == nullptr) {
+        return 0;
+    }
+    char* line = nullptr;
+    std::size_t capacity = 0;
+    std::uintptr_t start = 0;
+    std::uintptr_t end = 0;
+    bool candidate = false;  // the mapping above is a private, read-only file mapping
+    std::size_t resident_kib = 0;
+    std::size_t released_kib = 0;
+    while (::getline(&line, &capacity, smaps) > 0) {
+        const std::string_view text(line);
+        const auto dash = text.find('-');
+        const auto space = text.find(' ');
+        std::uintptr_t a = 0;
+        std::uintptr_t b = 0;
+        if (dash < space && space != std::string_view::npos &&
+            std::from_chars(text.data(), text.data() + dash, a, 16).ptr == text.data() + dash &&
+            std::from_chars(text.data() + dash + 1, text.data() + space, b, 16).ptr ==
+                text.data() + space) {
+            // "start-end perms offset dev inode path": a new mapping
+            const std::string_view perms = text.substr(space + 1, 4);
+            start = a;
+            end = b;
+            candidate = perms.size() == 4 && perms[1] != 'w' && perms[3] == 'p' &&
+                        text.find('/', space) != std::string_view::npos;
+            resident_kib = 0;
+            continue;
+        }
+        if (!candidate) {
+            continue;
+        }
+        const auto kib = [&text] {
+            std::size_t value = 1;  // unreadable: treated as "has private pages"
+            if (const auto digits = text.find_first_of("0123456789");
+                digits != std::string_view::npos) {
+                std::from_chars(text.data() + digits, text.data() + text.size(), value);
+            }
+            return value;
+        };
+        if (text.starts_with("Rss:")) {
+            resident_kib = kib();
+        } else if (text.starts_with("Anonymous:")) {
+            candidate = false;
+            if (kib() == 0 &&
+                // NOLINTNEXTLINE(performance-no-int-to-ptr): an address read from smaps
+                ::madvise(reinterpret_cast<void*>(start), end - start, MADV_DONTNEED) == 0) {
+                released_kib += resident_kib;
+            }
+        }
+    }
+    std::free(line);  // NOLINT(cppcoreguidelines-no-malloc): getline's buffer
+    std::fclose(smaps);
+    return released_kib;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -166,6 +238,16 @@ int main(int argc, char** argv) {
             };
         control_signals.async_wait(on_control);
         service.start();
+        // Once the link is up (the handshake takes well under a second), the start-up code's
+        // pages go; what the loop runs maps back (RSS 7.2 -> 4.5 MiB at 1 sensor, README).
+        boost::asio::steady_timer trim(io);
+        trim.expires_after(std::chrono::seconds(10));
+        trim.async_wait([&loggers](const boost::system::error_code& ec) {
+            if (!ec) {
+                loggers.daemon->debug("unmapped {} KiB of start-up file pages",
+                                      release_start_up_pages());
+            }
+        });
         io.run();
         return EXIT_SUCCESS;
     } catch (const ConfigError& e) {

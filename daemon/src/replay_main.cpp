@@ -46,6 +46,7 @@ private:
 
 }  // namespace
 
+// NOLINTNEXTLINE(bugprone-exception-escape): a set-up bug (CLI11 options) may terminate
 int main(int argc, char** argv) {
     std::vector<std::string> files;
     std::string method = "default";

@@ -32,10 +32,9 @@ std::size_t forbidden_size(std::uint8_t letter, bool mode16) noexcept {
     switch (letter) {
         case 'h':
             return 3;  // `h` netnum(u16), section 3.2
-        case 'a':
-            return 2;  // `a` channel, section 3.2
-        case 'Q':
-            return 2;  // `Q` `Q`, section 3.1 (the second byte is INF)
+        case 'a':      // `a` channel, section 3.2
+        case 'Q':      // `Q` `Q`, section 3.1 (the second byte is INF)
+            return 2;
         case 'k':
             return mode16 ? 13 : 7;  // `k` + 6 u8, or 6 u16 in 16-bit mode, section 3.1
         default:

@@ -33,8 +33,8 @@ public:
 }  // namespace
 
 const std::error_category& error_category() noexcept {
-    static const DriverCategory category;
-    return category;
+    static const DriverCategory kCategory;
+    return kCategory;
 }
 
 std::error_code make_error_code(Errc e) noexcept {

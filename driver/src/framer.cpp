@@ -20,12 +20,10 @@ constexpr std::size_t kMinAsyncBytes = 7;
 constexpr std::size_t kMaxAsyncData = 8;
 
 /// Per-byte class used by every scan loop (one table lookup per byte keeps random input fast).
-enum ByteClass : std::uint8_t {
-    kHexDigit = 0,    // 0-9, A-F: the burst frame alphabet
-    kLowerHex = 1,    // a-f: scanned through, but makes the frame invalid
-    kFrameStart = 2,  // '[' or '{'
-    kOther = 3,
-};
+constexpr std::uint8_t kHexDigit = 0;    // 0-9, A-F: the burst frame alphabet
+constexpr std::uint8_t kLowerHex = 1;    // a-f: scanned through, but makes the frame invalid
+constexpr std::uint8_t kFrameStart = 2;  // '[' or '{'
+constexpr std::uint8_t kOther = 3;
 
 constexpr std::array<std::uint8_t, 256> make_hex_values() {
     std::array<std::uint8_t, 256> table{};
@@ -401,12 +399,12 @@ Framer::Step Framer::scan_async(std::optional<Frame>& out) noexcept {
         const std::uint8_t c = p[i];
         if (c == kAsyncClose) {
             const std::size_t length = i + 1;
-            out.emplace(decode_async(p, length));
-            const auto& answer = std::get<AsyncAnswer>(*out);
+            const AsyncAnswer answer = decode_async(p, length);
             ++stats_.async_answers;
             if (!answer.parsed) {
                 ++stats_.async_unparsed;
             }
+            out.emplace(answer);
             skipping_ = false;
             advance(length);
             return Step::Emitted;

@@ -10,7 +10,7 @@
 namespace zstar::driver {
 
 PathWatcher::PathWatcher(boost::asio::any_io_executor executor, std::function<void()> on_change)
-    : descriptor_(std::move(executor))
+    : descriptor_(executor)
     , on_change_(std::move(on_change)) {}
 
 PathWatcher::~PathWatcher() {

@@ -18,6 +18,9 @@ std::shared_ptr<spdlog::logger> null_logger() {
 }
 
 constexpr std::size_t kReadChunk = 4096;
+/// A protocol timer due this soon when a later deadline is known is moved at once rather than
+/// left to fire early (see arm_timer); more than one radio period (33 ms), less than stale_after.
+constexpr auto kTimerMoveWindow = std::chrono::milliseconds(50);
 
 }  // namespace
 
@@ -238,17 +241,26 @@ void Receiver::arm_timer() {
     // Setting a timer again cancels its pending wait, and the cancelled completion is one more
     // turn of the event loop: doing that for every frame (the stale deadline moves with each)
     // doubled the loop's wake-ups. A timer that fires too early finds the later deadline and
-    // waits again; one without a deadline finds none and stops.
+    // waits again; one without a deadline finds none and stops. But a timer that would fire
+    // within kTimerMoveWindow is moved now, on the frame's own wake-up: that costs one
+    // timerfd_settime, where letting it fire for nothing costs a wake-up of its own and two. While
+    // frames arrive (every 33 ms, deadline 100 ms after the last), the timer then never fires.
     const auto deadline = protocol_.deadline();
-    if (!deadline || (protocol_timer_at_ && *protocol_timer_at_ <= *deadline)) {
+    if (!deadline) {
         return;
+    }
+    if (protocol_timer_at_ && *protocol_timer_at_ <= *deadline) {
+        if (*protocol_timer_at_ == *deadline ||
+            *protocol_timer_at_ - Clock::now() >= kTimerMoveWindow) {
+            return;
+        }
     }
     protocol_timer_.expires_at(*deadline);
     protocol_timer_at_ = *deadline;
     const auto gen = generation_;
     protocol_timer_.async_wait([this, gen](const boost::system::error_code& ec) {
         if (ec == boost::asio::error::operation_aborted) {
-            return;  // set again for an earlier deadline, or stopped: that code owns the state
+            return;  // set again (moved), or stopped: that code owns the state
         }
         protocol_timer_at_.reset();
         if (ec || gen != generation_ || !stream_) {

@@ -233,8 +233,8 @@ constexpr auto kEventPollInterval = std::chrono::milliseconds(100);
 }  // namespace
 
 const std::error_category& usb_category() noexcept {
-    static const UsbCategory category;
-    return category;
+    static const UsbCategory kCategory;
+    return kCategory;
 }
 
 std::vector<UsbReceiverInfo> enumerate_usb_receivers(const UsbMatch& match, std::error_code& ec) {

@@ -178,6 +178,7 @@ int run(const Options& opt) {
 
 }  // namespace
 
+// NOLINTNEXTLINE(bugprone-exception-escape): a set-up bug (CLI11 options) may terminate
 int main(int argc, char** argv) {
     CLI::App app(kDescription, "zstar-fake");
     app.set_version_flag("--version", std::string("zstar-fake ") + zstar::kRelease);

@@ -492,7 +492,7 @@ void advance_to(Engine& st, const SimConfig& config, std::vector<TruthStroke>& s
     while (t >= st.cycle.end_s) {
         publish(st.cycle, config, strokes);
         Cycle next = make_cycle(st, config, &st.cycle);
-        st.cycle = std::move(next);
+        st.cycle = next;
     }
 }
 

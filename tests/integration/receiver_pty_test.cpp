@@ -1,6 +1,13 @@
 // Receiver + SerialByteStream against the fake stick on a real pty: start-up in both modes,
 // 16 sensors, unplug/replug, faults, termios and exclusivity.
+#include <array>
 #include <atomic>
+#include <cstdlib>
+#include <cstring>
+#include <functional>
+#include <optional>
+#include <span>
+#include <string>
 
 #include <fcntl.h>
 #include <termios.h>
@@ -259,6 +266,184 @@ TEST(SerialByteStreamTest, OpensRawAndExclusive) {
     port->close();
     auto third = driver::SerialByteStream::open(io.get_executor(), stick.device_path(), {}, ec2);
     EXPECT_NE(third, nullptr) << ec2.message();
+}
+
+/// No TIOCEXCL: the slave is opened again after a close (TIOCEXCL outlives it).
+const driver::SerialOptions kShared{.exclusive = false, .hangup_on_close = true};
+
+/// A bare pty pair: the test writes to `master` what the stick would send to the slave.
+struct PtyPair {
+    int master = -1;
+    std::string slave;
+    PtyPair() {
+        master = ::posix_openpt(O_RDWR | O_NOCTTY | O_CLOEXEC);
+        if (master >= 0 && (::grantpt(master) != 0 || ::unlockpt(master) != 0)) {
+            ::close(master);
+            master = -1;
+        }
+        if (master >= 0) {
+            slave = ::ptsname(master);
+        }
+    }
+    ~PtyPair() {
+        if (master >= 0) {
+            ::close(master);
+        }
+    }
+    PtyPair(const PtyPair&) = delete;
+    PtyPair& operator=(const PtyPair&) = delete;
+};
+
+/// read() calls this thread has made (/proc/thread-self/io syscr, which counts reads that
+/// returned EAGAIN too), the read of the file itself included; -1 without I/O accounting.
+long thread_read_calls() {
+    const int fd = ::open("/proc/thread-self/io", O_RDONLY | O_CLOEXEC);
+    if (fd < 0) {
+        return -1;
+    }
+    std::array<char, 512> text{};
+    const ssize_t n = ::read(fd, text.data(), text.size() - 1);
+    ::close(fd);
+    const char* at = n > 0 ? std::strstr(text.data(), "syscr: ") : nullptr;
+    return at == nullptr ? -1 : std::strtol(at + 7, nullptr, 10);
+}
+
+TEST(SerialByteStreamTest, ReadsEachBurstWithOneReadAndNoneThatFindsTheTtyEmpty) {
+    PtyPair pty;
+    if (pty.master < 0 || thread_read_calls() < 0) {
+        GTEST_SKIP() << "no pty or no per-thread I/O accounting";
+    }
+    boost::asio::io_context io;
+    std::error_code ec;
+    auto port = driver::SerialByteStream::open(io.get_executor(), pty.slave, kShared, ec);
+    ASSERT_FALSE(ec) << ec.message();
+
+    // Ping-pong: the next burst (a frame's 44 bytes) is written once the previous one was read
+    // and the next read started, so each burst is one readiness edge. Asio's stream_descriptor
+    // tried that next read at once and got EAGAIN: two read() calls per burst.
+    constexpr std::size_t kBursts = 40;
+    const std::string burst(44, 'x');
+    std::array<std::byte, 4096> buffer{};
+    std::size_t bytes = 0;
+    std::size_t completions = 0;
+    std::error_code failure;
+    const auto send = [&] {
+        ASSERT_EQ(::write(pty.master, burst.data(), burst.size()),
+                  static_cast<ssize_t>(burst.size()));
+    };
+    std::function<void()> read_next = [&] {
+        port->async_read_some(buffer, [&](const std::error_code& e, std::size_t n) {
+            if (e) {
+                failure = e;
+                return;
+            }
+            ++completions;
+            bytes += n;
+            if (bytes < kBursts * burst.size()) {
+                read_next();
+                if (bytes % burst.size() == 0) {
+                    send();
+                }
+            }
+        });
+    };
+    const long before = thread_read_calls();
+    read_next();
+    send();
+    ASSERT_TRUE(test::run_until(
+        io, [&] { return bytes >= kBursts * burst.size() || failure; }, 5s))
+        << bytes;
+    const long reads = thread_read_calls() - before - 1;  // less the first thread_read_calls()
+    EXPECT_FALSE(failure) << failure.message();
+    EXPECT_EQ(bytes, kBursts * burst.size());
+    // Equal but for a rare burst the pty delivers in two pieces; the old code read 2 x 40.
+    EXPECT_LE(reads, static_cast<long>(completions) + 2) << completions << " completions";
+    EXPECT_LE(completions, kBursts + 2);
+
+    // A read that fills the buffer is tried again at once: 100 bytes through 16-byte reads.
+    std::array<std::byte, 16> small{};
+    std::size_t small_bytes = 0;
+    std::size_t small_reads = 0;
+    std::function<void()> read_small = [&] {
+        port->async_read_some(small, [&](const std::error_code& e, std::size_t n) {
+            if (e) {
+                failure = e;
+                return;
+            }
+            ++small_reads;
+            small_bytes += n;
+            if (small_bytes < 100) {
+                read_small();
+            }
+        });
+    };
+    const std::string hundred(100, 'y');
+    const long before_small = thread_read_calls();
+    read_small();
+    ASSERT_EQ(::write(pty.master, hundred.data(), hundred.size()), 100);
+    ASSERT_TRUE(test::run_until(
+        io, [&] { return small_bytes >= 100 || failure; }, 5s))
+        << small_bytes;
+    EXPECT_FALSE(failure) << failure.message();
+    EXPECT_EQ(small_bytes, 100U);
+    EXPECT_GE(small_reads, 7U);
+    EXPECT_LE(thread_read_calls() - before_small - 1, static_cast<long>(small_reads) + 2);
+}
+
+TEST(SerialByteStreamTest, WritesCloseAndHangUpCompleteAsBefore) {
+    PtyPair pty;
+    if (pty.master < 0) {
+        GTEST_SKIP() << "/dev/ptmx is not available";
+    }
+    boost::asio::io_context io;
+    std::error_code ec;
+    auto port = driver::SerialByteStream::open(io.get_executor(), pty.slave, kShared, ec);
+    ASSERT_FALSE(ec) << ec.message();
+
+    // A write reaches the other end whole.
+    const std::string command = "X";
+    std::optional<std::error_code> written;
+    port->async_write(std::as_bytes(std::span(command)),
+                      [&](const std::error_code& e, std::size_t n) {
+                          written = e;
+                          EXPECT_EQ(n, command.size());
+                      });
+    ASSERT_TRUE(test::run_until(
+        io, [&] { return written.has_value(); }, 5s));
+    EXPECT_FALSE(*written) << written->message();
+    std::array<char, 8> echo{};
+    EXPECT_EQ(::read(pty.master, echo.data(), echo.size()), 1);
+    EXPECT_EQ(echo[0], 'X');
+
+    // close() completes a pending read with operation_canceled; a read after it, disconnected.
+    std::array<std::byte, 64> buffer{};
+    std::optional<std::error_code> pending;
+    port->async_read_some(buffer, [&](const std::error_code& e, std::size_t) { pending = e; });
+    io.poll();
+    EXPECT_FALSE(pending.has_value());
+    port->close();
+    EXPECT_FALSE(port->is_open());
+    ASSERT_TRUE(test::run_until(
+        io, [&] { return pending.has_value(); }, 5s));
+    EXPECT_EQ(*pending, std::errc::operation_canceled) << pending->message();
+    std::optional<std::error_code> after_close;
+    port->async_read_some(buffer, [&](const std::error_code& e, std::size_t) { after_close = e; });
+    ASSERT_TRUE(test::run_until(
+        io, [&] { return after_close.has_value(); }, 5s));
+    EXPECT_EQ(*after_close, make_error_code(driver::Errc::Disconnected)) << after_close->message();
+
+    // The other end going away (an unplug) completes a pending read with Disconnected.
+    auto again = driver::SerialByteStream::open(io.get_executor(), pty.slave, kShared, ec);
+    ASSERT_FALSE(ec) << ec.message();
+    std::optional<std::error_code> hung_up;
+    again->async_read_some(buffer, [&](const std::error_code& e, std::size_t) { hung_up = e; });
+    io.poll();
+    EXPECT_FALSE(hung_up.has_value());
+    ::close(pty.master);
+    pty.master = -1;
+    ASSERT_TRUE(test::run_until(
+        io, [&] { return hung_up.has_value(); }, 5s));
+    EXPECT_EQ(*hung_up, make_error_code(driver::Errc::Disconnected)) << hung_up->message();
 }
 
 TEST(SerialByteStreamTest, MissingPortIsAnOsError) {

@@ -1,5 +1,6 @@
 // Receiver over a ScriptedByteStream: deterministic chunking, disconnects, back-off, recording.
 #include <filesystem>
+#include <functional>
 
 #include <gtest/gtest.h>
 
@@ -156,6 +157,42 @@ TEST_F(ReceiverScriptedTest, StopDuringAReadIsClean) {
     io_.run_for(50ms);
     EXPECT_EQ(listener_.samples, samples);
     EXPECT_EQ(receiver_->state(), LinkState::Stopped);
+}
+
+TEST_F(ReceiverScriptedTest, FramesEveryRadioPeriodNeverWakeTheProtocolTimer) {
+    frames_per_session_ = 1;
+    make();
+    receiver_->start();
+    ASSERT_TRUE(test::run_until(
+        io_, [&] { return receiver_->state() == LinkState::Streaming; }, 3s));
+    // One frame every 33 ms, as the stick sends them. The stale deadline (100 ms after the last
+    // frame) moves with each; the timer is moved on a frame's own wake-up before it would fire,
+    // where the timer that was only set again when it fired woke the loop every 100 ms (+20 here).
+    constexpr std::size_t kFrames = 60;
+    boost::asio::steady_timer pacer(io_);
+    std::size_t sent = 0;
+    const auto before = receiver_->stats().wakeups;
+    std::function<void()> next = [&] {
+        pacer.expires_after(33ms);
+        pacer.async_wait([&](const boost::system::error_code& ec) {
+            if (ec) {
+                return;
+            }
+            current_->push(test::rest_frame(static_cast<std::uint32_t>(0x200000 + 8333 * sent)));
+            if (++sent < kFrames) {
+                next();
+            }
+        });
+    };
+    next();
+    ASSERT_TRUE(test::run_until(
+        io_, [&] { return sent >= kFrames; }, 10s))
+        << sent;
+    io_.poll();  // the last frame's read
+    const auto wakeups = receiver_->stats().wakeups - before;
+    EXPECT_EQ(receiver_->state(), LinkState::Streaming);
+    EXPECT_GE(wakeups, kFrames);                // one per frame's read
+    EXPECT_LE(wakeups, kFrames + kFrames / 5);  // slack for a loaded host's late frames
 }
 
 TEST_F(ReceiverScriptedTest, RecordsBothDirectionsToACapture) {

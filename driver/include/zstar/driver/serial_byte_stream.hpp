@@ -19,6 +19,11 @@ struct SerialOptions {
 
 /// A tty opened non-blocking and switched to raw mode before any byte is read or written
 /// (a fresh ttyACM echoes, and echoed hex digits would be commands to the stick).
+///
+/// One radio frame costs one epoll_wait and one read(): a read that returns less than the
+/// buffer has drained the tty, so the next async_read_some waits for the next edge-triggered
+/// readiness instead of trying a read that would return EAGAIN (what Asio's stream_descriptor
+/// does in Boost 1.74). Handlers run through `executor`, which must belong to an io_context.
 class SerialByteStream final : public ByteStream {
 public:
     /// Opens and configures `path`. Errors: the OS error (ENOENT, EACCES, ...) or Errc::PortBusy.
@@ -31,13 +36,19 @@ public:
     void async_write(std::span<const std::byte> bytes, WriteHandler handler) override;
     void discard_input() noexcept override;
     void close() noexcept override;
-    [[nodiscard]] bool is_open() const noexcept override { return descriptor_.is_open(); }
-    [[nodiscard]] int native_handle() noexcept { return descriptor_.native_handle(); }
+    [[nodiscard]] bool is_open() const noexcept override;
+    [[nodiscard]] int native_handle() const noexcept;
 
+    /// Takes `fd` (closed on failure too) and makes it non-blocking. Throws
+    /// boost::system::system_error when the reactor refuses it.
     SerialByteStream(boost::asio::any_io_executor executor, int fd);
+    ~SerialByteStream() override;
+    SerialByteStream(const SerialByteStream&) = delete;
+    SerialByteStream& operator=(const SerialByteStream&) = delete;
 
 private:
-    boost::asio::posix::stream_descriptor descriptor_;
+    class Port;  ///< the descriptor and its registration with the io_context's reactor
+    std::unique_ptr<Port> port_;
 };
 
 /// Maps end of file, EIO, ENODEV, ENXIO and hang-up to Errc::Disconnected; other codes pass.
