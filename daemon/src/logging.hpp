@@ -1,5 +1,7 @@
 // spdlog set-up for the daemon: one logger per component on stderr; under systemd (JOURNAL_STREAM)
-// without timestamps, since journald adds its own.
+// without timestamps, since journald adds its own. The loggers are asynchronous: the loop only
+// queues a line, spdlog's one log thread writes it, and a stderr that takes nothing (a stalled
+// journald, a paused pager) costs dropped lines, counted and reported, never a stalled loop.
 #pragma once
 
 #include <memory>
@@ -18,5 +20,9 @@ bool is_log_level(const std::string& level);
 
 /// Sets every logger made so far to `level` (SIGHUP); SPDLOG_LEVEL still wins.
 void set_log_level(const std::string& level);
+
+/// Writes what is queued and stops the log thread (at exit, after the last line; bounded: a
+/// stuck stderr costs at most one second).
+void stop_logging() noexcept;
 
 }  // namespace zstar::daemon

@@ -179,6 +179,13 @@ int main(int argc, char** argv) {
     std::signal(SIGPIPE, SIG_IGN);
     std::signal(SIGXFSZ, SIG_IGN);
     try {
+        // Destroyed last: the log thread writes the lines still queued by the service.
+        struct LogDrain {
+            LogDrain() = default;
+            LogDrain(const LogDrain&) = delete;
+            LogDrain& operator=(const LogDrain&) = delete;
+            ~LogDrain() { stop_logging(); }
+        } const drain;
         const ServiceLoggers loggers{make_logger("daemon", settings->log_level),
                                      make_logger("driver", settings->log_level),
                                      make_logger("clients", settings->log_level),

@@ -7,9 +7,11 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include <fcntl.h>
 #include <poll.h>
+#include <sys/ioctl.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
@@ -165,6 +167,72 @@ std::size_t count_pings(const std::vector<std::string>& messages) {
 // Type=notify as systemd sees it: READY=1 within 1 s of exec although no receiver is present
 // (docs/reliability.md D5), STATUS updates, WATCHDOG=1 at half of WATCHDOG_USEC while the loop
 // runs and none while the process is stopped (R1), STOPPING=1 on SIGTERM and a clean exit (R3).
+/// Connects and closes at once, without blocking (a full backlog: false); zstard logs both.
+bool churn_once(const std::string& path) {
+    const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+    sockaddr_un addr{};
+    addr.sun_family = AF_UNIX;
+    path.copy(addr.sun_path, sizeof(addr.sun_path) - 1);
+    // NOLINTNEXTLINE(cppcoreguidelines-pro-type-reinterpret-cast): the sockets API
+    const bool ok = ::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) == 0;
+    ::close(fd);
+    return ok;
+}
+
+TEST_F(ZstardProcessTest, AStderrNobodyReadsNeverStopsTheSamples) {
+    // journald stalled, or `zstard 2>&1 | less` paused: stderr is a pipe whose reader never
+    // reads. Once its 64 KiB are full, a write to it blocks; the loop must not be the writer.
+    const std::string fifo = dir_.file("stderr.fifo");
+    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+    const int reader = ::open(fifo.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    ASSERT_GE(reader, 0);
+    Process daemon({ZSTARD_EXE, "--simulate", "--socket", socket_, "--log-level", "debug"}, fifo);
+    auto watcher = connect_when_ready(socket_, 5s);
+    ASSERT_TRUE(watcher->connected());
+    watcher->send(R"(?WATCH={"enable":true,"samples":true};)");
+    ASSERT_TRUE(watcher->read_class("SAMPLE", 5s).has_value());
+    // Two debug lines per connection (connected, gone), about 100 bytes each: 3000 of them
+    // fill the pipe several times over.
+    int churned = 0;
+    const auto churn_end = std::chrono::steady_clock::now() + 5s;
+    while (churned < 3000 && std::chrono::steady_clock::now() < churn_end) {
+        if (churn_once(socket_)) {
+            ++churned;
+        } else {
+            std::this_thread::sleep_for(1ms);  // backlog full: let zstard accept
+        }
+    }
+    int bytes = 0;
+    ASSERT_EQ(::ioctl(reader, FIONREAD, &bytes), 0);
+    EXPECT_GT(bytes, 60000) << "the pipe did not fill: " << churned << " connections";
+    // Samples go on arriving at 120 Hz, and requests are answered, while the pipe stays full.
+    int samples = 0;
+    const auto end = std::chrono::steady_clock::now() + 1s;
+    while (std::chrono::steady_clock::now() < end) {
+        const auto line = watcher->read_line(200ms);
+        if (line && test::json_class(*line) == "SAMPLE") {
+            ++samples;
+        }
+    }
+    EXPECT_GT(samples, 100) << churned << " connections";
+    watcher->send("?STATUS;");
+    EXPECT_TRUE(watcher->read_class("STATUS", 2s).has_value());
+    // Once the pipe is read again, the log says how much it lost, and a stop goes through the
+    // orderly shutdown with its last lines written.
+    std::array<char, 65536> buf{};
+    while (::read(reader, buf.data(), buf.size()) > 0) {
+    }
+    daemon.signal(SIGTERM);
+    EXPECT_EQ(daemon.wait(3s), 0);
+    std::string tail;
+    for (ssize_t n = 0; (n = ::read(reader, buf.data(), buf.size())) > 0;) {
+        tail.append(buf.data(), static_cast<std::size_t>(n));
+    }
+    ::close(reader);
+    EXPECT_NE(tail.find("log line(s) dropped"), std::string::npos) << tail;
+    EXPECT_NE(tail.find("stopping"), std::string::npos) << tail;
+}
+
 TEST_F(ZstardProcessTest, NotifiesReadyWatchdogAndStoppingLikeSystemdExpects) {
     NotifyListener notify(dir_.file("notify.sock"));
     ASSERT_TRUE(notify.bound());
