@@ -88,6 +88,7 @@ struct PoolStats {
     std::uint64_t out_of_order = 0;  ///< a device time not after the previous one
     double gap_ms = 0;               ///< largest gap between two samples of a sensor, whole run
     double gap_interval_ms = 0;      ///< the same since the last report
+    double gap_net_interval_ms = 0;  ///< the largest net gap (below) since the last report
     double gap_mark_ms = 0;          ///< the same since mark() (the attack's start)
     /// The largest gap less the soak's own pauses within it (see pause_ms): what zstard took.
     double gap_net_ms = 0;
@@ -194,6 +195,7 @@ public:
         const std::lock_guard lock(mutex_);
         PoolStats s = stats_;
         stats_.gap_interval_ms = 0;
+        stats_.gap_net_interval_ms = 0;
         stats_.pause_interval_ms = 0;
         stats_.stick_pause_interval_ms = 0;
         stats_.stick_late_interval_ms = 0;
@@ -527,6 +529,7 @@ private:
             stats_.gap_ms = std::max(stats_.gap_ms, d.gap_ms);
             stats_.gap_net_ms = std::max(stats_.gap_net_ms, d.gap_net_ms);
             stats_.gap_interval_ms = std::max(stats_.gap_interval_ms, d.gap_ms);
+            stats_.gap_net_interval_ms = std::max(stats_.gap_net_interval_ms, d.gap_net_ms);
             stats_.gap_mark_ms = std::max(stats_.gap_mark_ms, d.gap_ms);
             stats_.pause_ms = std::max(stats_.pause_ms, d.pause_ms);
             stats_.pause_interval_ms = std::max(stats_.pause_interval_ms, d.pause_ms);
@@ -814,7 +817,7 @@ struct Attack {
 };
 
 void print_header() {
-    std::printf("%7s %8s %8s %5s %6s %7s %9s %6s %8s %7s %7s %8s %7s %7s\n",
+    std::printf("%7s %8s %8s %5s %6s %7s %9s %6s %8s %7s %7s %7s %8s %7s %7s\n",
                 "time s",
                 "RSS MiB",
                 "peak MiB",
@@ -824,6 +827,7 @@ void print_header() {
                 "samples",
                 "lost",
                 "gap ms",
+                "net ms",
                 "drops",
                 "dropped",
                 "limited",
@@ -1002,21 +1006,23 @@ int main(int argc, char** argv) {
         const double cpu = wall > 0 ? 100.0 * (ps.cpu_s - cpu_at_report) / wall : 0;
         cpu_at_report = ps.cpu_s;
         time_at_report = now;
-        std::printf("%7s %8.1f %8.1f %5d %6.1f %7s %9llu %6llu %8.1f %7llu %7llu %8llu %7llu %7u\n",
-                    label,
-                    mib(ps.rss_kib),
-                    mib(ps.hwm_kib),
-                    bench::fd_count(pid),
-                    cpu,
-                    status ? std::to_string(field(status, "clients")).c_str() : "n/a",
-                    static_cast<unsigned long long>(p.samples),
-                    static_cast<unsigned long long>(p.lost) + p.interpolated,
-                    p.gap_interval_ms,
-                    static_cast<unsigned long long>(per_client_dropped(status)),
-                    static_cast<unsigned long long>(field(status, "clients_dropped")),
-                    static_cast<unsigned long long>(field(status, "requests_limited")),
-                    static_cast<unsigned long long>(p.connects),
-                    replugger.count());
+        std::printf(
+            "%7s %8.1f %8.1f %5d %6.1f %7s %9llu %6llu %8.1f %7.1f %7llu %7llu %8llu %7llu %7u\n",
+            label,
+            mib(ps.rss_kib),
+            mib(ps.hwm_kib),
+            bench::fd_count(pid),
+            cpu,
+            status ? std::to_string(field(status, "clients")).c_str() : "n/a",
+            static_cast<unsigned long long>(p.samples),
+            static_cast<unsigned long long>(p.lost) + p.interpolated,
+            p.gap_interval_ms,
+            p.gap_net_interval_ms,
+            static_cast<unsigned long long>(per_client_dropped(status)),
+            static_cast<unsigned long long>(field(status, "clients_dropped")),
+            static_cast<unsigned long long>(field(status, "requests_limited")),
+            static_cast<unsigned long long>(p.connects),
+            replugger.count());
         for (const auto& e : p.events) {
             std::printf("        %s\n", e.c_str());
         }

@@ -26,7 +26,9 @@ namespace {
 
 /// Lines queued for the log thread. When stderr takes nothing (a stalled journald, a pager
 /// that is not reading) the queue fills and the oldest lines go first; the loop never waits.
-constexpr std::size_t kQueuedLines = 4096;
+/// spdlog allocates the queue whole, about 350 bytes a line: 1024 lines cost 0.35 MiB of RSS
+/// (4096 cost 1.4 MiB) and hold more than a minute of the rate-limited info-level log.
+constexpr std::size_t kQueuedLines = 1024;
 /// How long the log thread waits for stderr to take a line before it starts dropping lines.
 /// Once it has given up it waits no more until a line goes through, so that draining the
 /// queue at exit takes no longer than this.
