@@ -5,7 +5,6 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
-#include <spdlog/sinks/null_sink.h>
 
 #include "zstar/core/pipeline.hpp"
 #include "zstar/driver/capture.hpp"
@@ -15,10 +14,7 @@
 #include "zstar/fake/stick_emulator.hpp"
 #include "zstar/proto/codec.hpp"
 
-#include "adapters.hpp"
-#include "service.hpp"
-#include "socket_client.hpp"
-#include "test_util.hpp"
+#include "in_process_daemon.hpp"
 
 namespace zstar {
 namespace {
@@ -26,110 +22,10 @@ namespace {
 using namespace std::chrono_literals;
 using nlohmann::json;
 
-std::shared_ptr<spdlog::logger> quiet(const std::string& name) {
-    return std::make_shared<spdlog::logger>(name, std::make_shared<spdlog::sinks::null_sink_mt>());
-}
+using test::offline_strokes;
+using test::simulated_burst;
 
-/// Burst bytes of `seconds` of simulated strokes, as the stick sends them.
-std::vector<std::uint8_t> simulated_burst(double seconds, std::uint64_t seed) {
-    sim::SimConfig sc;
-    sc.seed = seed;
-    fake::StickEmulator stick(fake::StickConfig{}, fake::simulated_source(sc));
-    static_cast<void>(stick.on_host_bytes(std::vector<std::uint8_t>{'R', 'X', 0x00, 0x01}));
-    std::vector<std::uint8_t> out;
-    for (int i = 0; i < static_cast<int>(seconds * 30); ++i) {
-        const auto period = stick.next_period();
-        out.insert(out.end(), period->begin(), period->end());
-    }
-    return out;
-}
-
-/// STROKE lines the offline pipeline prints for the same bytes (zstar-replay's path).
-std::vector<json> offline_strokes(const std::vector<std::uint8_t>& bytes) {
-    struct Collect final : core::EventSink {
-        std::vector<json> strokes;
-        void on_event(const core::Event& e) override {
-            if (const auto* ended = std::get_if<core::StrokeEnded>(&e)) {
-                strokes.push_back(json::parse(proto::encode(daemon::to_proto(*ended))));
-            }
-        }
-    } collect;
-    core::Pipeline pipeline{core::PipelineConfig{}};
-    daemon::PipelineFeeder feed(pipeline, collect);
-    driver::CaptureDecoder decoder(driver::ReceiverConfig{});
-    decoder.assume_streaming();
-    decoder.on_device_bytes(bytes, feed);
-    return collect.strokes;
-}
-
-class DaemonE2ETest : public ::testing::Test {
-protected:
-    void SetUp() override {
-        if (::access("/dev/ptmx", R_OK | W_OK) != 0) {
-            GTEST_SKIP() << "/dev/ptmx is not available";
-        }
-        socket_ = dir_.file("zstard.sock");
-        link_ = dir_.file("zstar3");
-        options_.device = link_;
-        options_.clients.socket_path = socket_;
-        options_.receiver.backoff_max = 500ms;
-    }
-    void TearDown() override { stop(); }
-
-    void start_stick(fake::PtyStickOptions o, fake::SampleSource source) {
-        o.link = link_;
-        stick_ = std::make_unique<fake::PtyStick>(o, std::move(source));
-        stick_->start();
-    }
-    void start_daemon() {
-        service_ = std::make_unique<daemon::Service>(
-            io_,
-            options_,
-            notifier_,
-            daemon::ServiceLoggers{
-                quiet("daemon"), quiet("driver"), quiet("clients"), quiet("igtl")});
-        service_->start();
-        thread_ = std::thread([this] {
-            auto guard = boost::asio::make_work_guard(io_);
-            io_.run();
-        });
-    }
-    void stop() {
-        if (thread_.joinable()) {
-            boost::asio::post(io_, [this] {
-                service_->stop();
-                io_.stop();
-            });
-            thread_.join();
-        }
-        service_.reset();
-        if (stick_) {
-            stick_->stop();
-        }
-    }
-    std::unique_ptr<test::SocketClient> watcher(const std::string& watch = R"({"enable":true})") {
-        auto c = std::make_unique<test::SocketClient>(socket_);
-        EXPECT_TRUE(c->connected()) << c->error().message();
-        auto banner = c->read_line(2s);
-        EXPECT_TRUE(banner.has_value());
-        if (banner) {
-            EXPECT_EQ(test::json_class(*banner), "VERSION");
-        }
-        c->send("?WATCH=" + watch + ";");
-        EXPECT_TRUE(c->read_class("WATCH", 2s).has_value());
-        return c;
-    }
-
-    test::TempDir dir_;
-    std::string socket_;
-    std::string link_;
-    daemon::ServiceOptions options_;
-    boost::asio::io_context io_;
-    daemon::Notifier notifier_;
-    std::unique_ptr<fake::PtyStick> stick_;
-    std::unique_ptr<daemon::Service> service_;
-    std::thread thread_;
-};
+class DaemonE2ETest : public test::InProcessDaemonTest {};
 
 TEST_F(DaemonE2ETest, StrokesMatchTheOfflinePipelineExactly) {
     const auto bytes = simulated_burst(40, 5);

@@ -10,7 +10,6 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
-#include <spdlog/sinks/null_sink.h>
 
 #include "zstar/core/pipeline.hpp"
 #include "zstar/driver/capture_decoder.hpp"
@@ -19,11 +18,8 @@
 #include "zstar/fake/stick_emulator.hpp"
 #include "zstar/proto/codec.hpp"
 
-#include "adapters.hpp"
+#include "in_process_daemon.hpp"
 #include "process.hpp"
-#include "service.hpp"
-#include "socket_client.hpp"
-#include "test_util.hpp"
 
 namespace zstar {
 namespace {
@@ -31,38 +27,11 @@ namespace {
 using namespace std::chrono_literals;
 using nlohmann::json;
 
-std::shared_ptr<spdlog::logger> quiet(const std::string& name) {
-    return std::make_shared<spdlog::logger>(name, std::make_shared<spdlog::sinks::null_sink_mt>());
-}
-
-/// Burst bytes of `seconds` of simulated strokes, as the stick sends them.
-std::vector<std::uint8_t> simulated_burst(double seconds, std::uint64_t seed) {
-    sim::SimConfig sc;
-    sc.seed = seed;
-    fake::StickEmulator stick(fake::StickConfig{}, fake::simulated_source(sc));
-    static_cast<void>(stick.on_host_bytes(std::vector<std::uint8_t>{'R', 'X', 0x00, 0x01}));
-    std::vector<std::uint8_t> out;
-    for (int i = 0; i < static_cast<int>(seconds * 30); ++i) {
-        const auto period = stick.next_period();
-        out.insert(out.end(), period->begin(), period->end());
-    }
-    return out;
-}
+using test::simulated_burst;
 
 /// How many strokes the offline pipeline finds in the same bytes.
 std::size_t offline_stroke_count(const std::vector<std::uint8_t>& bytes) {
-    struct Count final : core::EventSink {
-        std::size_t strokes = 0;
-        void on_event(const core::Event& e) override {
-            strokes += std::holds_alternative<core::StrokeEnded>(e) ? 1U : 0U;
-        }
-    } count;
-    core::Pipeline pipeline{core::PipelineConfig{}};
-    daemon::PipelineFeeder feed(pipeline, count);
-    driver::CaptureDecoder decoder(driver::ReceiverConfig{});
-    decoder.assume_streaming();
-    decoder.on_device_bytes(bytes, feed);
-    return count.strokes;
+    return test::offline_strokes(bytes).size();
 }
 
 /// The STROKE lines of a ?STROKES answer, up to its STROKES summary (other classes, such as
@@ -89,57 +58,27 @@ History read_history(test::SocketClient& c, std::chrono::milliseconds timeout = 
     return h;
 }
 
-class StrokeHistoryE2ETest : public ::testing::Test {
+class StrokeHistoryE2ETest : public test::InProcessDaemonTest {
 protected:
     void SetUp() override {
-        if (::access("/dev/ptmx", R_OK | W_OK) != 0) {
-            GTEST_SKIP() << "/dev/ptmx is not available";
+        InProcessDaemonTest::SetUp();
+        if (IsSkipped()) {
+            return;
         }
-        socket_ = dir_.file("zstard.sock");
-        options_.device = dir_.file("zstar3");
-        options_.clients.socket_path = socket_;
-        options_.receiver.backoff_max = 500ms;
         bytes_ = simulated_burst(40, 5);
         expected_ = offline_stroke_count(bytes_);
         ASSERT_GE(expected_, 10U);
-    }
-    void TearDown() override {
-        if (thread_.joinable()) {
-            boost::asio::post(io_, [this] {
-                service_->stop();
-                io_.stop();
-            });
-            thread_.join();
-        }
-        service_.reset();
-        if (stick_) {
-            stick_->stop();
-        }
     }
 
     /// Starts the daemon and the stick (the burst at full speed, then no strokes at all), and
     /// returns every STROKE line a watcher got, as sent: the daemon has made them all.
     std::vector<std::string> run_the_strokes() {
-        service_ = std::make_unique<daemon::Service>(
-            io_,
-            options_,
-            notifier_,
-            daemon::ServiceLoggers{
-                quiet("daemon"), quiet("driver"), quiet("clients"), quiet("igtl")});
-        service_->start();
-        thread_ = std::thread([this] {
-            auto guard = boost::asio::make_work_guard(io_);
-            io_.run();
-        });
-        auto watcher = client();
-        watcher->send(R"(?WATCH={"enable":true,"positions":false};)");
-        EXPECT_TRUE(watcher->read_class("WATCH", 2s).has_value());
+        start_daemon();
+        auto watcher = this->watcher(R"({"enable":true,"positions":false})");
         fake::PtyStickOptions o;
         o.pacing = fake::Pacing::Fast;
         o.burst_bytes = bytes_;
-        o.link = options_.device;
-        stick_ = std::make_unique<fake::PtyStick>(o, fake::constant_source());
-        stick_->start();
+        start_stick(o, fake::constant_source());
         std::vector<std::string> live;
         while (live.size() < expected_) {
             auto line = watcher->read_class("STROKE", 10s);
@@ -152,24 +91,8 @@ protected:
         return live;
     }
 
-    /// A connected client past its VERSION banner.
-    std::unique_ptr<test::SocketClient> client(int receive_buffer = 0) {
-        auto c = std::make_unique<test::SocketClient>(socket_, receive_buffer);
-        EXPECT_TRUE(c->connected()) << c->error().message();
-        EXPECT_TRUE(c->read_class("VERSION", 2s).has_value());
-        return c;
-    }
-
-    test::TempDir dir_;
-    std::string socket_;
-    daemon::ServiceOptions options_;
     std::vector<std::uint8_t> bytes_;
     std::size_t expected_ = 0;
-    boost::asio::io_context io_;
-    daemon::Notifier notifier_;
-    std::unique_ptr<fake::PtyStick> stick_;
-    std::unique_ptr<daemon::Service> service_;
-    std::thread thread_;
 };
 
 /// K + 5 strokes made: the history is exactly the last K broadcast lines, byte for byte, oldest

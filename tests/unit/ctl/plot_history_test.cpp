@@ -105,38 +105,50 @@ TEST(PlotHistoryTest, DrawsTheDaemonsLastStrokesAtOnceWithoutWatching) {
     EXPECT_FALSE(asked_to_watch(d.daemon));
 }
 
-TEST(PlotHistoryTest, SaysWhenTheDaemonHadFewerThanAsked) {
-    const test::TempDir dir;
-    const std::string path = dir.file("zstard.sock");
-    HistoryDaemon d(path, 5, 32);
-    PlotOptions plot;
-    plot.last = 8;
-    plot.sensor = 0;
-    plot.out = dir.file("few.svg");
-    Streams s;
-    EXPECT_EQ(run_plot(path, plot, s.io), 0) << s.err.str();
-    EXPECT_NE(s.out.str().find("drew 5 of the 8 strokes asked: zstard had only 5 of sensor 0"),
-              std::string::npos)
-        << s.out.str();
-    EXPECT_NE(s.out.str().find("(5 strokes)"), std::string::npos) << s.out.str();
-    EXPECT_EQ(polylines(read_file(plot.out)), 5U);
-    EXPECT_EQ(d.daemon.requests().front(), R"(?STROKES={"last":8,"sensor":0,"path":true};)");
-    EXPECT_FALSE(asked_to_watch(d.daemon));
-}
-
-TEST(PlotHistoryTest, SaysWhenTheDaemonKeepsFewerThanAsked) {
-    const test::TempDir dir;
-    const std::string path = dir.file("zstard.sock");
-    HistoryDaemon d(path, 32, 32);
-    PlotOptions plot;
-    plot.last = 40;
-    plot.out = dir.file("many.svg");
-    Streams s;
-    EXPECT_EQ(run_plot(path, plot, s.io), 0) << s.err.str();
-    EXPECT_NE(s.out.str().find("drew 32 of the 40 strokes asked: zstard keeps 32"),
-              std::string::npos)
-        << s.out.str();
-    EXPECT_EQ(polylines(read_file(plot.out)), 32U);
+/// Fewer strokes than asked: zstarctl draws what there is and says why there are fewer.
+TEST(PlotHistoryTest, SaysWhyItDrewFewerThanAsked) {
+    struct Case {
+        int kept;                   ///< strokes the daemon has
+        int limit;                  ///< its daemon.stroke_history
+        int asked;                  ///< --last
+        std::optional<int> sensor;  ///< --sensor
+        const char* request;
+        const char* said;
+    };
+    const Case cases[] = {
+        {5,
+         32,
+         8,
+         0,
+         R"(?STROKES={"last":8,"sensor":0,"path":true};)",
+         "drew 5 of the 8 strokes asked: zstard had only 5 of sensor 0"},
+        {32,
+         32,
+         40,
+         std::nullopt,
+         R"(?STROKES={"last":40,"path":true};)",
+         "drew 32 of the 40 strokes asked: zstard keeps 32"},
+    };
+    for (const Case& c : cases) {
+        SCOPED_TRACE(c.said);
+        const test::TempDir dir;
+        const std::string path = dir.file("zstard.sock");
+        HistoryDaemon d(path, c.kept, c.limit);
+        PlotOptions plot;
+        plot.last = c.asked;
+        plot.sensor = c.sensor;
+        plot.out = dir.file("few.svg");
+        Streams s;
+        EXPECT_EQ(run_plot(path, plot, s.io), 0) << s.err.str();
+        const auto drawn = static_cast<std::size_t>(std::min(c.kept, c.limit));
+        EXPECT_NE(s.out.str().find(c.said), std::string::npos) << s.out.str();
+        EXPECT_NE(s.out.str().find("(" + std::to_string(drawn) + " strokes)"), std::string::npos)
+            << s.out.str();
+        EXPECT_EQ(polylines(read_file(plot.out)), drawn);
+        ASSERT_FALSE(d.daemon.requests().empty());
+        EXPECT_EQ(d.daemon.requests().front(), c.request);
+        EXPECT_FALSE(asked_to_watch(d.daemon));
+    }
 }
 
 /// A daemon before 1.4 answers ERROR: zstarctl says so and waits for new strokes instead.
