@@ -25,10 +25,11 @@ namespace zstar::daemon {
 namespace {
 
 /// Lines queued for the log thread. When stderr takes nothing (a stalled journald, a pager
-/// that is not reading) the queue fills and the oldest lines go first; the loop never waits.
-/// spdlog allocates the queue whole, about 350 bytes a line: 1024 lines cost 0.35 MiB of RSS
-/// (4096 cost 1.4 MiB) and hold more than a minute of the rate-limited info-level log.
-constexpr std::size_t kQueuedLines = 1024;
+/// that is not reading) the queue fills and the oldest lines go first (counted); the loop never
+/// waits. spdlog allocates the queue whole, about 350 bytes a line: 256 lines cost 0.09 MiB of
+/// RSS (1024 cost 0.35 MiB, which took zstard over 5 MiB) and hold more than the rate-limited
+/// info-level log makes in the second the log thread may wait.
+constexpr std::size_t kQueuedLines = 256;
 /// How long the log thread waits for stderr to take a line before it starts dropping lines.
 /// Once it has given up it waits no more until a line goes through, so that draining the
 /// queue at exit takes no longer than this.
@@ -59,6 +60,10 @@ protected:
             coloured_.append(line.substr(msg.color_range_end));
             line = coloured_;
         }
+        // Lines the full queue lost, besides those this sink could not write.
+        const std::size_t overruns = spdlog::thread_pool()->overrun_counter();
+        dropped_ += overruns - overruns_;
+        overruns_ = overruns;
         if (dropped_ > 0) {
             const std::string note = "zstard: " + std::to_string(dropped_) +
                                      " log line(s) dropped: stderr took nothing for a while\n";
@@ -128,9 +133,10 @@ private:
     }
 
     bool colour_;
-    bool stuck_ = false;  ///< the last wait timed out: do not wait again until a write works
-    bool cut_ = false;    ///< a line was written in part
-    std::size_t dropped_ = 0;
+    bool stuck_ = false;        ///< the last wait timed out: do not wait again until a write works
+    bool cut_ = false;          ///< a line was written in part
+    std::size_t dropped_ = 0;   ///< lines lost and not yet reported
+    std::size_t overruns_ = 0;  ///< the queue's overrun count already in dropped_
     std::string coloured_;
 };
 

@@ -191,20 +191,26 @@ TEST_F(ZstardProcessTest, AStderrNobodyReadsNeverStopsTheSamples) {
     ASSERT_TRUE(watcher->connected());
     watcher->send(R"(?WATCH={"enable":true,"samples":true};)");
     ASSERT_TRUE(watcher->read_class("SAMPLE", 5s).has_value());
-    // Two debug lines per connection (connected, gone), about 100 bytes each: 3000 of them
-    // fill the pipe several times over.
+    // Debug lines per connection (connected, closed), about 100 bytes each: connect until the
+    // pipe is full, then 2000 times more (slower builds, such as TSan's, take longer to fill it).
     int churned = 0;
-    const auto churn_end = std::chrono::steady_clock::now() + 5s;
-    while (churned < 3000 && std::chrono::steady_clock::now() < churn_end) {
-        if (churn_once(socket_)) {
-            ++churned;
-        } else {
+    int after_full = -1;
+    const auto churn_end = std::chrono::steady_clock::now() + 30s;
+    while (after_full < 2000 && std::chrono::steady_clock::now() < churn_end) {
+        if (!churn_once(socket_)) {
             std::this_thread::sleep_for(1ms);  // backlog full: let zstard accept
+            continue;
+        }
+        ++churned;
+        if (after_full >= 0) {
+            ++after_full;
+        } else if (churned % 50 == 0) {
+            int bytes = 0;
+            ASSERT_EQ(::ioctl(reader, FIONREAD, &bytes), 0);
+            after_full = bytes > 60000 ? 0 : -1;
         }
     }
-    int bytes = 0;
-    ASSERT_EQ(::ioctl(reader, FIONREAD, &bytes), 0);
-    EXPECT_GT(bytes, 60000) << "the pipe did not fill: " << churned << " connections";
+    ASSERT_GE(after_full, 0) << "the pipe did not fill: " << churned << " connections";
     // Samples go on arriving at 120 Hz, and requests are answered, while the pipe stays full.
     int samples = 0;
     const auto end = std::chrono::steady_clock::now() + 1s;
@@ -219,17 +225,43 @@ TEST_F(ZstardProcessTest, AStderrNobodyReadsNeverStopsTheSamples) {
     EXPECT_TRUE(watcher->read_class("STATUS", 2s).has_value());
     // Once the pipe is read again, the log says how much it lost, and a stop goes through the
     // orderly shutdown with its last lines written.
+    std::string written;
     std::array<char, 65536> buf{};
-    while (::read(reader, buf.data(), buf.size()) > 0) {
+    for (ssize_t n = 0; (n = ::read(reader, buf.data(), buf.size())) > 0;) {
+        written.append(buf.data(), static_cast<std::size_t>(n));
+    }
+    {
+        // Its id counts every connection zstard accepted (the churn was queued before it).
+        test::SocketClient last(socket_);
+        EXPECT_TRUE(last.read_class("VERSION", 5s).has_value());
     }
     daemon.signal(SIGTERM);
-    EXPECT_EQ(daemon.wait(3s), 0);
+    EXPECT_EQ(daemon.wait(10s), 0);
     std::string tail;
     for (ssize_t n = 0; (n = ::read(reader, buf.data(), buf.size())) > 0;) {
         tail.append(buf.data(), static_cast<std::size_t>(n));
     }
     ::close(reader);
-    EXPECT_NE(tail.find("log line(s) dropped"), std::string::npos) << tail;
+    written += tail;
+    // Every line is either written or counted as dropped (by the full queue or by the sink):
+    // the last client's id N means N - 1 connections before it, two lines each at least.
+    const auto note = tail.find(" log line(s) dropped");
+    ASSERT_NE(note, std::string::npos) << tail;
+    const auto number = tail.rfind("zstard: ", note);
+    ASSERT_NE(number, std::string::npos) << tail;
+    const std::size_t dropped = std::stoul(tail.substr(number + 8, note - number - 8));
+    const std::size_t lines =
+        static_cast<std::size_t>(std::count(written.begin(), written.end(), '\n'));
+    std::size_t last_client = 0;
+    for (std::size_t at = 0; (at = written.find("] client ", at)) != std::string::npos; ++at) {
+        const std::size_t id = std::strtoul(written.c_str() + at + 9, nullptr, 10);
+        if (written.compare(written.find(' ', at + 9), 11, " connected ") == 0) {
+            last_client = std::max(last_client, id);
+        }
+    }
+    EXPECT_GT(last_client, static_cast<std::size_t>(churned));
+    EXPECT_GE(lines + dropped, 2 * (last_client - 1))
+        << lines << " written, " << dropped << " dropped";
     EXPECT_NE(tail.find("stopping"), std::string::npos) << tail;
 }
 
@@ -286,10 +318,11 @@ TEST_F(ZstardProcessTest, SocketActivation) {
                        "--socket",
                        dir_.file("unused.sock")},
                       log_);
-    ASSERT_TRUE(test::wait_until([&] { return std::filesystem::exists(socket_); }, 5s));
-    // The first connection starts zstard, which takes over the listening socket.
-    test::SocketClient client(socket_);
-    ASSERT_TRUE(client.connected()) << client.error().message();
+    // The first connection starts zstard, which takes over the listening socket. The socket
+    // file exists from bind() on, a moment before listen(): until then connect() is refused.
+    auto connection = connect_when_ready(socket_, 5s);
+    ASSERT_TRUE(connection->connected()) << connection->error().message();
+    test::SocketClient& client = *connection;
     auto banner = client.read_line(5s);
     ASSERT_TRUE(banner.has_value()) << slurp(log_);
     EXPECT_EQ(test::json_class(*banner), "VERSION");
