@@ -111,6 +111,11 @@ struct PoolStats {
     /// its time): the host not running it. Subtracted from the gaps it falls in.
     double stick_late_ms = 0;
     double stick_late_interval_ms = 0;
+    /// zstard's own read delay: the longest time bytes sat readable in the tty (moved there by
+    /// the kernel from the fake's master) without zstard reading them. A gap much longer than
+    /// this happened before the bytes reached zstard (the fake, or the kernel's pty worker).
+    double ready_unread_ms = 0;
+    double ready_unread_interval_ms = 0;
     /// Gaps over the threshold: when, where (printed with the next report, to explain it).
     std::vector<std::string> events;
 };
@@ -125,13 +130,15 @@ public:
          std::string socket,
          const std::atomic<int>& epoch,
          std::function<std::uint64_t()> frames_sent,
-         std::function<zstar::fake::PtyStick::Lateness()> lateness)
+         std::function<zstar::fake::PtyStick::Lateness()> lateness,
+         std::function<std::size_t()> readable)
         : socket_(std::move(socket))
         , epoch_(epoch)
         , max_gap_ms_(o.max_gap_ms)
         , t0_(bench::now_s())
         , frames_sent_(std::move(frames_sent))
         , lateness_(std::move(lateness))
+        , readable_(std::move(readable))
         , rng_(o.seed) {
         const unsigned n = std::max(5U, o.clients);
         const unsigned watchers = std::max(1U, n / 5);
@@ -199,6 +206,7 @@ public:
         stats_.pause_interval_ms = 0;
         stats_.stick_pause_interval_ms = 0;
         stats_.stick_late_interval_ms = 0;
+        stats_.ready_unread_interval_ms = 0;
         stats_.events.clear();
         return s;
     }
@@ -450,6 +458,14 @@ private:
                 pauses_.emplace_back(end - std::chrono::duration<double>(late).count(), end);
                 d.stick_late_ms = std::chrono::duration<double, std::milli>(late).count();
             }
+            if (const std::size_t readable = readable_(); readable > 0) {
+                if (readable_since_ < 0) {
+                    readable_since_ = stamp;
+                }
+                d.ready_unread_ms = (stamp - readable_since_) * 1e3;
+            } else {
+                readable_since_ = -1;
+            }
             while (!pauses_.empty() && pauses_.front().second < stamp - 10) {
                 pauses_.pop_front();
             }
@@ -536,6 +552,9 @@ private:
             stats_.stick_pause_ms = std::max(stats_.stick_pause_ms, d.stick_pause_ms);
             stats_.stick_pause_interval_ms =
                 std::max(stats_.stick_pause_interval_ms, d.stick_pause_ms);
+            stats_.ready_unread_ms = std::max(stats_.ready_unread_ms, d.ready_unread_ms);
+            stats_.ready_unread_interval_ms =
+                std::max(stats_.ready_unread_interval_ms, d.ready_unread_ms);
             stats_.stick_late_ms = std::max(stats_.stick_late_ms, d.stick_late_ms);
             stats_.stick_late_interval_ms =
                 std::max(stats_.stick_late_interval_ms, d.stick_late_ms);
@@ -586,6 +605,8 @@ private:
     std::deque<std::pair<double, double>> pauses_;
     std::function<std::uint64_t()> frames_sent_;  ///< by the fake receiver
     std::function<zstar::fake::PtyStick::Lateness()> lateness_;
+    std::function<std::size_t()> readable_;  ///< bytes readable in the tty, not yet read
+    double readable_since_ = -1;             ///< since when (s), or -1: none
     std::uint64_t frames_ = 0;
     double frames_at_ = 0;
     int frames_epoch_ = -1;
@@ -968,7 +989,8 @@ int main(int argc, char** argv) {
         socket,
         epoch,
         [&stick] { return stick.frames_sent(); },
-        [&stick] { return stick.take_lateness(); });
+        [&stick] { return stick.take_lateness(); },
+        [&stick] { return stick.readable_bytes(); });
     Control control(socket);
     pool.start();
     std::atomic<bool> attacking{false};
@@ -1030,10 +1052,12 @@ int main(int argc, char** argv) {
             std::printf(
                 "        (meanwhile the fake receiver wrote no frame for up to %.1f ms and "
                 "ran up to %.1f ms late on its schedule, the soak's client thread paused up "
-                "to %.1f ms; load %s)\n",
+                "to %.1f ms, zstard left bytes readable in the tty unread for up to %.1f ms; "
+                "load %s)\n",
                 p.stick_pause_interval_ms,
                 p.stick_late_interval_ms,
                 p.pause_interval_ms,
+                p.ready_unread_interval_ms,
                 loadavg().c_str());
         }
         std::fflush(stdout);
@@ -1200,13 +1224,15 @@ int main(int argc, char** argv) {
     check(alive, alive ? "zstard ran to the end" : "zstard died during the run");
     std::printf(
         "%s (zstard log: %s; load %s; the fake receiver's longest pause %.1f ms and lateness "
-        "%.1f ms, the client thread's longest pause %.1f ms)\n",
+        "%.1f ms, the client thread's longest pause %.1f ms; zstard's longest read delay, bytes "
+        "readable in the tty and unread, %.1f ms)\n",
         pass ? "PASS" : "FAIL",
         log.c_str(),
         loadavg().c_str(),
         p.stick_pause_ms,
         p.stick_late_ms,
-        p.pause_ms);
+        p.pause_ms,
+        p.ready_unread_ms);
     if (!o.keep && pass) {
         std::error_code ec;
         std::filesystem::remove_all(dir, ec);

@@ -651,4 +651,9 @@ std::size_t PtyStick::queued_bytes() const {
     return impl_->queued;
 }
 
+std::size_t PtyStick::readable_bytes() const {
+    std::lock_guard<std::mutex> lock(impl_->mutex);
+    return static_cast<std::size_t>(impl_->unread());
+}
+
 }  // namespace zstar::fake

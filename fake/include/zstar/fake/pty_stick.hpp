@@ -87,6 +87,11 @@ public:
     [[nodiscard]] std::uint64_t wakeups() const;
     /// Bytes queued but not yet written to the master.
     [[nodiscard]] std::size_t queued_bytes() const;
+    /// Bytes written that the reader has not read yet and could: the kernel has moved them
+    /// from the master to the slave's line discipline (FIONREAD on the slave; 0 if unplugged).
+    /// Bytes written but still in the pty's flip buffer, which a kernel worker empties, are not
+    /// counted: until then the reader's poll does not see them.
+    [[nodiscard]] std::size_t readable_bytes() const;
 
     /// How far the worker fell behind the radio schedule (RealTime pacing).
     struct Lateness {
