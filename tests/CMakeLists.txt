@@ -148,6 +148,7 @@ zstar_add_test_suite(zstar_ctl_tests unit
 target_link_libraries(zstar_ctl_tests PRIVATE zstar::ctl_lib zstar::daemon_lib)
 
 zstar_add_test_suite(zstar_integration_tests integration
+  integration/dialect_pty_test.cpp
   integration/pty_stick_test.cpp
   integration/receiver_pty_test.cpp
   integration/zfake_interop_test.cpp

@@ -9,6 +9,7 @@
 #include <optional>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include <signal.h>
 #include <time.h>
@@ -57,6 +58,11 @@ struct Options {
     bool exit_when_done = false;
     std::string r_reply = "z";
     bool no_burst = false;
+    bool ascii_index = false;
+    bool mask_lsb_first = false;
+    bool sample_lsb_first = false;
+    std::vector<unsigned> button_bits{0, 1, 2};
+    bool press_buttons = false;
 };
 
 Clock::duration seconds(double s) {
@@ -73,8 +79,15 @@ int run(const Options& opt) {
     pty_options.pacing = opt.fast ? zstar::fake::Pacing::Fast : zstar::fake::Pacing::RealTime;
     pty_options.stick.sensors = opt.sensors;
     pty_options.stick.samples_per_frame = opt.rate_hz / 30;
-    pty_options.stick.r_reply = static_cast<std::uint8_t>(opt.r_reply.at(0));
+    pty_options.stick.dialect.r_reply = static_cast<std::uint8_t>(opt.r_reply.at(0));
     pty_options.stick.bursts = !opt.no_burst;
+    pty_options.stick.dialect.ascii_index = opt.ascii_index;
+    pty_options.stick.dialect.mask_lsb_first = opt.mask_lsb_first;
+    pty_options.stick.dialect.sample_lsb_first = opt.sample_lsb_first;
+    for (std::size_t i = 0; i < 3; ++i) {
+        pty_options.stick.dialect.button_bits.at(i) =
+            static_cast<std::uint8_t>(opt.button_bits.at(i));
+    }
     pty_options.faults.lost_frames = opt.lost_frames;
     pty_options.faults.garbage = opt.garbage;
     pty_options.faults.truncated = opt.truncate;
@@ -94,6 +107,15 @@ int run(const Options& opt) {
         sim.preset = opt.preset == "full" ? zstar::sim::Preset::Full : zstar::sim::Preset::Replica;
         sim.sample_rate_hz = static_cast<double>(opt.rate_hz);
         source = zstar::fake::simulated_source(sim, opt.samples);
+        if (opt.press_buttons) {
+            // One second of rest, then each button for half a second with half a second between.
+            const auto hz = static_cast<std::uint64_t>(opt.rate_hz);
+            zstar::fake::ButtonSchedule schedule;
+            schedule.start = hz;
+            schedule.hold = hz / 2;
+            schedule.release = hz / 2;
+            source = zstar::fake::button_schedule_source(std::move(source), schedule);
+        }
     }
 
     // SIGINT/SIGTERM are taken synchronously with sigtimedwait (blocked before any thread).
@@ -238,6 +260,30 @@ int main(int argc, char** argv) {
         ->check(CLI::IsMember({"z", "Z"}))
         ->capture_default_str();
     app.add_flag("--no-burst", opt.no_burst, "Answer X but never send frames (silent sensors)");
+    // The dialect: the choices the ZSTAR3 documentation leaves open (driver/PROTOCOL-NOTES.md),
+    // each matching one receiver.* key of zstard's configuration.
+    app.add_flag("--ascii-index",
+                 opt.ascii_index,
+                 "N takes the sensor index as ASCII '0'-'F'; a raw index gets no reply "
+                 "(receiver.index_encoding = ascii)");
+    app.add_flag(
+        "--mask-lsb-first",
+        opt.mask_lsb_first,
+        "Masks of n, X and x least significant byte first (receiver.mask_msb_first = false)");
+    app.add_flag("--sample-lsb-first",
+                 opt.sample_lsb_first,
+                 "16-bit samples least significant byte first (receiver.sample_msb_first = false)");
+    app.add_option("--button-bits",
+                   opt.button_bits,
+                   "Status bits of buttons 1, 2, 3 (receiver.button_bits)")
+        ->expected(3)
+        ->check(CLI::Range(0U, 7U))
+        ->capture_default_str();
+    app.add_flag("--press-buttons",
+                 opt.press_buttons,
+                 "Simulator: after 1 s press buttons 1, 2, 3 in turn, 0.5 s each, 0.5 s apart, "
+                 "repeating (the buttons step of zstarctl probe)")
+        ->excludes(replay);
     CLI11_PARSE(app, argc, argv);
 
     try {

@@ -84,6 +84,35 @@ SampleSource sequence_source(std::vector<SensorSample> samples) {
     };
 }
 
+SampleSource button_schedule_source(SampleSource base, ButtonSchedule schedule) {
+    struct State {
+        SampleSource base;
+        ButtonSchedule schedule;
+        std::map<unsigned, std::uint64_t> count;
+    };
+    auto state = std::make_shared<State>(State{std::move(base), schedule, {}});
+    return [state](unsigned sensor) -> std::optional<SensorSample> {
+        std::optional<SensorSample> s = state->base ? state->base(sensor) : std::nullopt;
+        if (!s) {
+            return std::nullopt;
+        }
+        const ButtonSchedule& sc = state->schedule;
+        s->buttons = 0;
+        if (sc.armed && !sc.armed->load()) {
+            return s;
+        }
+        const std::uint64_t n = state->count[sensor]++;
+        const std::uint64_t cycle = sc.hold + sc.release;
+        if (n >= sc.start && cycle > 0 && sc.buttons > 0) {
+            const std::uint64_t k = (n - sc.start) / cycle;
+            if ((sc.repeat || k < sc.buttons) && (n - sc.start) % cycle < sc.hold) {
+                s->buttons = static_cast<std::uint8_t>(1U << (k % sc.buttons));
+            }
+        }
+        return s;
+    };
+}
+
 ReplayBytes load_replay_bytes(const std::string& path) {
     const driver::Capture capture = driver::Capture::load(path, driver::TailPolicy::Accept);
     ReplayBytes out;

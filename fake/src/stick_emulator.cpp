@@ -45,6 +45,20 @@ bool is_forbidden(std::uint8_t c) noexcept {
     return c == 'Z' || c == 'h' || c == 'Q' || c == 'k' || c == 'a' || (c >= '0' && c <= '9');
 }
 
+/// '0'-'9', 'A'-'F' (and 'a'-'f') as 0..15.
+std::optional<std::uint8_t> ascii_index(std::uint8_t c) noexcept {
+    if (c >= '0' && c <= '9') {
+        return static_cast<std::uint8_t>(c - '0');
+    }
+    if (c >= 'A' && c <= 'F') {
+        return static_cast<std::uint8_t>(c - 'A' + 10);
+    }
+    if (c >= 'a' && c <= 'f') {
+        return static_cast<std::uint8_t>(c - 'a' + 10);
+    }
+    return std::nullopt;
+}
+
 std::uint8_t rate_code(unsigned samples_per_frame) noexcept {
     switch (samples_per_frame) {
         case 2:
@@ -79,9 +93,9 @@ StickEmulator::StickEmulator(StickConfig config, SampleSource source)
         config_.samples_per_frame != 4) {
         throw std::invalid_argument("StickConfig.samples_per_frame must be 1, 2 or 4");
     }
-    for (const std::uint8_t bit : config_.button_bits) {
+    for (const std::uint8_t bit : config_.dialect.button_bits) {
         if (bit > 7) {
-            throw std::invalid_argument("StickConfig.button_bits must be bit numbers 0..7");
+            throw std::invalid_argument("Dialect.button_bits must be bit numbers 0..7");
         }
     }
     reset();
@@ -108,6 +122,9 @@ std::uint16_t StickEmulator::connected_mask() const noexcept {
 
 std::vector<std::uint8_t> StickEmulator::on_host_bytes(std::span<const std::uint8_t> bytes) {
     host_log_.insert(host_log_.end(), bytes.begin(), bytes.end());
+    if (!answering()) {
+        return {};  // without DTR the stick's firmware is not listening: the bytes are lost
+    }
     pending_.insert(pending_.end(), bytes.begin(), bytes.end());
     std::vector<std::uint8_t> reply;
     std::size_t used = 0;
@@ -184,9 +201,9 @@ SensorSample StickEmulator::poll_sample(unsigned sensor) {
 
 std::uint8_t StickEmulator::status_byte(std::uint8_t buttons) const noexcept {
     unsigned ss = 0;
-    for (std::size_t i = 0; i < config_.button_bits.size(); ++i) {
+    for (std::size_t i = 0; i < config_.dialect.button_bits.size(); ++i) {
         if (((static_cast<unsigned>(buttons) >> i) & 1U) != 0U) {
-            ss |= 1U << config_.button_bits[i];
+            ss |= 1U << config_.dialect.button_bits[i];
         }
     }
     return static_cast<std::uint8_t>(ss);
@@ -208,7 +225,7 @@ void StickEmulator::execute(std::span<const std::uint8_t> cmd, std::vector<std::
             break;
         case 'r':
             mode16_ = true;
-            put({config_.r_reply});
+            put({config_.dialect.r_reply});
             break;
         case 'C':
             put({'c'});
@@ -216,17 +233,21 @@ void StickEmulator::execute(std::span<const std::uint8_t> cmd, std::vector<std::
         case 'I':
             reply.insert(reply.end(), config_.info_text.begin(), config_.info_text.end());
             break;
-        case 'n': {
-            const std::uint16_t mask = connected_mask();
-            put({focus_,
-                 static_cast<std::uint8_t>(mask >> 8U),
-                 static_cast<std::uint8_t>(mask & 0xFFU)});
+        case 'n':
+            put({focus_});
+            append_mask(reply, connected_mask());
             break;
-        }
-        case 'N':
-            focus_ = static_cast<std::uint8_t>(cmd[1] & 0x0FU);
+        case 'N': {
+            const std::optional<std::uint8_t> index =
+                config_.dialect.ascii_index ? ascii_index(cmd[1])
+                                            : std::optional<std::uint8_t>(cmd[1] & 0x0FU);
+            if (!index) {
+                break;  // not an index in this stick's encoding: no reply, focus unchanged
+            }
+            focus_ = *index;
             put({'n', cmd[1]});
             break;
+        }
         case 'W':
             reply.insert(reply.end(), config_.identity.begin(), config_.identity.end());
             break;
@@ -278,7 +299,7 @@ void StickEmulator::execute(std::span<const std::uint8_t> cmd, std::vector<std::
             for (std::size_t i = 0; i < 3; ++i) {
                 reply.push_back(static_cast<std::uint8_t>(axis[i]));
                 if (mode16_) {
-                    append_word(reply, as_word(s.counts[i]));
+                    append_sample_word(reply, as_word(s.counts[i]));
                 } else {
                     reply.push_back(as_byte(s.counts[i]));
                 }
@@ -290,18 +311,18 @@ void StickEmulator::execute(std::span<const std::uint8_t> cmd, std::vector<std::
             const char axis[3] = {'x', 'y', 'z'};
             for (std::size_t i = 0; i < 3; ++i) {
                 reply.push_back(static_cast<std::uint8_t>(axis[i]));
-                append_word(reply, as_word(s.counts[i]));
+                append_sample_word(reply, as_word(s.counts[i]));
             }
             put({'s', status_byte(s.buttons), 't', 0, 0, 'b', 0, 0});
             break;
         }
         case 'X': {
-            burst_mask_ = static_cast<std::uint16_t>((cmd[1] << 8U) | cmd[2]);
+            burst_mask_ = config_.dialect.mask_lsb_first
+                              ? static_cast<std::uint16_t>((cmd[2] << 8U) | cmd[1])
+                              : static_cast<std::uint16_t>((cmd[1] << 8U) | cmd[2]);
             bursting_ = config_.bursts;
-            const std::uint16_t mask = connected_mask();
-            put({'x',
-                 static_cast<std::uint8_t>(mask >> 8U),
-                 static_cast<std::uint8_t>(mask & 0xFFU)});
+            put({'x'});
+            append_mask(reply, connected_mask());
             break;
         }
         case 'x':
@@ -371,7 +392,12 @@ void StickEmulator::append_frame(unsigned sensor,
     for (const SensorSample& s : samples) {
         for (const std::int16_t count : s.counts) {
             if (mode16_) {
-                append_hex(out, as_word(count), 4);
+                const std::uint16_t word = as_word(count);
+                append_hex(out,
+                           config_.dialect.sample_lsb_first
+                               ? static_cast<std::uint16_t>((word >> 8U) | (word << 8U))
+                               : word,
+                           4);
             } else {
                 append_hex(out, as_byte(count), 2);
             }
@@ -380,6 +406,23 @@ void StickEmulator::append_frame(unsigned sensor,
     }
     append_hex(out, status_byte(samples.back().buttons), 2);
     out.push_back(']');
+}
+
+void StickEmulator::append_mask(std::vector<std::uint8_t>& out, std::uint16_t mask) const {
+    const auto high = static_cast<std::uint8_t>(mask >> 8U);
+    const auto low = static_cast<std::uint8_t>(mask & 0xFFU);
+    if (config_.dialect.mask_lsb_first) {
+        out.insert(out.end(), {low, high});
+    } else {
+        out.insert(out.end(), {high, low});
+    }
+}
+
+void StickEmulator::append_sample_word(std::vector<std::uint8_t>& out, std::uint16_t word) const {
+    if (config_.dialect.sample_lsb_first) {
+        word = static_cast<std::uint16_t>((word >> 8U) | (word << 8U));
+    }
+    append_word(out, word);
 }
 
 void StickEmulator::advance_ticks() noexcept {
@@ -421,7 +464,7 @@ std::optional<std::vector<std::uint8_t>> StickEmulator::next_period() {
     if (exhausted_) {
         return done();
     }
-    if (!bursting_) {
+    if (!bursting_ || !answering()) {
         return out;
     }
     if (replay_) {

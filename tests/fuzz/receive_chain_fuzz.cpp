@@ -194,7 +194,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     pipeline.history_samples = 2048;
     fake::StickConfig stick;
     stick.sensors = (mode & 0x08U) != 0 ? 3 : 1;
-    stick.r_reply = (mode & 0x10U) != 0 ? 'Z' : 'z';
+    stick.dialect.r_reply = (mode & 0x10U) != 0 ? 'Z' : 'z';
     sim::SimConfig sim;
     sim.seed = data[1];
     sim.preset = (mode & 0x20U) != 0 ? sim::Preset::Full : sim::Preset::Replica;

@@ -117,7 +117,7 @@ TEST(StickEmulatorTest, ReplyLengthsDependOnTheWorkMode) {
 
 TEST(StickEmulatorTest, RReplyIsConfigurable) {
     StickConfig config;
-    config.r_reply = 'Z';
+    config.dialect.r_reply = 'Z';
     StickEmulator stick = make(config);
     EXPECT_EQ(send(stick, "r"), "Z");
 }
@@ -362,7 +362,7 @@ TEST(StickEmulatorTest, SkippedPeriodsAdvanceTheClock) {
 
 TEST(StickEmulatorTest, StatusByteMapsButtonsThroughTheConfiguredBits) {
     StickConfig config;
-    config.button_bits = {3, 4, 5};
+    config.dialect.button_bits = {3, 4, 5};
     config.samples_per_frame = 2;
     StickEmulator stick = make(config, sequence_source({{{0, 0, 0}, 0b010}, {{0, 0, 0}, 0b101}}));
     send(stick, "X\x00\x01"s);
@@ -520,7 +520,7 @@ TEST(StickEmulatorTest, RejectsImpossibleConfigurations) {
     config.samples_per_frame = 3;
     EXPECT_THROW(make(config), std::invalid_argument);
     config.samples_per_frame = 4;
-    config.button_bits = {0, 1, 8};
+    config.dialect.button_bits = {0, 1, 8};
     EXPECT_THROW(make(config), std::invalid_argument);
 }
 
@@ -564,6 +564,104 @@ TEST(SampleSourceTest, SimulatedSourceRunsOneSeededSimulatorPerSensor) {
     SampleSource copy = source;  // copies share the simulators and the budget
     EXPECT_FALSE(copy(2));
     EXPECT_TRUE(copy(0));
+}
+
+// --- dialects (Dialect): each choice changes exactly the bytes it names -----------------------
+
+TEST(StickEmulatorDialectTest, AsciiIndexAnswersAsciiAndIgnoresRawIndices) {
+    StickConfig config;
+    config.sensors = 12;
+    config.dialect.ascii_index = true;
+    StickEmulator stick = make(config);
+    EXPECT_EQ(send(stick, "NB"), "nB");
+    EXPECT_EQ(stick.focus(), 11U);
+    EXPECT_EQ(send(stick, "N3"), "n3");
+    EXPECT_EQ(stick.focus(), 3U);
+    EXPECT_EQ(send(stick, "N\x05"s), "");  // a raw index is not this stick's encoding
+    EXPECT_EQ(stick.focus(), 3U);
+    EXPECT_EQ(send(stick, "C"), "c");  // and the unanswered N left no half command behind
+}
+
+TEST(StickEmulatorDialectTest, RawIndexStickAlsoTakesAsciiDigits) {
+    StickEmulator stick = make();
+    EXPECT_EQ(send(stick, "N\x00"s), "n\x00"s);
+    EXPECT_EQ(send(stick, "N0"), "n0");  // masked with 0x0F: what makes raw the safe first try
+    EXPECT_EQ(stick.focus(), 0U);
+}
+
+TEST(StickEmulatorDialectTest, LsbFirstMasksInNAndXAndTheXReply) {
+    StickConfig config;
+    config.sensors = 2;
+    config.dialect.mask_lsb_first = true;
+    StickEmulator stick = make(config);
+    EXPECT_EQ(send(stick, "n"), "\x00\x03\x00"s);
+    EXPECT_EQ(send(stick, "X\x02\x00"s), "x\x03\x00"s);
+    EXPECT_EQ(stick.burst_mask(), 0x0002U);
+    const std::vector<std::string> frames = frames_of(period(stick));
+    ASSERT_EQ(frames.size(), 1U);
+    EXPECT_EQ(frame_mm(frames[0]) & 0x0FU, 1U);
+}
+
+TEST(StickEmulatorDialectTest, LsbFirstSamplesSwapEach16BitWordOnly) {
+    StickConfig config;
+    config.dialect.sample_lsb_first = true;
+    config.samples_per_frame = 1;
+    StickEmulator stick = make(config);
+    EXPECT_EQ(send(stick, "r"), "z");
+    send(stick, "X\x00\x01"s);
+    const std::string frame = period(stick);
+    ASSERT_EQ(frame.size(), 26U);
+    // +1, -2, +63 in the high byte, sent low byte first: 0100 -> "0001", FE00 -> "00FE".
+    EXPECT_EQ(frame.substr(9, 12), "000100FE003F");
+    EXPECT_EQ(send(stick, "V"), "x\x00\x01y\x00\xFEz\x00\x3F"s);
+    // K stays most significant byte first (it is binary, not a sample)
+    EXPECT_EQ(send(stick, "K").substr(0, 5), "X\x00\x00\x3F\x00"s);
+    // 8-bit frames have no byte order
+    send(stick, "x");
+    EXPECT_EQ(send(stick, "R"), "N");
+    send(stick, "X\x00\x01"s);
+    EXPECT_EQ(period(stick).substr(9, 6), "01FE3F");
+}
+
+TEST(StickEmulatorDialectTest, CapitalZRReply) {
+    StickConfig config;
+    config.dialect.r_reply = 'Z';
+    StickEmulator stick = make(config);
+    EXPECT_EQ(send(stick, "r"), "Z");
+    EXPECT_TRUE(stick.mode16());
+}
+
+TEST(StickEmulatorDialectTest, NeedsDtrIsSilentUntilDtrIsAsserted) {
+    StickConfig config;
+    config.dialect.needs_dtr = true;
+    StickEmulator stick = make(config);
+    EXPECT_FALSE(stick.answering());
+    EXPECT_EQ(send(stick, "C"), "");
+    EXPECT_EQ(send(stick, "X\x00\x01"s), "");
+    EXPECT_FALSE(stick.bursting());
+    stick.set_dtr(true);
+    EXPECT_EQ(send(stick, "C"), "c");
+    send(stick, "X\x00\x01"s);
+    EXPECT_EQ(frames_of(period(stick)).size(), 1U);
+    stick.set_dtr(false);  // dropped while bursting: nothing more is sent
+    EXPECT_EQ(period(stick), "");
+    EXPECT_EQ(stick.host_bytes().size(), 8U);  // every byte is still logged
+}
+
+TEST(StickEmulatorDialectTest, ButtonScheduleSourcePressesEachButtonInTurn) {
+    ButtonSchedule schedule;
+    schedule.start = 2;
+    schedule.hold = 2;
+    schedule.release = 1;
+    schedule.repeat = false;
+    SampleSource source =
+        button_schedule_source(constant_source(SensorSample{{0, 0, 63}, 0b111}), schedule);
+    std::string seen;
+    for (int i = 0; i < 20; ++i) {
+        seen += static_cast<char>('0' + source(0)->buttons);
+    }
+    EXPECT_EQ(seen, "00110220440000000000");
+    EXPECT_EQ(source(1)->buttons, 0U);  // each sensor counts on its own
 }
 
 }  // namespace

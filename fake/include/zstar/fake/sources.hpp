@@ -2,7 +2,9 @@
 // or a capture file replayed verbatim.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -27,6 +29,25 @@ SampleSource constant_source(SensorSample sample = SensorSample{{0, 0, 63}, 0},
 
 /// Plays `samples` once for each sensor independently (sensor i gets samples[0], [1], ...).
 SampleSource sequence_source(std::vector<SensorSample> samples);
+
+/// When the scheduled presses of button_schedule_source happen, in samples of each sensor.
+struct ButtonSchedule {
+    std::uint64_t start = 120;   ///< samples before the first press
+    std::uint64_t hold = 60;     ///< samples a button stays pressed
+    std::uint64_t release = 60;  ///< samples with no button before the next press
+    unsigned buttons = 3;        ///< buttons 1..buttons in turn, then again from button 1
+    bool repeat = true;          ///< false: one round, then no button any more
+    /// A signal from the test: while set and false, no sample counts towards the schedule (no
+    /// button is pressed); counting starts with the first sample after it turns true. Null: the
+    /// schedule runs from the first sample.
+    std::shared_ptr<std::atomic<bool>> armed;
+};
+
+/// `base` with its buttons replaced by a schedule: after `start` samples, button 1 is held for
+/// `hold` samples, then released for `release`, then button 2, ... (each sensor on its own
+/// count). The stick's Dialect::button_bits decide which status bit each button lands on, so a
+/// test can check that a driver or the probe finds the mapping.
+SampleSource button_schedule_source(SampleSource base, ButtonSchedule schedule = {});
 
 /// What a capture (or raw dump) gives the fake to replay.
 struct ReplayBytes {

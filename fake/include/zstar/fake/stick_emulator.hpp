@@ -27,12 +27,33 @@ struct SensorSample {
 /// Returns nullopt when the scenario is exhausted (the stick then sends no more frames).
 using SampleSource = std::function<std::optional<SensorSample>(unsigned sensor)>;
 
+/// The choices the ZSTAR3 documentation leaves open (driver/PROTOCOL-NOTES.md), as a real stick
+/// might make them. The defaults are the driver's defaults (docs/receiver-protocol.md section 10);
+/// each other value is one that a driver's ReceiverConfig can be set to, so that every probe and
+/// configuration path is exercised without hardware.
+struct Dialect {
+    std::uint8_t r_reply = 'z';  ///< reply to `r` ('z' default, 'Z' tolerated by drivers)
+    /// `N` takes the index as ASCII '0'-'9', 'A'-'F'. Another byte (a raw 0x00..0x0F) is not an
+    /// index this stick knows: it is consumed and not answered, as a driver speaking the other
+    /// encoding would see it. The raw stick masks the byte with 0x0F, so ASCII works there too.
+    bool ascii_index = false;
+    /// 16-bit masks of `n`, `X` and `x` least significant byte first.
+    bool mask_lsb_first = false;
+    /// 16-bit samples of burst frames (and of `V`/`v` in 16-bit mode) least significant byte first.
+    bool sample_lsb_first = false;
+    std::array<std::uint8_t, 3> button_bits{0, 1, 2};  ///< bit of `ss` for buttons 1..3
+    /// Answers nothing (commands are consumed and ignored, no frames) until the host asserts DTR
+    /// (set_dtr). A pty carries no modem lines, so only the sans-I/O emulator can model this.
+    bool needs_dtr = false;
+    /// The USB product ID it enumerates with (used by the umockdev test beds; 0x0120 is ZSTAR's).
+    std::uint16_t usb_product_id = 0x0120;
+};
+
 struct StickConfig {
     unsigned sensors = 1;            ///< connected sensors 0..sensors-1 (1..kMaxSensors)
-    std::uint8_t r_reply = 'z';      ///< reply to `r` ('z' default, 'Z' tolerated by drivers)
     unsigned samples_per_frame = 4;  ///< 1, 2 or 4 (30/60/120 Hz)
     std::uint32_t first_ticks = 0x100000;
-    std::array<std::uint8_t, 3> button_bits{0, 1, 2};  ///< bit of `ss` for buttons 1..3
+    Dialect dialect;
     std::string info_text = "ZSTAR3 fake receiver (zstar-fake)\r\n";
     /// false: a stick that will not burst. `X` is still answered (`x` + connected mask) but no
     /// frames follow, like a stick whose sensors never transmit.
@@ -84,6 +105,12 @@ public:
     /// Advances the radio clock by `periods` without sending anything (lost radio periods).
     void skip_periods(std::uint64_t periods) noexcept;
 
+    /// The host's DTR line (Dialect::needs_dtr). Starts deasserted; reset() keeps it (the line
+    /// belongs to the host).
+    void set_dtr(bool asserted) noexcept { dtr_ = asserted; }
+    /// false while a needs_dtr stick is waiting for DTR: it neither answers nor bursts.
+    [[nodiscard]] bool answering() const noexcept { return !config_.dialect.needs_dtr || dtr_; }
+
     /// Power-on state: not bursting, 8-bit, focus 0, no pending command or async answer,
     /// timestamps from first_ticks again, rate from the config. The sample source (or replay
     /// position) and the counters/host log carry on.
@@ -118,6 +145,8 @@ private:
     [[nodiscard]] std::uint8_t status_byte(std::uint8_t buttons) const noexcept;
     [[nodiscard]] SensorSample poll_sample(unsigned sensor);
     void advance_ticks() noexcept;
+    void append_mask(std::vector<std::uint8_t>& out, std::uint16_t mask) const;
+    void append_sample_word(std::vector<std::uint8_t>& out, std::uint16_t word) const;
 
     StickConfig config_;
     SampleSource source_;
@@ -130,6 +159,7 @@ private:
     std::uint32_t ticks_ = 0;
     std::uint64_t frames_ = 0;
     std::uint64_t forbidden_ = 0;
+    bool dtr_ = false;
 
     bool exhausted_ = false;
     unsigned samples_per_frame_ = 4;
