@@ -43,7 +43,7 @@ zstar_target_warnings(zstar_test_support)
 # code that ThreadSanitizer has nothing to say about; the gcc and ASan builds run everything.
 set(ZSTAR_THREADED_SUITES
   zstar_ctl_tests zstar_daemon_tests zstar_integration_tests zstar_daemon_e2e_tests
-  zstar_igtl_integration_tests)
+  zstar_igtl_integration_tests zstar_probe_tests)
 
 # zstar_add_test_suite(<name> <label> [SANS_IO] <sources...>)
 # SANS_IO: the suite of a sans-I/O library links zstar_test_common only (checked at the end of
@@ -141,6 +141,7 @@ zstar_add_test_suite(zstar_ctl_tests unit
   unit/ctl/format_test.cpp
   unit/ctl/igtl_check_test.cpp
   unit/ctl/plot_history_test.cpp
+  unit/ctl/probe_analysis_test.cpp
   unit/ctl/stillness_test.cpp
   unit/ctl/svg_plot_test.cpp
 )
@@ -157,6 +158,13 @@ target_link_libraries(zstar_integration_tests PRIVATE zstar::fake zstar::sim)
 target_compile_definitions(zstar_integration_tests PRIVATE
   ZSTAR_FAKE_EXE="$<TARGET_FILE:zstar-fake>" ZSTAR_DUMP_EXE="$<TARGET_FILE:zstar-dump>")
 add_dependencies(zstar_integration_tests zstar-fake zstar-dump)
+
+# zstarctl probe against the fake receiver on real ptys in every dialect; the config it writes is
+# read by zstard's loader and drives the driver on the same fake.
+zstar_add_test_suite(zstar_probe_tests integration
+  integration/probe_test.cpp
+)
+target_link_libraries(zstar_probe_tests PRIVATE zstar::ctl_lib zstar::daemon_lib zstar::fake zstar::sim)
 
 # The client server on real Unix sockets (no socket mocks).
 zstar_add_test_suite(zstar_daemon_integration_tests integration

@@ -6,6 +6,7 @@
 #include <optional>
 #include <string>
 
+#include <poll.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -16,6 +17,7 @@
 
 #include "commands.hpp"
 #include "igtl_check.hpp"
+#include "probe.hpp"
 
 namespace {
 
@@ -184,6 +186,37 @@ int main(int argc, char** argv) {
     bool igtl_no_requests = false;
     cmd_igtl->add_flag("--no-requests", igtl_no_requests, "send nothing, only listen");
 
+    ProbeOptions probe;
+    CLI::App* cmd_probe = app.add_subcommand(
+        "probe", "First contact with a receiver: find it, learn its dialect, write the config");
+    cmd_probe->footer(
+        "Steps, each with a verdict line: 1 Find (Freescale 15a2 devices of any product ID and\n"
+        "every CDC-ACM tty, with the udev rule and usb_product_ids to use), 2 Talk (handshake,\n"
+        "index encoding, mask byte order, W, K, 16-bit mode), 3 Stream (frame rate, timestamps,\n"
+        "losses, manage byte, 16-bit sample byte order), 4 Buttons (press each in turn), 5 Still\n"
+        "(noise, |g| at rest), 6 Write (the zstard config keys that differ from the defaults).\n"
+        "It opens the tty itself: stop zstard first (sudo systemctl stop zstard).\n"
+        "Exit 0 works with the written config; 1 other failure; 3 no device; 4 no usable answer\n"
+        "(silence, garbage, no frames); 5 permission denied; 6 port busy (zstard); 7 hung up.\n"
+        "Example: zstarctl probe --out zstard.conf");
+    cmd_probe
+        ->add_option("--device", probe.device, "the receiver's tty, or auto (the Find step's pick)")
+        ->capture_default_str();
+    cmd_probe->add_option("--out", probe.out, "write the config to FILE (default: stdout)");
+    cmd_probe->add_option("--record", probe.record, "write the session (lines and bytes) to FILE");
+    cmd_probe->add_flag("--yes", probe.yes, "nobody at the keyboard: skip the Buttons step");
+    cmd_probe->add_option("--stream-seconds", probe.stream_seconds, "length of the Stream step")
+        ->capture_default_str()
+        ->check(CLI::Range(0.5, 60.0));
+    cmd_probe->add_option("--still-seconds", probe.still_seconds, "length of the Still step")
+        ->capture_default_str()
+        ->check(CLI::Range(0.5, 60.0));
+    cmd_probe
+        ->add_option("--button-timeout",
+                     probe.button_timeout_s,
+                     "seconds to wait for each button (default 15, 0 with --yes; 0 skips)")
+        ->check(CLI::Range(0.0, 600.0));
+
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
@@ -215,6 +248,19 @@ int main(int argc, char** argv) {
     }
     if (cmd_plot->parsed()) {
         return run_plot(socket, plot, io);
+    }
+    if (cmd_probe->parsed()) {
+        // Enter skips a button: poll stdin without blocking (a terminal delivers whole lines).
+        probe.skip_requested = [] {
+            pollfd p{STDIN_FILENO, POLLIN, 0};
+            if (::poll(&p, 1, 0) != 1 || (p.revents & POLLIN) == 0) {
+                return false;
+            }
+            std::string line;
+            std::getline(std::cin, line);
+            return true;
+        };
+        return run_probe(probe, io);
     }
     if (cmd_igtl->parsed()) {
         igtl_check.requests = !igtl_no_requests;

@@ -45,7 +45,8 @@ struct Dialect {
     /// Answers nothing (commands are consumed and ignored, no frames) until the host asserts DTR
     /// (set_dtr). A pty carries no modem lines, so only the sans-I/O emulator can model this.
     bool needs_dtr = false;
-    /// The USB product ID it enumerates with (used by the umockdev test beds; 0x0120 is ZSTAR's).
+    /// The USB product ID it would enumerate with (0x0120 is ZSTAR's). A pty has none: test beds
+    /// that describe the fake as a USB device (a sysfs tree, umockdev) take it from here.
     std::uint16_t usb_product_id = 0x0120;
 };
 

@@ -1,0 +1,979 @@
+// `zstarctl probe`: the I/O of the six steps (Find, Talk, Stream, Buttons, Still, Write).
+//
+// The port is opened as the driver opens it (SerialByteStream::open: raw mode, flock, TIOCEXCL)
+// and then read and written with poll()/read()/write() on its descriptor, each call bounded by a
+// deadline: the probe is a short sequential conversation, and a blocking loop with a deadline per
+// step is what makes "every step bounded in time" easy to see. The stick's replies are checked by
+// their bytes here; burst frames go through the driver's Framer, so the probe reads them as
+// zstard will.
+#include "probe.hpp"
+
+#include <algorithm>
+#include <bit>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <memory>
+#include <optional>
+#include <span>
+#include <sstream>
+#include <string>
+#include <system_error>
+#include <variant>
+#include <vector>
+
+#include <poll.h>
+#include <sys/ioctl.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include "zstar/driver/error.hpp"
+#include "zstar/driver/framer.hpp"
+#include "zstar/driver/serial_byte_stream.hpp"
+
+namespace zstar::ctl {
+
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+using Bytes = std::vector<std::uint8_t>;
+using std::chrono::milliseconds;
+
+constexpr milliseconds kReplyTimeout{250};
+constexpr milliseconds kDrain{250};
+constexpr std::uint16_t kFreescaleVendorId =
+    0x15A2;  // as driver/usb_locator.hpp (libusb-free here)
+constexpr std::uint16_t kDefaultProductId = 0x0120;
+
+std::string hex(std::span<const std::uint8_t> bytes, std::size_t max = 24) {
+    std::string s;
+    std::array<char, 4> b{};
+    for (std::size_t i = 0; i < bytes.size() && i < max; ++i) {
+        std::snprintf(b.data(), b.size(), "%s%02x", i == 0 ? "" : " ", unsigned{bytes[i]});
+        s += b.data();
+    }
+    if (bytes.size() > max) {
+        s += " ...";
+    }
+    return s;
+}
+
+std::string hex4(unsigned v) {
+    std::array<char, 8> b{};
+    std::snprintf(b.data(), b.size(), "%04x", v & 0xFFFFU);
+    return b.data();
+}
+
+std::string fixed(double v, int digits) {
+    std::ostringstream s;
+    s << std::fixed << std::setprecision(digits) << v;
+    return s.str();
+}
+
+/// The printed lines, and with --record also every byte, timestamped.
+class Log {
+public:
+    explicit Log(Io& io)
+        : io_(io)
+        , t0_(Clock::now()) {}
+    void line(const std::string& text) {
+        io_.out << text << '\n' << std::flush;
+        record_ << stamp() << "  " << text << '\n';
+    }
+    void step(const std::string& name) {
+        io_.out << '\n';
+        line("== " + name);
+    }
+    void verdict(bool ok, const std::string& text) {
+        line(std::string(ok ? "  OK   " : "  FAIL ") + text);
+    }
+    void skipped(const std::string& text) { line("  SKIP " + text); }
+    void bytes(const char* direction, std::span<const std::uint8_t> b) {
+        if (!b.empty()) {
+            record_ << stamp() << ' ' << direction << ' ' << hex(b, 4096) << '\n';
+        }
+    }
+    [[nodiscard]] std::string recorded() const { return record_.str(); }
+
+private:
+    std::string stamp() const {
+        const auto ms = std::chrono::duration_cast<milliseconds>(Clock::now() - t0_).count();
+        return "+" + fixed(static_cast<double>(ms) / 1000.0, 3);
+    }
+    Io& io_;
+    Clock::time_point t0_;
+    std::ostringstream record_;
+};
+
+/// The tty, opened as the driver opens it; blocking reads with deadlines on its descriptor.
+class Port {
+public:
+    Port(boost::asio::io_context& io, const std::string& path, std::error_code& ec, Log& log)
+        : stream_(driver::SerialByteStream::open(io.get_executor(), path, {}, ec))
+        , log_(log) {}
+    [[nodiscard]] bool is_open() const { return stream_ != nullptr; }
+    [[nodiscard]] bool hung_up() const { return hung_up_; }
+
+    bool write(const Bytes& bytes) {
+        log_.bytes(">", bytes);
+        std::size_t done = 0;
+        const Clock::time_point deadline = Clock::now() + kReplyTimeout;
+        while (done < bytes.size() && !hung_up_) {
+            const ssize_t n = ::write(fd(), bytes.data() + done, bytes.size() - done);
+            if (n > 0) {
+                done += static_cast<std::size_t>(n);
+            } else if (n < 0 && (errno == EAGAIN || errno == EINTR) && Clock::now() < deadline) {
+                wait(POLLOUT, milliseconds(10));
+            } else {
+                hung_up_ = true;
+            }
+        }
+        return !hung_up_;
+    }
+
+    /// Reads until `want` bytes came (0: until the deadline) or the time is up.
+    Bytes read(std::size_t want, milliseconds timeout) {
+        Bytes out;
+        const Clock::time_point deadline = Clock::now() + timeout;
+        while (!hung_up_ && (want == 0 || out.size() < want)) {
+            const auto left = std::chrono::duration_cast<milliseconds>(deadline - Clock::now());
+            if (left.count() <= 0) {
+                break;
+            }
+            if (!wait(POLLIN, left)) {
+                continue;
+            }
+            std::array<std::uint8_t, 4096> buf{};
+            const std::size_t room =
+                want == 0 ? buf.size() : std::min(buf.size(), want - out.size());
+            const ssize_t n = ::read(fd(), buf.data(), room);
+            if (n > 0) {
+                out.insert(out.end(), buf.begin(), buf.begin() + n);
+            } else if (n == 0 || (errno != EAGAIN && errno != EINTR)) {
+                hung_up_ = true;  // EIO, ENODEV: the stick went away
+            }
+        }
+        log_.bytes("<", out);
+        return out;
+    }
+
+    /// A command and its reply of `length` bytes (fewer on time-out).
+    Bytes ask(const Bytes& command, std::size_t length, milliseconds timeout = kReplyTimeout) {
+        static_cast<void>(::tcflush(fd(), TCIFLUSH));
+        if (!write(command)) {
+            return {};
+        }
+        return read(length, timeout);
+    }
+
+    /// Asserts DTR and RTS (a real ttyACM has them up after open already; a pty has no lines).
+    bool raise_modem_lines() {
+        int lines = TIOCM_DTR | TIOCM_RTS;
+        return ::ioctl(fd(), TIOCMBIS, &lines) == 0;
+    }
+
+private:
+    int fd() const { return stream_->native_handle(); }
+    bool wait(short events, milliseconds timeout) {
+        pollfd p{fd(), events, 0};
+        const int r = ::poll(&p, 1, static_cast<int>(std::max<long>(0, timeout.count())));
+        if (r > 0 && (p.revents & (POLLERR | POLLNVAL)) != 0) {
+            hung_up_ = true;
+            return false;
+        }
+        if (r > 0 && (p.revents & POLLHUP) != 0 && (p.revents & POLLIN) == 0) {
+            hung_up_ = true;
+            return false;
+        }
+        return r > 0;
+    }
+
+    std::unique_ptr<driver::SerialByteStream> stream_;
+    Log& log_;
+    bool hung_up_ = false;
+};
+
+// --- Find ----------------------------------------------------------------------------------
+
+struct Candidate {
+    std::string tty;        ///< /dev/ttyACM0
+    std::string by_id;      ///< /dev/serial/by-id/... or ""
+    std::uint16_t vid = 0;  ///< 0: not a USB device we could read
+    std::uint16_t pid = 0;
+    std::string serial;
+    std::string port_path;  ///< 1-2.3
+    std::string product;
+};
+
+std::optional<std::string> read_attr(const fs::path& p) {
+    std::ifstream in(p);
+    std::string s;
+    if (!in || !std::getline(in, s)) {
+        return std::nullopt;
+    }
+    return s;
+}
+
+std::uint16_t hex_attr(const fs::path& p) {
+    const auto s = read_attr(p);
+    return s ? static_cast<std::uint16_t>(std::strtoul(s->c_str(), nullptr, 16)) : 0;
+}
+
+/// Every CDC-ACM tty and every Freescale USB device (any product ID), from sysfs.
+std::vector<Candidate> find_candidates(const ProbeOptions& o) {
+    std::vector<Candidate> out;
+    std::error_code ec;
+    const fs::path tty_class = fs::path(o.sysfs_root) / "class/tty";
+    std::vector<std::string> usb_with_tty;
+    for (const auto& entry : fs::directory_iterator(tty_class, ec)) {
+        const std::string name = entry.path().filename().string();
+        if (name.rfind("ttyACM", 0) != 0) {
+            continue;
+        }
+        Candidate c;
+        c.tty = o.dev_root + "/" + name;
+        // device -> the interface (1-2:1.0); its parent is the USB device (1-2)
+        const fs::path iface = fs::canonical(entry.path() / "device", ec);
+        if (!ec) {
+            const fs::path usb = iface.parent_path();
+            c.vid = hex_attr(usb / "idVendor");
+            c.pid = hex_attr(usb / "idProduct");
+            c.serial = read_attr(usb / "serial").value_or("");
+            c.product = read_attr(usb / "product").value_or("");
+            c.port_path = usb.filename().string();
+            usb_with_tty.push_back(c.port_path);
+        }
+        ec.clear();
+        out.push_back(c);
+    }
+    ec.clear();
+    for (const auto& entry :
+         fs::directory_iterator(fs::path(o.sysfs_root) / "bus/usb/devices", ec)) {
+        const fs::path dev = fs::canonical(entry.path(), ec);
+        if (ec) {
+            ec.clear();
+            continue;
+        }
+        if (hex_attr(dev / "idVendor") != kFreescaleVendorId) {
+            continue;
+        }
+        const std::string port = dev.filename().string();
+        if (std::find(usb_with_tty.begin(), usb_with_tty.end(), port) != usb_with_tty.end()) {
+            continue;
+        }
+        Candidate c;  // a Freescale device without a tty: cdc_acm not bound (or not CDC at all)
+        c.vid = kFreescaleVendorId;
+        c.pid = hex_attr(dev / "idProduct");
+        c.serial = read_attr(dev / "serial").value_or("");
+        c.product = read_attr(dev / "product").value_or("");
+        c.port_path = port;
+        out.push_back(c);
+    }
+    ec.clear();
+    for (const auto& entry : fs::directory_iterator(fs::path(o.dev_root) / "serial/by-id", ec)) {
+        const fs::path target = fs::weakly_canonical(entry.path(), ec);
+        for (Candidate& c : out) {
+            if (!c.tty.empty() && target == fs::path(c.tty)) {
+                c.by_id = entry.path().string();
+            }
+        }
+        ec.clear();
+    }
+    // Freescale first, then by tty name: the choice of `auto` is stable.
+    std::stable_sort(out.begin(), out.end(), [](const Candidate& a, const Candidate& b) {
+        const bool fa = a.vid == kFreescaleVendorId;
+        const bool fb = b.vid == kFreescaleVendorId;
+        return fa != fb ? fa : a.tty < b.tty;
+    });
+    return out;
+}
+
+std::string udev_rule(std::uint16_t pid) {
+    return "SUBSYSTEMS==\"usb\", ATTRS{idVendor}==\"15a2\", ATTRS{idProduct}==\"" + hex4(pid) +
+           "\", GROUP=\"zstar-dev\", MODE=\"0660\", SYMLINK+=\"zstar3\", "
+           "ENV{ID_MM_DEVICE_IGNORE}=\"1\", TAG+=\"systemd\"";
+}
+
+/// Why this user may not open `path`, in words (not errno text).
+void explain_permission(Log& log, const std::string& path) {
+    log.verdict(false, "permission denied opening " + path);
+    log.line("  Your user may not open the receiver's tty. Either:");
+    log.line("   - install the udev rule (systemd/70-zstar3.rules, with the product ID this probe");
+    log.line("     reports) and add yourself to its group: sudo usermod -aG zstar-dev $USER, or");
+    log.line("   - join the tty's current group (ls -l " + path + ", usually dialout):");
+    log.line("     sudo usermod -aG dialout $USER");
+    log.line("  then log out and in again (group changes apply to new sessions), and re-run.");
+}
+
+// --- Talk / Stream ----------------------------------------------------------------------------
+
+struct Dialect {
+    bool ascii_index = false;
+    bool mask_msb_first = true;
+};
+
+Bytes mask_bytes(std::uint16_t mask, bool msb_first) {
+    const auto hi = static_cast<std::uint8_t>(mask >> 8U);
+    const auto lo = static_cast<std::uint8_t>(mask & 0xFFU);
+    return msb_first ? Bytes{hi, lo} : Bytes{lo, hi};
+}
+
+std::uint8_t index_byte(unsigned sensor, bool ascii) {
+    static constexpr char kDigits[] = "0123456789ABCDEF";
+    return ascii ? static_cast<std::uint8_t>(kDigits[sensor & 15U])
+                 : static_cast<std::uint8_t>(sensor & 15U);
+}
+
+/// Bursts with `mask` for `duration` and returns the frames (the stick is stopped again).
+std::vector<ProbeFrame> burst(Port& port,
+                              std::uint16_t mask,
+                              bool msb_first,
+                              milliseconds duration) {
+    Bytes x{'X'};
+    const Bytes m = mask_bytes(mask, msb_first);
+    x.insert(x.end(), m.begin(), m.end());
+    static_cast<void>(port.ask(x, 0, milliseconds(0)));
+    driver::FramerConfig fc;
+    fc.strict_manage_byte = false;  // the probe judges the manage byte itself
+    driver::Framer framer(fc);
+    std::vector<ProbeFrame> frames;
+    const Clock::time_point deadline = Clock::now() + duration;
+    while (!port.hung_up() && Clock::now() < deadline) {
+        const Bytes got =
+            port.read(0,
+                      std::min(milliseconds(100),
+                               std::chrono::duration_cast<milliseconds>(deadline - Clock::now())));
+        framer.feed(std::span<const std::uint8_t>(got));
+        while (auto f = framer.next()) {
+            if (const auto* b = std::get_if<driver::BurstFrame>(&*f)) {
+                ProbeFrame p;
+                p.sensor = b->sensor;
+                p.ticks = b->ticks;
+                p.manage = b->manage;
+                p.mode16 = b->mode16;
+                p.samples = b->sample_count;
+                p.status = b->frame_status;
+                for (unsigned i = 0; i < b->sample_count; ++i) {
+                    p.counts.push_back(b->samples.at(i).counts);
+                }
+                frames.push_back(std::move(p));
+            }
+        }
+    }
+    port.write({'x'});
+    static_cast<void>(port.read(0, kDrain));  // what was in flight after the stop
+    return frames;
+}
+
+std::optional<ProbeCalibration> parse_k(const Bytes& r, bool mode16) {
+    const std::size_t per = mode16 ? 5 : 3;
+    if (r.size() != per * 3) {
+        return std::nullopt;
+    }
+    ProbeCalibration k;
+    for (std::size_t a = 0; a < 3; ++a) {
+        const std::uint8_t* p = r.data() + a * per;
+        if (p[0] != "XYZ"[a]) {
+            return std::nullopt;
+        }
+        if (mode16) {
+            k.zero_g.at(a) = static_cast<std::int16_t>((p[1] << 8U) | p[2]);
+            k.one_g.at(a) = static_cast<std::int16_t>((p[3] << 8U) | p[4]);
+        } else {
+            k.zero_g.at(a) = static_cast<std::int8_t>(p[1]);
+            k.one_g.at(a) = static_cast<std::int8_t>(p[2]);
+        }
+    }
+    return k;
+}
+
+std::string sensors_text(std::uint16_t mask) {
+    std::string s;
+    for (unsigned i = 0; i < 16; ++i) {
+        if (((mask >> i) & 1U) != 0U) {
+            s += (s.empty() ? "" : ",") + std::to_string(i);
+        }
+    }
+    return s.empty() ? "none" : s;
+}
+
+class Probe {
+public:
+    Probe(const ProbeOptions& o, Io& io)
+        : o_(o)
+        , io_(io)
+        , log_(io) {}
+
+    int run() {
+        const int rc = steps();
+        if (!o_.record.empty()) {
+            std::ofstream rec(o_.record, std::ios::trunc);
+            rec << log_.recorded();
+            if (!rec) {
+                io_.err << "zstarctl probe: cannot write " << o_.record << '\n';
+            }
+        }
+        io_.out << '\n';
+        log_.line("probe: exit " + std::to_string(rc));
+        return rc;
+    }
+
+private:
+    int steps() {
+        if (int rc = find(); rc != kProbeOk) {
+            return rc;
+        }
+        std::error_code ec;
+        port_ = std::make_unique<Port>(io_context_, path_, ec, log_);
+        if (ec) {
+            return open_failed(ec);
+        }
+        if (int rc = talk(); rc != kProbeOk) {
+            return rc;
+        }
+        if (int rc = stream(); rc != kProbeOk) {
+            return rc;
+        }
+        if (int rc = buttons(); rc != kProbeOk) {
+            return rc;
+        }
+        if (int rc = still(); rc != kProbeOk) {
+            return rc;
+        }
+        return write();
+    }
+
+    int hung_up() {
+        log_.verdict(
+            false, "the receiver went away (the tty hung up): re-plug it and run the probe again");
+        return kProbeHungUp;
+    }
+
+    int find() {
+        log_.step("1/6 Find");
+        const std::vector<Candidate> all = find_candidates(o_);
+        for (const Candidate& c : all) {
+            std::string l = "  " + (c.tty.empty() ? std::string("(no tty)") : c.tty);
+            if (c.vid != 0) {
+                l += "  usb " + hex4(c.vid) + ":" + hex4(c.pid) + " at " + c.port_path;
+            }
+            if (!c.serial.empty()) {
+                l += "  serial " + c.serial;
+            }
+            if (!c.product.empty()) {
+                l += "  \"" + c.product + "\"";
+            }
+            log_.line(l);
+            if (!c.by_id.empty()) {
+                log_.line("      " + c.by_id);
+            }
+            if (c.vid == kFreescaleVendorId) {
+                if (c.pid == kDefaultProductId) {
+                    log_.line(
+                        "      Freescale, product 0120: `--device auto` picks it with the default "
+                        "config");
+                } else {
+                    log_.line("      Freescale with product " + hex4(c.pid) +
+                              ": `auto` does not pick it by default; add to the config:");
+                    log_.line("        [daemon] usb_product_ids = 0x" + hex4(c.pid));
+                    log_.line("      and in the udev rule (systemd/70-zstar3.rules):");
+                    log_.line("        " + udev_rule(c.pid));
+                }
+                if (c.tty.empty()) {
+                    log_.line(
+                        "      it has no tty: the cdc_acm driver did not bind (dmesg | tail)");
+                }
+            }
+        }
+        if (o_.device != "auto") {
+            path_ = o_.device;
+            for (const Candidate& c : all) {
+                if (c.tty == path_ || c.by_id == path_) {
+                    pid_ = c.vid == kFreescaleVendorId ? std::optional(c.pid) : std::nullopt;
+                }
+            }
+            std::error_code ec;
+            if (!fs::exists(path_, ec)) {
+                log_.verdict(false, path_ + " does not exist (is the receiver plugged in?)");
+                return kProbeNoDevice;
+            }
+            log_.verdict(true, "using " + path_ + " (--device)");
+            return kProbeOk;
+        }
+        for (const Candidate& c : all) {
+            if (!c.tty.empty()) {
+                path_ = c.tty;
+                pid_ = c.vid == kFreescaleVendorId ? std::optional(c.pid) : std::nullopt;
+                log_.verdict(
+                    true,
+                    "using " + path_ +
+                        (c.vid == kFreescaleVendorId ? " (Freescale)"
+                                                     : " (the only CDC-ACM tty; not Freescale)"));
+                return kProbeOk;
+            }
+        }
+        log_.verdict(false,
+                     all.empty()
+                         ? "no CDC-ACM tty and no Freescale USB device: plug the receiver in "
+                           "(lsusb should list 15a2:...)"
+                         : "no candidate has a tty node");
+        return kProbeNoDevice;
+    }
+
+    int open_failed(const std::error_code& ec) {
+        log_.step("2/6 Talk");
+        if (ec == driver::make_error_code(driver::Errc::PortBusy) ||
+            ec == std::errc::device_or_resource_busy) {
+            log_.verdict(false, path_ + " is in use by another program (zstard?)");
+            log_.line("  The probe must talk to the receiver alone. Stop zstard first:");
+            log_.line(
+                "    sudo systemctl stop zstard      (and zstard.socket if socket-activated)");
+            log_.line("  run the probe, then start it again: sudo systemctl start zstard");
+            return kProbeBusy;
+        }
+        if (ec == std::errc::permission_denied || ec == std::errc::operation_not_permitted) {
+            explain_permission(log_, path_);
+            return kProbePermission;
+        }
+        if (ec == std::errc::no_such_file_or_directory || ec == std::errc::no_such_device ||
+            ec == std::errc::no_such_device_or_address) {
+            log_.verdict(false, path_ + " vanished before it could be opened");
+            return kProbeNoDevice;
+        }
+        log_.verdict(false, "cannot open " + path_ + ": " + ec.message());
+        return kProbeFailed;
+    }
+
+    /// No answer to `C`: silence or bytes that are no answer.
+    int no_answer() {
+        const Bytes noise = port_->read(0, milliseconds(1000));
+        if (port_->hung_up()) {
+            return hung_up();
+        }
+        if (noise.empty()) {
+            log_.verdict(false,
+                         "no answer at all: nothing came back in 1 s to C, x or R (with and "
+                         "without DTR/RTS)");
+            log_.line(
+                "  Is this the receiver? (the Find step lists the candidates); re-plug it and "
+                "retry.");
+        } else {
+            log_.verdict(
+                false,
+                std::to_string(noise.size()) +
+                    " bytes came back but none is an answer the protocol knows: " + hex(noise, 16));
+            log_.line(
+                "  This is not a ZSTAR3 receiver, or it speaks a protocol the probe does not know");
+            log_.line("  (run with --record FILE and attach FILE to a bug report).");
+        }
+        return kProbeNoAnswer;
+    }
+
+    int talk() {
+        log_.step("2/6 Talk");
+        port_->write({'x'});
+        static_cast<void>(port_->read(0, kDrain));
+        Bytes c = port_->ask({'C'}, 1);
+        if (c != Bytes{'c'}) {
+            const bool lines = port_->raise_modem_lines();
+            log_.line(std::string("  no reply to C; ") +
+                      (lines ? "asserted DTR and RTS, trying again"
+                             : "DTR/RTS cannot be set on this port"));
+            c = lines ? port_->ask({'C'}, 1) : Bytes{};
+            if (c == Bytes{'c'}) {
+                log_.line(
+                    "  it answers only with DTR/RTS asserted (the kernel asserts them on open of a "
+                    "ttyACM)");
+            }
+        }
+        if (port_->hung_up()) {
+            return hung_up();
+        }
+        if (c != Bytes{'c'}) {
+            return no_answer();
+        }
+        log_.line("  C -> c (hello)");
+        const Bytes r8 = port_->ask({'R'}, 1);
+        log_.line(r8 == Bytes{'N'} ? "  R -> N (8-bit mode)" : "  R: no N (" + hex(r8) + ")");
+        const Bytes n = port_->ask({'n'}, 3);
+        if (n.size() != 3) {
+            if (port_->hung_up()) {
+                return hung_up();
+            }
+            log_.verdict(false, "n (connected sensors) got no 3-byte reply: " + hex(n));
+            return kProbeNoAnswer;
+        }
+        const auto msb = static_cast<std::uint16_t>((n[1] << 8U) | n[2]);
+        const auto lsb = static_cast<std::uint16_t>((n[2] << 8U) | n[1]);
+        log_.line("  n -> " + hex(n) + ": sensors " + sensors_text(msb) + " (mask MSB first) or " +
+                  sensors_text(lsb) + " (LSB first)");
+        if (msb == 0) {
+            log_.verdict(false, "no sensor is connected: switch the pen on (move it) and retry");
+            return kProbeNoAnswer;
+        }
+        // Index encoding: raw first (the default; a raw stick masks ASCII digits, an ASCII stick
+        // ignores raw bytes), then ASCII.
+        const unsigned first = static_cast<unsigned>(std::countr_zero(msb));
+        Bytes raw_n = port_->ask({'N', index_byte(first, false)}, 2);
+        if (raw_n.size() == 2 && raw_n[0] == 'n') {
+            log_.line("  N " + std::to_string(first) + " (raw index) -> answered");
+        } else {
+            const Bytes ascii_n = port_->ask({'N', index_byte(first, true)}, 2);
+            if (ascii_n.size() == 2 && ascii_n[0] == 'n') {
+                dialect_.ascii_index = true;
+                findings_.ascii_index = true;
+                findings_.index_why = "N with a raw index got no reply; N '" +
+                                      std::string(1, static_cast<char>(index_byte(first, true))) +
+                                      "' (ASCII) was answered";
+                log_.line("  N with a raw index: no reply; with ASCII '" +
+                          std::string(1, static_cast<char>(index_byte(first, true))) +
+                          "' -> answered");
+            } else {
+                log_.line("  N: no reply with a raw or an ASCII index; keeping raw");
+            }
+        }
+        // Mask byte order: the order whose X mask makes exactly those sensors burst.
+        if (msb == lsb) {
+            mask_ = msb;
+            log_.line("  mask " + hex4(msb) + " reads the same in both byte orders");
+        } else {
+            bool decided = false;
+            for (const bool order : {true, false}) {
+                const std::uint16_t mask = order ? msb : lsb;
+                const std::vector<ProbeFrame> frames =
+                    burst(*port_, mask, order, milliseconds(500));
+                if (port_->hung_up()) {
+                    return hung_up();
+                }
+                const StreamStats st = analyse_stream(frames, 0.5);
+                log_.line(std::string("  X with the mask ") + (order ? "MSB" : "LSB") +
+                          " first: sensors " + sensors_text(st.sensors_seen) + " burst");
+                if (st.frames > 0 && st.sensors_seen == mask) {
+                    mask_ = mask;
+                    dialect_.mask_msb_first = order;
+                    findings_.mask_msb_first = order;
+                    findings_.mask_why = "n answered " + hex(n) +
+                                         "; X with the mask LSB first made sensors " +
+                                         sensors_text(mask) + " burst, MSB first did not";
+                    decided = true;
+                    break;
+                }
+            }
+            if (!decided) {
+                mask_ = msb;
+                log_.line(
+                    "  neither byte order made exactly the connected sensors burst; keeping MSB "
+                    "first");
+            }
+        }
+        log_.line("  mask byte order: " +
+                  std::string(dialect_.mask_msb_first ? "MSB first (default)" : "LSB first"));
+        // Identification and calibration of every sensor
+        for (unsigned s = 0; s < 16; ++s) {
+            if (((mask_ >> s) & 1U) == 0U) {
+                continue;
+            }
+            static_cast<void>(port_->ask({'N', index_byte(s, dialect_.ascii_index)}, 2));
+            const Bytes w = port_->ask({'W'}, 5);
+            const Bytes k = port_->ask({'K'}, 9);
+            const auto cal = parse_k(k, false);
+            std::string l =
+                "  sensor " + std::to_string(s) + ": W " + (w.size() == 5 ? hex(w) : "no reply");
+            if (cal) {
+                l += ", K 0g/1g " + fixed(cal->zero_g[0], 0) + "/" + fixed(cal->one_g[0], 0) + " " +
+                     fixed(cal->zero_g[1], 0) + "/" + fixed(cal->one_g[1], 0) + " " +
+                     fixed(cal->zero_g[2], 0) + "/" + fixed(cal->one_g[2], 0) +
+                     (cal->plausible() ? "" : " (implausible)");
+                if (!k8_) {
+                    k8_ = *cal;
+                    k_sensor_ = s;
+                }
+            } else {
+                l += ", K malformed (" + hex(k) + "): zstard would use 63 counts per g";
+            }
+            log_.line(l);
+        }
+        if (port_->hung_up()) {
+            return hung_up();
+        }
+        // 16-bit mode
+        const Bytes r16 = port_->ask({'r'}, 1);
+        if (r16 == Bytes{'z'} || r16 == Bytes{'Z'}) {
+            log_.line(std::string("  r -> ") + static_cast<char>(r16[0]) +
+                      " (16-bit mode; receiver.r_replies = zZ accepts it)");
+            static_cast<void>(port_->ask({'N', index_byte(k_sensor_, dialect_.ascii_index)}, 2));
+            k16_ = parse_k(port_->ask({'K'}, 15), true);
+            static_cast<void>(port_->ask({'R'}, 1));
+        } else {
+            log_.line("  r: " + (r16.empty() ? std::string("no reply") : hex(r16)) +
+                      ": no 16-bit mode (keep receiver.mode16 = false)");
+            if (!r16.empty()) {
+                static_cast<void>(port_->ask({'R'}, 1));
+            }
+        }
+        log_.verdict(true,
+                     "answers: index " + std::string(dialect_.ascii_index ? "ASCII" : "raw") +
+                         ", mask " + (dialect_.mask_msb_first ? "MSB" : "LSB") +
+                         " first, sensors " + sensors_text(mask_) + (k16_ ? ", 16-bit mode" : ""));
+        return port_->hung_up() ? hung_up() : kProbeOk;
+    }
+
+    int stream() {
+        log_.step("3/6 Stream");
+        const auto duration = milliseconds(static_cast<long>(o_.stream_seconds * 1000));
+        const std::vector<ProbeFrame> frames =
+            burst(*port_, mask_, dialect_.mask_msb_first, duration);
+        if (port_->hung_up()) {
+            return hung_up();
+        }
+        const StreamStats st = analyse_stream(frames, o_.stream_seconds);
+        if (st.frames == 0) {
+            log_.verdict(false,
+                         "X was sent but no burst frame came in " + fixed(o_.stream_seconds, 1) +
+                             " s: are the sensors on? (zstard would fall back to polling)");
+            return kProbeNoAnswer;
+        }
+        std::string spf;
+        for (unsigned v : st.samples_per_frame) {
+            spf += (spf.empty() ? "" : "/") + std::to_string(v);
+        }
+        log_.line("  " + std::to_string(st.frames) + " frames, " + fixed(st.frame_rate_hz, 1) +
+                  " per second and sensor (30 expected), " + spf + " samples per frame");
+        log_.line("  timestamp step " + fixed(st.step_mean_us, 0) +
+                  " us (33333 expected), jitter " + fixed(st.step_jitter_us, 0) + " us, " +
+                  std::to_string(st.lost_frames) + " frames lost");
+        if (st.manage_mismatches > 0) {
+            findings_.strict_manage_byte = false;
+            findings_.manage_why = std::to_string(st.manage_mismatches) + " of " +
+                                   std::to_string(st.frames) +
+                                   " frames had a manage byte contradicting their length";
+            log_.line("  manage byte: " + findings_.manage_why + " -> strict_manage_byte = false");
+        } else {
+            log_.line("  manage byte agrees with every frame's layout");
+        }
+        status_ignore_ = st.status_always_set;
+        if (k16_) {
+            static_cast<void>(port_->ask({'r'}, 1));
+            const std::vector<ProbeFrame> f16 =
+                burst(*port_, mask_, dialect_.mask_msb_first, milliseconds(1000));
+            static_cast<void>(port_->ask({'R'}, 1));
+            if (port_->hung_up()) {
+                return hung_up();
+            }
+            const ByteOrderVerdict v = judge_sample_order(f16, *k16_);
+            log_.line("  16-bit samples at rest: |a| = " + fixed(v.msb_first_g, 3) +
+                      " g read MSB first, " + fixed(v.lsb_first_g, 3) + " g LSB first (" +
+                      std::to_string(f16.size()) + " frames)");
+            if (!f16.empty()) {
+                findings_.sample_msb_first = v.msb_first();
+                if (!v.msb_first()) {
+                    findings_.sample_why = "16-bit samples at rest: " + fixed(v.lsb_first_g, 3) +
+                                           " g read LSB first, " + fixed(v.msb_first_g, 3) +
+                                           " g MSB first (matters with mode16 = true)";
+                }
+            }
+        }
+        const bool ok = st.frame_rate_hz > 20 && st.frame_rate_hz < 40;
+        log_.verdict(ok,
+                     ok ? "streams at " + fixed(st.frame_rate_hz, 1) + " frames/s per sensor"
+                        : "frame rate " + fixed(st.frame_rate_hz, 1) + "/s is far from 30/s");
+        return kProbeOk;
+    }
+
+    int buttons() {
+        log_.step("4/6 Buttons");
+        const double timeout_s = o_.button_timeout_s.value_or(o_.yes ? 0.0 : 15.0);
+        if (timeout_s <= 0) {
+            log_.skipped("nobody to press them (--yes); button_bits stay " +
+                         std::to_string(findings_.button_bits[0]) + " " +
+                         std::to_string(findings_.button_bits[1]) + " " +
+                         std::to_string(findings_.button_bits[2]));
+            return kProbeOk;
+        }
+        Bytes x{'X'};
+        const Bytes m = mask_bytes(mask_, dialect_.mask_msb_first);
+        x.insert(x.end(), m.begin(), m.end());
+        port_->write(x);
+        driver::FramerConfig fc;
+        fc.strict_manage_byte = false;
+        driver::Framer framer(fc);
+        ButtonBitFinder finder(status_ignore_);
+        std::array<std::optional<unsigned>, 3> found{};
+        for (std::size_t b = 0; b < 3 && !port_->hung_up(); ++b) {
+            log_.line("  press and release button " + std::to_string(b + 1) + " (" +
+                      fixed(timeout_s, 0) + " s; Enter skips)");
+            if (o_.on_button_prompt) {
+                o_.on_button_prompt(static_cast<int>(b + 1));
+            }
+            const Clock::time_point deadline =
+                Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                   std::chrono::duration<double>(timeout_s));
+            while (!found.at(b) && !port_->hung_up() && Clock::now() < deadline &&
+                   !o_.skip_requested() && !io_.stop_requested()) {
+                const Bytes got = port_->read(0, milliseconds(50));
+                framer.feed(std::span<const std::uint8_t>(got));
+                while (auto f = framer.next()) {
+                    const auto* bf = std::get_if<driver::BurstFrame>(&*f);
+                    if (bf != nullptr && !found.at(b)) {
+                        found.at(b) = finder.feed(bf->frame_status);
+                    }
+                }
+            }
+            if (found.at(b)) {
+                finder.next(*found.at(b));
+                log_.line("  button " + std::to_string(b + 1) + " -> status bit " +
+                          std::to_string(*found.at(b)));
+            } else {
+                log_.line("  button " + std::to_string(b + 1) +
+                          ": no status bit changed (skipped)");
+            }
+        }
+        port_->write({'x'});
+        static_cast<void>(port_->read(0, kDrain));
+        if (port_->hung_up()) {
+            return hung_up();
+        }
+        // Buttons not found keep a default bit that no found button took.
+        std::array<std::uint8_t, 3> bits{0, 1, 2};
+        std::vector<unsigned> free_bits;
+        for (unsigned bit = 0; bit < 8; ++bit) {
+            if (std::none_of(
+                    found.begin(), found.end(), [bit](const auto& v) { return v && *v == bit; })) {
+                free_bits.push_back(bit);
+            }
+        }
+        std::string measured;
+        for (std::size_t b = 0; b < 3; ++b) {
+            if (found.at(b)) {
+                bits.at(b) = static_cast<std::uint8_t>(*found.at(b));
+                measured +=
+                    (measured.empty() ? "" : ", ") + ("button " + std::to_string(b + 1) +
+                                                      " set bit " + std::to_string(*found.at(b)));
+            } else {
+                bits.at(b) = static_cast<std::uint8_t>(free_bits.front());
+                free_bits.erase(free_bits.begin());
+            }
+        }
+        findings_.button_bits = bits;
+        findings_.buttons_why =
+            "pressed in turn: " + (measured.empty() ? std::string("none seen") : measured);
+        const bool all =
+            std::all_of(found.begin(), found.end(), [](const auto& v) { return v.has_value(); });
+        log_.verdict(all,
+                     "button_bits = " + std::to_string(bits[0]) + " " + std::to_string(bits[1]) +
+                         " " + std::to_string(bits[2]) +
+                         (all ? "" : " (some buttons were not seen)"));
+        return kProbeOk;
+    }
+
+    int still() {
+        log_.step("5/6 Still");
+        if (!k8_) {
+            log_.skipped("no K calibration to measure against");
+            return kProbeOk;
+        }
+        if (!o_.yes) {
+            // A moment to lay the pen down after reading the line: its first second would be
+            // motion.
+            log_.line("  lay the pen down and hold it still: measuring " +
+                      fixed(o_.still_seconds, 0) + " s, starting in 2 s ...");
+            static_cast<void>(port_->read(0, milliseconds(2000)));
+        }
+        const auto frames = burst(*port_,
+                                  mask_,
+                                  dialect_.mask_msb_first,
+                                  milliseconds(static_cast<long>(o_.still_seconds * 1000)));
+        if (port_->hung_up()) {
+            return hung_up();
+        }
+        const StillStats st = analyse_still(frames, k_sensor_, *k8_);
+        if (st.samples == 0) {
+            log_.verdict(false, "no samples of sensor " + std::to_string(k_sensor_));
+            return kProbeNoAnswer;
+        }
+        log_.line("  sensor " + std::to_string(k_sensor_) + ", " + std::to_string(st.samples) +
+                  " samples: noise x/y/z " + fixed(st.sd_counts[0], 2) + "/" +
+                  fixed(st.sd_counts[1], 2) + "/" + fixed(st.sd_counts[2], 2) +
+                  " counts = " + fixed(st.sd_ms2[0], 3) + "/" + fixed(st.sd_ms2[1], 3) + "/" +
+                  fixed(st.sd_ms2[2], 3) + " m/s^2");
+        const double error = std::abs(st.mean_g - 1.0);
+        log_.line("  |a| at rest " + fixed(st.mean_g, 3) + " g (1 g expected, off by " +
+                  fixed(error * 100, 1) + " %)");
+        findings_.notes.push_back("at rest |a| = " + fixed(st.mean_g, 3) +
+                                  " g with the stick's K; noise " + fixed(st.sd_ms2[0], 3) + "/" +
+                                  fixed(st.sd_ms2[1], 3) + "/" + fixed(st.sd_ms2[2], 3) + " m/s^2");
+        const bool moving = std::max({st.sd_counts[0], st.sd_counts[1], st.sd_counts[2]}) > 3.0;
+        if (moving) {
+            log_.verdict(
+                false, "the pen moved (noise above 3 counts): lay it down and run the probe again");
+        } else if (error > 0.05 || !k8_->plausible()) {
+            log_.verdict(false,
+                         "the K calibration is off by more than 5 %: run `zstarctl calibrate` "
+                         "once zstard runs");
+        } else {
+            log_.verdict(true, "at rest within 5 % of 1 g: the K calibration is plausible");
+        }
+        return kProbeOk;
+    }
+
+    int write() {
+        log_.step("6/6 Write");
+        findings_.usb_product_id = pid_;
+        if (pid_) {
+            findings_.pid_why = "the receiver enumerates as 15a2:" + hex4(*pid_);
+        }
+        if (o_.device != "auto") {
+            findings_.device = o_.device;
+            findings_.device_why = "the receiver answered on this path (--device)";
+        }
+        findings_.notes.insert(findings_.notes.begin(), "probed " + path_);
+        const std::string text = probe_config_text(findings_);
+        if (o_.out.empty()) {
+            log_.line("  configuration (stdout; --out FILE writes it):");
+            io_.out << '\n' << text << std::flush;
+        } else {
+            std::ofstream out(o_.out, std::ios::trunc);
+            out << text;
+            out.close();
+            if (!out) {
+                log_.verdict(false, "cannot write " + o_.out);
+                return kProbeFailed;
+            }
+            log_.line("  wrote " + o_.out);
+            log_.line("  install: sudo install -m 644 " + o_.out +
+                      " /etc/zstard/zstard.conf && "
+                      "sudo systemctl restart zstard");
+        }
+        log_.verdict(true, "the receiver works with this configuration");
+        return kProbeOk;
+    }
+
+    const ProbeOptions& o_;
+    Io& io_;
+    Log log_;
+    boost::asio::io_context io_context_;
+    std::unique_ptr<Port> port_;
+    std::string path_;
+    std::optional<std::uint16_t> pid_;
+    Dialect dialect_;
+    std::uint16_t mask_ = 0;
+    std::optional<ProbeCalibration> k8_;
+    std::optional<ProbeCalibration> k16_;
+    unsigned k_sensor_ = 0;
+    std::uint8_t status_ignore_ = 0;
+    ProbeFindings findings_;
+};
+
+}  // namespace
+
+int run_probe(const ProbeOptions& options, Io& io) {
+    return Probe(options, io).run();
+}
+
+}  // namespace zstar::ctl

@@ -1,0 +1,139 @@
+// `zstarctl probe`: first contact with a real receiver. Finds the stick, learns which of the
+// protocol's undocumented choices it makes (driver/PROTOCOL-NOTES.md), and writes the zstard
+// configuration keys that differ from the defaults. It talks to the tty directly, so it refuses
+// while zstard holds the port.
+//
+// The measurements are pure functions of bytes and frames (probe_analysis), so they are tested
+// without a port; run_probe does the I/O, every wait bounded by a deadline.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "commands.hpp"
+
+namespace zstar::ctl {
+
+/// Exit codes of `zstarctl probe` (README "zstarctl probe").
+enum ProbeExit : int {
+    kProbeOk = 0,          ///< the receiver works with the written configuration
+    kProbeFailed = 1,      ///< another failure (the config file could not be written, ...)
+    kProbeNoDevice = 3,    ///< nothing that could be the receiver was found or the path is absent
+    kProbeNoAnswer = 4,    ///< the port opened but nothing usable came back (silence, garbage)
+    kProbePermission = 5,  ///< the tty exists but may not be opened by this user
+    kProbeBusy = 6,        ///< another program (zstard) holds the port
+    kProbeHungUp = 7,      ///< the receiver went away during the probe
+};
+
+struct ProbeOptions {
+    std::string device = "auto";  ///< a tty path, or auto: the Find step's best candidate
+    std::string out;              ///< config file to write; empty: stdout
+    std::string record;           ///< session capture (the printed lines plus every byte), "" none
+    bool yes = false;             ///< nobody at the keyboard: skip the steps that need a person
+    double stream_seconds = 3.0;  ///< Stream step
+    double still_seconds = 3.0;   ///< Still step
+    /// Per button; 0 skips the Buttons step. Unset: 15 s, or 0 with --yes.
+    std::optional<double> button_timeout_s;
+    std::string sysfs_root = "/sys";  ///< Find step (tests, containers)
+    std::string dev_root = "/dev";    ///< Find step: /dev/serial/by-id and the tty nodes
+    /// Called when the Buttons step asks for button 1, 2, 3 (tests arm a scheduled press here).
+    std::function<void(int button)> on_button_prompt;
+    /// Polled while waiting for a button; true skips that button (main.cpp: a line on stdin).
+    std::function<bool()> skip_requested = [] {
+        return false;
+    };
+};
+
+int run_probe(const ProbeOptions& options, Io& io);
+
+// --- the measurements (probe_analysis.cpp), sans-I/O -----------------------------------------
+
+/// One burst frame as the Stream step keeps it.
+struct ProbeFrame {
+    std::uint8_t sensor = 0;
+    std::uint32_t ticks = 0;
+    std::uint8_t manage = 0;
+    bool mode16 = false;
+    unsigned samples = 0;
+    std::uint8_t status = 0;
+    std::vector<std::array<std::int16_t, 3>> counts;  ///< as read most significant byte first
+};
+
+struct StreamStats {
+    std::uint64_t frames = 0;
+    double frame_rate_hz = 0;   ///< per sensor, averaged
+    double step_mean_us = 0;    ///< timestamp step between consecutive frames of one sensor
+    double step_jitter_us = 0;  ///< standard deviation of that step
+    std::uint64_t lost_frames = 0;
+    std::vector<unsigned> samples_per_frame;  ///< distinct values seen
+    std::uint64_t manage_mismatches = 0;      ///< manage byte contradicting the frame's layout
+    std::uint16_t sensors_seen = 0;
+    std::uint8_t status_always_set = 0;  ///< status bits set in every frame
+};
+StreamStats analyse_stream(const std::vector<ProbeFrame>& frames, double seconds);
+
+/// A sensor's `K` calibration in counts.
+struct ProbeCalibration {
+    std::array<double, 3> zero_g{};
+    std::array<double, 3> one_g{};
+    [[nodiscard]] bool plausible() const;  ///< every axis: 1 g - 0 g is a sensible count span
+};
+
+/// The mean magnitude in g of 16-bit samples read most (and least) significant byte first.
+struct ByteOrderVerdict {
+    double msb_first_g = 0;
+    double lsb_first_g = 0;
+    [[nodiscard]] bool msb_first() const;  ///< the order whose magnitude is closer to 1 g
+};
+ByteOrderVerdict judge_sample_order(const std::vector<ProbeFrame>& frames16,
+                                    const ProbeCalibration& k16);
+
+/// Which status bit follows a button: a bit that was clear, turns set and clears again.
+class ButtonBitFinder {
+public:
+    explicit ButtonBitFinder(std::uint8_t ignore_mask = 0)
+        : ignore_(ignore_mask) {}
+    /// Feeds one frame's status byte; returns the bit once one was pressed and released.
+    std::optional<unsigned> feed(std::uint8_t status);
+    /// Starts over for the next button (bits already found stay ignored).
+    void next(unsigned found_bit);
+
+private:
+    std::uint8_t ignore_;
+    std::uint8_t previous_ = 0;
+    std::optional<unsigned> pressed_;
+};
+
+/// Noise of the Still step.
+struct StillStats {
+    std::array<double, 3> sd_counts{};
+    std::array<double, 3> sd_ms2{};
+    double mean_g = 0;  ///< mean |a| in g with the `K` calibration
+    std::uint64_t samples = 0;
+};
+StillStats analyse_still(const std::vector<ProbeFrame>& frames,
+                         unsigned sensor,
+                         const ProbeCalibration& k);
+
+/// What the probe learnt, for the Write step.
+struct ProbeFindings {
+    std::optional<std::uint16_t> usb_product_id;  ///< of the stick found (nullopt: not via USB)
+    std::string device;                           ///< path to put in `daemon.device` ("" = auto)
+    bool ascii_index = false;
+    bool mask_msb_first = true;
+    std::optional<bool> sample_msb_first;  ///< nullopt: not measured (no 16-bit mode)
+    bool strict_manage_byte = true;
+    std::array<std::uint8_t, 3> button_bits{0, 1, 2};
+    std::vector<std::string> notes;  ///< measured facts, as comments at the top
+    /// Per key: what was measured (the comment above it).
+    std::string index_why, mask_why, sample_why, manage_why, buttons_why, device_why, pid_why;
+};
+/// The zstard configuration with exactly the keys that differ from the defaults, each with a
+/// comment saying what was measured.
+std::string probe_config_text(const ProbeFindings& findings);
+
+}  // namespace zstar::ctl
