@@ -256,9 +256,9 @@ int main(int argc, char** argv) {
             if (::poll(&p, 1, 0) != 1 || (p.revents & POLLIN) == 0) {
                 return false;
             }
+            // End of input (stdin from /dev/null) is no answer: it must not skip every button.
             std::string line;
-            std::getline(std::cin, line);
-            return true;
+            return static_cast<bool>(std::getline(std::cin, line));
         };
         return run_probe(probe, io);
     }

@@ -5,6 +5,7 @@
 #include <array>
 #include <cmath>
 #include <memory>
+#include <ostream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -144,6 +145,11 @@ std::vector<Case> cases() {
         c.button_bits = {7, 4, 3};
     });
     return out;
+}
+
+/// The case's name, not its bytes, in test output and ctest's test names.
+void PrintTo(const Case& c, std::ostream* os) {
+    *os << c.name;
 }
 
 class DialectPtyTest : public ::testing::TestWithParam<Case> {

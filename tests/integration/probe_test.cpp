@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <ostream>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -180,6 +181,11 @@ std::vector<DialectCase> dialect_cases() {
             d.mask_lsb_first = true;
         });
     return out;
+}
+
+/// The case's name, not its bytes, in test output and ctest's test names.
+void PrintTo(const DialectCase& c, std::ostream* os) {
+    *os << c.name;
 }
 
 class ProbeDialectTest : public ::testing::TestWithParam<DialectCase> {
