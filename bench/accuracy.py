@@ -3,6 +3,7 @@
 
 usage: bench/accuracy.py [--build DIR] [--shared DIR] [--sets replica,full,faults,mode16]
                          [--methods default,thesis] [--data DIR ...] [--no-agreement] [--json]
+                         [--svg FILE]
 
 For every set (a folder of *.raw + *.truth.json) and method, runs `zstar-replay --no-path` on each
 recording and scores the STROKE lines with shared/sim/score.py (distance-error RMS, mean, p95,
@@ -10,9 +11,17 @@ max, share under 1 cm, missed and spurious strokes). Then checks that the `thesi
 with the reference implementation (shared/sim/ref_replay.py --method thesis-causal): the share of
 replica strokes whose displacement differs by less than 2 mm. Needs python3 with numpy/scipy for
 the shared tools. Deterministic: the same build gives the same table.
+
+Calibration of the STROKE `uncertainty` (the predicted 1-sigma error of `distance`), per set and
+method, from the strokes matched to the truth as score.py matches them: the share with
+|error| <= uncertainty (`in1s`, a Gaussian gives 0.68) and <= 2 x uncertainty (`in2s`, 0.95), the
+Spearman rank correlation of uncertainty and |error| (`rho`), and the median uncertainty over the
+set's RMS error (`med/rms`). `--svg` (default BUILD/accuracy-reliability.svg) writes a reliability
+diagram: strokes binned by predicted sigma, the bin's mean sigma against its observed RMS error.
 """
 import argparse
 import glob
+import importlib.util
 import json
 import math
 import os
@@ -49,6 +58,121 @@ def score(shared, pairs):
     return json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
 
 
+def load_score(shared):
+    """shared/sim/score.py as a module (its matching of reports to truth strokes)."""
+    spec = importlib.util.spec_from_file_location("score", os.path.join(shared, "sim", "score.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def matched_errors(score_mod, pairs):
+    """(uncertainty m, |distance error| m) of every matched stroke that has an uncertainty."""
+    out = []
+    for truth, ndjson in pairs:
+        reports = score_mod.load_reports(ndjson)
+        matched, _ = score_mod.match(json.load(open(truth))["strokes"], reports)
+        for tr, r in matched:
+            if r is not None and isinstance(r.get("uncertainty"), (int, float)):
+                d = r["displacement"]
+                out.append((float(r["uncertainty"]), abs(math.hypot(d[0], d[1]) - tr["distance"])))
+    return out
+
+
+def ranks(xs):
+    order = sorted(range(len(xs)), key=lambda i: xs[i])
+    r = [0.0] * len(xs)
+    i = 0
+    while i < len(order):
+        j = i
+        while j + 1 < len(order) and xs[order[j + 1]] == xs[order[i]]:
+            j += 1
+        for k in range(i, j + 1):
+            r[order[k]] = (i + j) / 2.0
+        i = j + 1
+    return r
+
+
+def spearman(a, b):
+    if len(a) < 3:
+        return float("nan")
+    ra, rb = ranks(a), ranks(b)
+    ma, mb = sum(ra) / len(ra), sum(rb) / len(rb)
+    cov = sum((x - ma) * (y - mb) for x, y in zip(ra, rb))
+    va = sum((x - ma) ** 2 for x in ra)
+    vb = sum((y - mb) ** 2 for y in rb)
+    return cov / math.sqrt(va * vb) if va > 0 and vb > 0 else float("nan")
+
+
+def calibration(ue):
+    """Calibration figures of (uncertainty, |error|) pairs, and reliability bins."""
+    if not ue:
+        return None
+    u = [x[0] for x in ue]
+    e = [x[1] for x in ue]
+    rms = math.sqrt(sum(x * x for x in e) / len(e))
+    med = sorted(u)[len(u) // 2] if len(u) % 2 else sum(sorted(u)[len(u) // 2 - 1:len(u) // 2 + 1]) / 2
+    srt = sorted(ue)
+    nbins = max(1, min(8, len(srt) // 12))
+    bins = []
+    for b in range(nbins):
+        part = srt[b * len(srt) // nbins:(b + 1) * len(srt) // nbins]
+        bins.append((sum(p[0] for p in part) / len(part),
+                     math.sqrt(sum(p[1] ** 2 for p in part) / len(part)), len(part)))
+    return dict(n=len(ue), rms_cm=100 * rms, in1s=sum(1 for a, s in zip(e, u) if a <= s) / len(e),
+                in2s=sum(1 for a, s in zip(e, u) if a <= 2 * s) / len(e), rho=spearman(u, e),
+                med_over_rms=med / rms if rms > 0 else float("nan"), median_unc_cm=100 * med,
+                bins=bins)
+
+
+def reliability_svg(path, cal):
+    """A plain SVG: one panel per method, predicted sigma (x) against observed RMS error (y), in
+    cm, log-log, one polyline per set, the diagonal for perfect calibration."""
+    methods = sorted({m for (_, m) in cal})
+    colours = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2",
+               "#17becf"]
+    sets = sorted({n for (n, _) in cal})
+    w, h, pad = 420, 380, 50
+    lo, hi = 0.02, 20.0  # cm
+    lx = lambda v: pad + (math.log10(max(lo, min(hi, v))) - math.log10(lo)) / (
+        math.log10(hi) - math.log10(lo)) * (w - 2 * pad)
+    ly = lambda v: h - pad - (math.log10(max(lo, min(hi, v))) - math.log10(lo)) / (
+        math.log10(hi) - math.log10(lo)) * (h - 2 * pad)
+    out = ['<svg xmlns="http://www.w3.org/2000/svg" width="%d" height="%d" font-family="sans-serif" '
+           'font-size="11">' % (w * len(methods), h + 20 + 14 * len(sets))]
+    for mi, method in enumerate(methods):
+        ox = mi * w
+        out.append('<g transform="translate(%d,0)">' % ox)
+        out.append('<rect x="%d" y="%d" width="%d" height="%d" fill="none" stroke="#888"/>' %
+                   (pad, pad, w - 2 * pad, h - 2 * pad))
+        out.append('<text x="%d" y="20" font-size="13">%s: observed RMS error vs predicted sigma (cm)'
+                   '</text>' % (pad, method))
+        for t in (0.02, 0.05, 0.1, 0.2, 0.5, 1, 2, 5, 10, 20):
+            out.append('<text x="%.1f" y="%d" text-anchor="middle">%g</text>' % (lx(t), h - pad + 14, t))
+            out.append('<text x="%d" y="%.1f" text-anchor="end">%g</text>' % (pad - 4, ly(t) + 4, t))
+            out.append('<line x1="%.1f" y1="%d" x2="%.1f" y2="%d" stroke="#eee"/>' % (lx(t), pad, lx(t), h - pad))
+            out.append('<line x1="%d" y1="%.1f" x2="%d" y2="%.1f" stroke="#eee"/>' % (pad, ly(t), w - pad, ly(t)))
+        out.append('<line x1="%.1f" y1="%.1f" x2="%.1f" y2="%.1f" stroke="#000" stroke-dasharray="4,3"/>' %
+                   (lx(lo), ly(lo), lx(hi), ly(hi)))
+        out.append('<text x="%d" y="%d" text-anchor="middle">predicted sigma (bin mean)</text>' %
+                   (w / 2, h - pad + 30))
+        for si, name in enumerate(sets):
+            c = cal.get((name, method))
+            if not c:
+                continue
+            col = colours[si % len(colours)]
+            pts = " ".join("%.1f,%.1f" % (lx(100 * s), ly(100 * r)) for s, r, _ in c["bins"])
+            out.append('<polyline points="%s" fill="none" stroke="%s" stroke-width="1.5"/>' % (pts, col))
+            for s, r, _ in c["bins"]:
+                out.append('<circle cx="%.1f" cy="%.1f" r="3" fill="%s"/>' % (lx(100 * s), ly(100 * r), col))
+            out.append('<text x="%d" y="%d" fill="%s">%s: %d strokes, in 1 sigma %.2f, in 2 sigma %.2f, '
+                       'rho %.2f</text>' % (pad, h + 10 + 14 * si, col, name, c["n"], c["in1s"], c["in2s"], c["rho"]))
+        out.append("</g>")
+    out.append("</svg>")
+    with open(path, "w") as f:
+        f.write("\n".join(out) + "\n")
+
+
 def agreement(exe, shared, files):
     """Share of strokes where our thesis method and the reference differ by < 2 mm."""
     ref_tool = os.path.join(shared, "sim", "ref_replay.py")
@@ -83,7 +207,10 @@ def main():
     ap.add_argument("--data", action="append", default=[], help="extra dataset folders (name = folder)")
     ap.add_argument("--no-agreement", action="store_true")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--svg", default=None, help="reliability diagram (default BUILD/accuracy-reliability.svg)")
     a = ap.parse_args()
+    score_mod = load_score(a.shared)
+    cal = {}
     exe = os.path.join(a.build, "daemon", "zstar-replay")
     if not os.access(exe, os.X_OK):
         sys.exit("accuracy.py: %s not found: build first (./run.sh build)" % exe)
@@ -104,11 +231,18 @@ def main():
                         f.write(replay(exe, raw, method, "mode16" in name))
                     pairs.append((raw[:-4] + ".truth.json", out))
                 results[(name, method)] = score(a.shared, pairs)
+                cal[(name, method)] = calibration(matched_errors(score_mod, pairs))
         agree = None
         replica = sorted(glob.glob(os.path.join(a.shared, "datasets", "replica", "*.raw")))
         if not a.no_agreement and replica:
             agree = agreement(exe, a.shared, replica)
+    svg = a.svg or os.path.join(a.build, "accuracy-reliability.svg")
+    if any(cal.values()):
+        reliability_svg(svg, {k: v for k, v in cal.items() if v})
     if a.json:
+        for k, v in results.items():
+            if cal.get(k):
+                v["calibration"] = {x: y for x, y in cal[k].items() if x != "bins"}
         print(json.dumps(dict(results={"%s/%s" % k: v for k, v in results.items()}, thesis_agreement=agree)))
         return
     print("%-10s %-8s %6s %6s %6s %6s %6s %6s %6s %6s" %
@@ -119,6 +253,16 @@ def main():
                r.get("p95_cm", float("nan")), r.get("max_cm", float("nan")), 100 * r.get("under_1cm", 0),
                r["missed"], r["spurious"]))
     print("(distance error in cm)")
+    print()
+    print("%-10s %-8s %6s %6s %6s %6s %6s %7s %8s" %
+          ("set", "method", "n", "rms", "in1s", "in2s", "rho", "med/rms", "med unc"))
+    for (name, method), c in cal.items():
+        if c:
+            print("%-10s %-8s %6d %6.3f %6.2f %6.2f %6.2f %7.2f %8.3f" %
+                  (name, method, c["n"], c["rms_cm"], c["in1s"], c["in2s"], c["rho"], c["med_over_rms"],
+                   c["median_unc_cm"]))
+    print("(uncertainty calibration; targets: in1s 0.60-0.78, in2s >= 0.92, rho >= 0.4 on full and "
+          "faults, med/rms <= 1.3; reliability diagram: %s)" % svg)
     for name in sorted({k[0] for k in results}):
         d, t = results.get((name, "default")), results.get((name, "thesis"))
         if d and t and t.get("rms_cm"):

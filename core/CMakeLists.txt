@@ -8,6 +8,7 @@ add_library(zstar_core STATIC
   src/pipeline.cpp
   src/solver_scratch.cpp
   src/thesis_method.cpp
+  src/uncertainty.cpp
 )
 add_library(zstar::core ALIAS zstar_core)
 target_include_directories(zstar_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -88,6 +88,7 @@ zstar_add_test_suite(zstar_core_tests unit SANS_IO
   unit/core/integrator_test.cpp
   unit/core/pipeline_test.cpp
   unit/core/thesis_method_test.cpp
+  unit/core/uncertainty_test.cpp
   unit/core/zvc_test.cpp
 )
 target_link_libraries(zstar_core_tests PRIVATE zstar::core)

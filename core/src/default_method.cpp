@@ -16,6 +16,7 @@
 #include "zstar/core/integrator.hpp"
 #include "zstar/core/stroke_solver.hpp"
 #include "zstar/core/types.hpp"
+#include "zstar/core/uncertainty.hpp"
 
 namespace zstar::core {
 
@@ -255,18 +256,19 @@ std::size_t filter_centred(const FirConfig& config,
 /// One integration pass over the window [w0, w1] of the filtered record `f`: rotate with the
 /// gravity direction interpolated at u[k] (stored in u_store[k].x()), remove gravity, integrate
 /// twice with the velocity de-drift. Positions go to `pos` (window-relative indices).
-void integrate_pass(std::span<const Eigen::Vector3d> f,
-                    std::size_t w0,
-                    std::size_t w1,
-                    const Eigen::Vector3d& g1,
-                    const Eigen::Vector3d& g2,
-                    double norm1,
-                    double norm2,
-                    std::span<const Eigen::Vector3d> u_store,
-                    const DefaultMethodConfig& config,
-                    double dt_s,
-                    std::span<Eigen::Vector3d> acc_nav,
-                    std::span<Eigen::Vector3d> pos) noexcept {
+/// Returns the velocity change v(w1) - v(w0) the de-drift removed.
+Eigen::Vector3d integrate_pass(std::span<const Eigen::Vector3d> f,
+                               std::size_t w0,
+                               std::size_t w1,
+                               const Eigen::Vector3d& g1,
+                               const Eigen::Vector3d& g2,
+                               double norm1,
+                               double norm2,
+                               std::span<const Eigen::Vector3d> u_store,
+                               const DefaultMethodConfig& config,
+                               double dt_s,
+                               std::span<Eigen::Vector3d> acc_nav,
+                               std::span<Eigen::Vector3d> pos) noexcept {
     const std::size_t m = w1 - w0 + 1;
     const Eigen::Vector3d up{0, 0, 1};
     const SphericalInterpolator gravity(g1, g2);
@@ -294,19 +296,9 @@ void integrate_pass(std::span<const Eigen::Vector3d> f,
         pos[i] -= v0 + dv * (static_cast<double>(i) / denom);
     }
     integrate(config.integrator, pos.first(m), pos.first(m), dt_s);
+    return dv;
 }
 
-/// Confidence factors of the default method: each weakness multiplies the confidence (in [0, 1])
-/// by its factor. Documented with DefaultMethodConfig in stroke_solver.hpp.
-constexpr double kSignalBoost = 1.25;        ///< a_rel^2 / (1 + a_rel^2), scaled, capped at 1
-constexpr double kShortRestFactor = 0.5;     ///< a rest shorter than min_rest_s on that side
-constexpr double kNoRestFactor = 0.2;        ///< no usable rest at all on that side
-constexpr double kMotionInRestFactor = 0.5;  ///< a rest window moved, or its 1 g check failed
-constexpr double kLostFramesSlope = 2.0;     ///< 1 - slope x (interpolated / window samples)...
-constexpr double kLostFramesFloor = 0.2;     ///< ...but never below this
-constexpr double kSaturationFactor = 0.3;    ///< counts at the sensor's limits
-constexpr double kTimeLimitFactor = 0.3;     ///< finalised by the time limit
-constexpr double kTooShortCeiling = 0.05;    ///< too few samples for a stroke
 /// A rest mean outside this range (in g) is no gravity direction (free fall, a broken record).
 constexpr double kMinRestNormG = 0.5;
 constexpr double kMaxRestNormG = 2.0;
@@ -472,15 +464,28 @@ Gravity gravity_from_rests(std::span<const Eigen::Vector3d> f,
 /// window or its rests.
 struct Defects {
     std::size_t interpolated = 0;
+    double lost_cubed_s3 = 0;  ///< sum over runs of filled samples of (run length in s)^3
     bool saturated = false;
 };
 
-Defects inspect(std::span<const BufferedSample> s, const Window& w, const Gravity& g) {
+Defects inspect(std::span<const BufferedSample> s, const Window& w, const Gravity& g, double dt) {
     Defects d;
+    std::size_t run = 0;
+    const auto close_run = [&] {
+        const double len = static_cast<double>(run) * dt;
+        d.lost_cubed_s3 += len * len * len;
+        run = 0;
+    };
     for (std::size_t k = w.w0; k <= w.w1; ++k) {
         d.interpolated += s[k].interpolated ? 1U : 0U;
         d.saturated = d.saturated || s[k].saturated;
+        if (s[k].interpolated) {
+            ++run;
+        } else {
+            close_run();
+        }
     }
+    close_run();
     for (std::size_t k = g.pre.begin; k < g.post.end && k < s.size(); ++k) {
         d.saturated = d.saturated || s[k].saturated;
     }
@@ -490,23 +495,31 @@ Defects inspect(std::span<const BufferedSample> s, const Window& w, const Gravit
 /// Phase 5 (B.3, B.5-B.7): pass 1 interpolates the tilt linearly in time, further passes by
 /// motion progress. Leaves the navigation-frame acceleration in `acc_nav` and the positions in
 /// `pos` (window-relative indices); `u_store` is working space.
-void integrate_window(std::span<const Eigen::Vector3d> f,
-                      const Window& w,
-                      const Gravity& g,
-                      const DefaultMethodConfig& config,
-                      double dt,
-                      std::span<Eigen::Vector3d> u_store,
-                      std::span<Eigen::Vector3d> acc_nav,
-                      std::span<Eigen::Vector3d> pos) {
+/// What the passes tell the error model.
+struct PassInfo {
+    Eigen::Vector3d time_interp_end{0, 0, 0};  ///< endpoint of pass 1 (tilt linear in time)
+    Eigen::Vector3d drift_dv{0, 0, 0};         ///< velocity change removed by the kept pass
+};
+
+PassInfo integrate_window(std::span<const Eigen::Vector3d> f,
+                          const Window& w,
+                          const Gravity& g,
+                          const DefaultMethodConfig& config,
+                          double dt,
+                          std::span<Eigen::Vector3d> u_store,
+                          std::span<Eigen::Vector3d> acc_nav,
+                          std::span<Eigen::Vector3d> pos) {
     const std::size_t m = w.size();
+    PassInfo info;
     const auto pass = [&] {
-        integrate_pass(
+        info.drift_dv = integrate_pass(
             f, w.w0, w.w1, g.g1, g.g2, g.norm1, g.norm2, u_store, config, dt, acc_nav, pos);
     };
     for (std::size_t i = 0; i < m; ++i) {
         u_store[i].x() = m > 1 ? static_cast<double>(i) / static_cast<double>(m - 1) : 0.0;
     }
     pass();
+    info.time_interp_end = pos[m - 1];
     // Each progress pass is a fixed-point step u <- progress(p(u)). It converges fast when the
     // path is mostly real motion; when gravity leak dominates (a weak stroke with rotation) it
     // can run away. A pass after the first progress pass is kept only if it moved the endpoint
@@ -541,42 +554,66 @@ void integrate_window(std::span<const Eigen::Vector3d> f,
         last_move = move;
         end_prev = pos[m - 1];
     }
+    return info;
 }
 
-/// Phase 6: the confidence, a product of one factor per weakness (kSignalBoost and the
-/// factors above).
-double confidence_of(const StrokeResult& result,
-                     const Gravity& g,
-                     const Defects& d,
-                     std::size_t window_samples,
-                     const DefaultMethodConfig& config) {
-    const double a_rel = result.peak_accel_lsb / std::max(config.low_signal_lsb, 1e-9);
-    double conf = a_rel * a_rel / (1.0 + a_rel * a_rel);  // 0.5 at the low-signal level
-    conf = std::min(1.0, conf * kSignalBoost);
-    if (result.reasons.has(ConfidenceReason::ShortPreRest)) {
-        conf *= g.pre_has_rest ? kShortRestFactor : kNoRestFactor;
+/// Phase 6: what the error model needs, measured on this stroke (uncertainty.hpp). `raw` is the
+/// unfiltered record (for the rest noise), `f` the filtered one.
+ErrorInputs error_inputs_of(const StrokeResult& result,
+                            std::span<const Eigen::Vector3d> raw,
+                            const Window& w,
+                            const Gravity& g,
+                            const Defects& d,
+                            double dt,
+                            double lsb) {
+    ErrorInputs in;
+    const double lsb_mps2 = lsb * kGravityMps2;
+    in.dt_s = dt;
+    in.window_s = static_cast<double>(w.size() - 1) * dt;
+    in.lsb_mps2 = lsb_mps2;
+    // Per-axis noise of the raw readings over both rests (what the samples scatter by).
+    const Slice pre = make_slice(raw, g.pre.begin, g.pre.end);
+    const Slice post = make_slice(raw, g.post.begin, g.post.end);
+    const double var3 = (pre.rms_dev * pre.rms_dev + post.rms_dev * post.rms_dev) / 2.0;
+    in.rest_noise_mps2 = std::sqrt(var3 / 3.0) * kGravityMps2;
+    in.pre_rest_samples = g.pre_has_rest ? g.pre.size() : 0;
+    in.post_rest_samples = g.post_has_rest ? g.post.size() : 0;
+    in.tilt_change_rad = std::acos(std::clamp(g.g1.dot(g.g2), -1.0, 1.0));
+    in.rest_norm_error = (std::abs(g.norm1 - 1.0) + std::abs(g.norm2 - 1.0)) / 2.0;
+    in.threshold_mps2 = std::max(w.tau_a, w.tau_b) * kGravityMps2;
+    in.peak_accel_mps2 = result.peak_accel_lsb * lsb_mps2;
+    in.lost_samples = d.interpolated;
+    in.lost_cubed_s3 = d.lost_cubed_s3;
+    in.distance_m = result.distance_m;
+    in.motion_in_rest = result.reasons.has(ConfidenceReason::MotionInRest);
+    in.short_rest =
+        result.reasons.has_any(ConfidenceReason::ShortPreRest | ConfidenceReason::ShortPostRest);
+    in.saturated = d.saturated;
+    in.time_limit = result.reasons.has(ConfidenceReason::TimeLimit);
+    in.too_short = result.reasons.has(ConfidenceReason::TooShort);
+    return in;
+}
+
+/// The parts of the error inputs that come from the integration (navigation-frame acceleration
+/// and the passes).
+void add_integration_inputs(ErrorInputs& in,
+                            std::span<const Eigen::Vector3d> acc_nav,
+                            const PassInfo& info,
+                            const Eigen::Vector3d& disp) {
+    const std::size_t m = acc_nav.size();
+    double variation = 0;
+    for (std::size_t i = 1; i < m; ++i) {
+        variation += (acc_nav[i].head<2>() - acc_nav[i - 1].head<2>()).norm();
     }
-    if (result.reasons.has(ConfidenceReason::ShortPostRest)) {
-        conf *= g.post_has_rest ? kShortRestFactor : kNoRestFactor;
+    in.mean_jerk_mps3 = in.window_s > 0 ? variation / in.window_s : 0.0;
+    const std::size_t k = std::min<std::size_t>(3, m);
+    double edge = 0;
+    for (std::size_t i = 0; i < k; ++i) {
+        edge += acc_nav[i].head<2>().norm() + acc_nav[m - 1 - i].head<2>().norm();
     }
-    if (result.reasons.has(ConfidenceReason::MotionInRest)) {
-        conf *= kMotionInRestFactor;
-    }
-    if (d.interpolated > 0) {
-        conf *= std::max(kLostFramesFloor,
-                         1.0 - kLostFramesSlope * static_cast<double>(d.interpolated) /
-                                   static_cast<double>(window_samples));
-    }
-    if (d.saturated) {
-        conf *= kSaturationFactor;
-    }
-    if (result.reasons.has(ConfidenceReason::TimeLimit)) {
-        conf *= kTimeLimitFactor;
-    }
-    if (result.reasons.has(ConfidenceReason::TooShort)) {
-        conf = std::min(conf, kTooShortCeiling);
-    }
-    return std::isfinite(conf) ? std::clamp(conf, 0.0, 1.0) : 0.0;
+    in.edge_accel_mps2 = k > 0 ? edge / static_cast<double>(2 * k) : 0.0;
+    in.drift_velocity_mps = info.drift_dv.head<2>().norm();
+    in.interp_change_m = (info.time_interp_end.head<2>() - disp.head<2>()).norm();
 }
 
 }  // namespace
@@ -597,6 +634,7 @@ StrokeResult solve_default(const StrokeInput& input,
     if (n == 0) {
         result.reasons |= ConfidenceReason::TooShort | ConfidenceReason::ShortPreRest |
                           ConfidenceReason::ShortPostRest;
+        result.uncertainty_m = kNoMeasurementUncertaintyM;
         return result;
     }
 
@@ -629,7 +667,7 @@ StrokeResult solve_default(const StrokeInput& input,
     const Gravity g = gravity_from_rests(f, w, guard, config, dt);
     result.reasons |= g.reasons;
 
-    const Defects d = inspect(s, w, g);
+    const Defects d = inspect(s, w, g, dt);
     if (d.interpolated > 0) {
         result.reasons |= ConfidenceReason::LostFrames;
     }
@@ -638,10 +676,11 @@ StrokeResult solve_default(const StrokeInput& input,
     }
 
     // The raw record is not needed any more: its storage holds the progress parameter.
+    ErrorInputs err = error_inputs_of(result, scratch.a, w, g, d, dt, lsb);
     const std::span<Eigen::Vector3d> u_store{scratch.a.data(), m};
     const std::span<Eigen::Vector3d> acc_nav{scratch.c.data(), m};
     const std::span<Eigen::Vector3d> pos{scratch.d.data(), m};
-    integrate_window(f, w, g, config, dt, u_store, acc_nav, pos);
+    const PassInfo info = integrate_window(f, w, g, config, dt, u_store, acc_nav, pos);
 
     const Eigen::Vector3d disp = pos[m - 1];
     if (disp.allFinite()) {
@@ -656,7 +695,12 @@ StrokeResult solve_default(const StrokeInput& input,
     if (result.peak_accel_lsb < config.low_signal_lsb) {
         result.reasons |= ConfidenceReason::LowSignal;
     }
-    result.confidence = confidence_of(result, g, d, m, config);
+    err.distance_m = result.distance_m;
+    err.peak_accel_mps2 = result.peak_accel_lsb * lsb * kGravityMps2;
+    add_integration_inputs(err, acc_nav.first(m), info, result.displacement_m);
+    result.error_inputs = err;
+    result.uncertainty_m = error_terms(err, config.error_model).total();
+    result.confidence = confidence_from_uncertainty(result.uncertainty_m);
 
     if (input.want_path) {
         result.path.resize(m);

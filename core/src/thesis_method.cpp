@@ -6,18 +6,39 @@
 #include "zstar/core/attitude.hpp"
 #include "zstar/core/integrator.hpp"
 #include "zstar/core/stroke_solver.hpp"
+#include "zstar/core/uncertainty.hpp"
 
 namespace zstar::core {
 
 namespace {
 
-// Confidence (the thesis has none): 1, times one factor per reason found. A stroke without
-// enough rest on either side has no tilt reference and gets 0.
-constexpr double kLowSignalLsb = 1.5;  ///< peak horizontal acceleration below this: weak
-constexpr double kLowSignalFactor = 0.5;
-constexpr double kLostFramesFactor = 0.7;  ///< samples in the window were filled in
-constexpr double kSaturationFactor = 0.5;  ///< a count at the sensor's limits in the record
-constexpr double kTimeLimitFactor = 0.5;   ///< finalised without the rest after it
+/// Peak horizontal acceleration below this many counts sets LowSignal.
+constexpr double kLowSignalLsb = 1.5;
+
+/// Mean and per-axis RMS deviation of the raw readings over samples [first, last), in g.
+struct RestStats {
+    Eigen::Vector3d mean{0, 0, 1};
+    double axis_rms = 0;
+};
+
+RestStats rest_stats(std::span<const BufferedSample> samples, std::size_t first, std::size_t last) {
+    RestStats r;
+    if (last <= first) {
+        return r;
+    }
+    Eigen::Vector3d sum{0, 0, 0};
+    for (std::size_t k = first; k < last; ++k) {
+        sum += samples[k].accel_g;
+    }
+    const auto count = static_cast<double>(last - first);
+    r.mean = sum / count;
+    double sq = 0;
+    for (std::size_t k = first; k < last; ++k) {
+        sq += (samples[k].accel_g - r.mean).squaredNorm();
+    }
+    r.axis_rms = std::sqrt(sq / count / 3.0);
+    return r;
+}
 
 /// Mean roll and pitch over samples [first, last): the mean of the per-sample angles, as the
 /// reference does (not the tilt of the mean reading).
@@ -75,6 +96,7 @@ StrokeResult solve_thesis(const StrokeInput& input,
     if (result.reasons.has_any(ConfidenceReason::ShortPreRest | ConfidenceReason::ShortPostRest |
                                ConfidenceReason::TooShort)) {
         result.confidence = 0.0;
+        result.uncertainty_m = kNoMeasurementUncertaintyM;
         return result;
     }
 
@@ -97,7 +119,14 @@ StrokeResult solve_thesis(const StrokeInput& input,
     const Eigen::Vector3d gravity(0.0, 0.0, kGravityMps2);
     const double lsb_mps2 = input.lsb_g * kGravityMps2;
     double peak_horizontal = 0.0;
-    bool lost = false;
+    std::size_t lost = 0;
+    std::size_t run = 0;
+    double lost_cubed = 0;
+    const auto close_run = [&] {
+        const double len = static_cast<double>(run) * input.dt_s;
+        lost_cubed += len * len * len;
+        run = 0;
+    };
     for (std::size_t k = 0; k < n; ++k) {
         const BufferedSample& s = samples[input.press + k];
         const double w = static_cast<double>(k) / last;
@@ -105,8 +134,14 @@ StrokeResult solve_thesis(const StrokeInput& input,
             nav_from_body(Tilt{before.roll_rad + w * d_roll, before.pitch_rad + w * d_pitch});
         acc[k] = kGravityMps2 * (r * s.causal_g) - gravity;
         peak_horizontal = std::max(peak_horizontal, std::hypot(acc[k].x(), acc[k].y()));
-        lost = lost || s.interpolated;
+        lost += s.interpolated ? 1U : 0U;
+        if (s.interpolated) {
+            ++run;
+        } else {
+            close_run();
+        }
     }
+    close_run();
     bool saturated = false;
     for (const BufferedSample& s : samples) {
         saturated = saturated || s.saturated;
@@ -115,7 +150,40 @@ StrokeResult solve_thesis(const StrokeInput& input,
     // Zero-velocity compensation: a constant acceleration that brings v back to 0 at release.
     const std::span<Eigen::Vector3d> work_span(work);
     integrate(config.integrator, acc, work_span, dt);
-    const Eigen::Vector3d bias = (work[n - 1U] - work[0]) / (last * dt);
+    const Eigen::Vector3d drift_dv = work[n - 1U] - work[0];
+    const Eigen::Vector3d bias = drift_dv / (last * dt);
+    // What the error model needs (uncertainty.hpp), before the correction changes `acc`.
+    ErrorInputs err;
+    err.dt_s = dt;
+    err.window_s = last * dt;
+    err.lsb_mps2 = lsb_mps2;
+    const RestStats rest1 = rest_stats(samples, 0, input.press);
+    const RestStats rest2 = rest_stats(samples, input.release, size);
+    err.rest_noise_mps2 =
+        std::sqrt((rest1.axis_rms * rest1.axis_rms + rest2.axis_rms * rest2.axis_rms) / 2.0) *
+        kGravityMps2;
+    err.pre_rest_samples = pre_rest;
+    err.post_rest_samples = post_rest;
+    if (rest1.mean.norm() > 0 && rest2.mean.norm() > 0) {
+        err.tilt_change_rad =
+            std::acos(std::clamp(rest1.mean.normalized().dot(rest2.mean.normalized()), -1.0, 1.0));
+    }
+    err.rest_norm_error =
+        (std::abs(rest1.mean.norm() - 1.0) + std::abs(rest2.mean.norm() - 1.0)) / 2.0;
+    err.drift_velocity_mps = drift_dv.head<2>().norm();
+    double variation = 0;
+    for (std::size_t k = 1; k < n; ++k) {
+        variation += (acc[k].head<2>() - acc[k - 1].head<2>()).norm();
+    }
+    err.mean_jerk_mps3 = variation / err.window_s;
+    const std::size_t ends = std::min<std::size_t>(3, n);
+    double edge = 0;
+    for (std::size_t k = 0; k < ends; ++k) {
+        edge += acc[k].head<2>().norm() + acc[n - 1U - k].head<2>().norm();
+    }
+    err.edge_accel_mps2 = edge / static_cast<double>(2 * ends);
+    err.lost_samples = lost;
+    err.lost_cubed_s3 = lost_cubed;
     for (Eigen::Vector3d& a : acc) {
         a -= bias;
     }
@@ -133,29 +201,30 @@ StrokeResult solve_thesis(const StrokeInput& input,
         }
     }
 
-    double confidence = 1.0;
     if (result.peak_accel_lsb < kLowSignalLsb) {
         result.reasons |= ConfidenceReason::LowSignal;
-        confidence *= kLowSignalFactor;
     }
-    if (lost) {
+    if (lost > 0) {
         result.reasons |= ConfidenceReason::LostFrames;
-        confidence *= kLostFramesFactor;
     }
     if (saturated) {
         result.reasons |= ConfidenceReason::Saturation;
-        confidence *= kSaturationFactor;
     }
-    if (input.by_time_limit) {
-        confidence *= kTimeLimitFactor;
-    }
+    bool finite = true;
     if (!result.displacement_m.allFinite()) {  // only from non-finite input; never report NaN
         result.displacement_m.setZero();
         result.distance_m = 0.0;
         result.path.clear();
-        confidence = 0.0;
+        finite = false;
     }
-    result.confidence = confidence;
+    err.peak_accel_mps2 = peak_horizontal;
+    err.distance_m = result.distance_m;
+    err.saturated = saturated;
+    err.time_limit = input.by_time_limit;
+    result.error_inputs = err;
+    result.uncertainty_m =
+        finite ? error_terms(err, config.error_model).total() : kNoMeasurementUncertaintyM;
+    result.confidence = finite ? confidence_from_uncertainty(result.uncertainty_m) : 0.0;
     return result;
 }
 

@@ -94,7 +94,11 @@ std::string format_stroke(const proto::Stroke& stroke) {
         s += "sensor " + std::to_string(stroke.sensor) + " ";
     }
     s += "stroke " + std::to_string(stroke.stroke) + ": " + fixed(stroke.distance * kCmPerM, 2) +
-         " cm  (dx " + signed_fixed(stroke.displacement[0] * kCmPerM, 2) + " dy " +
+         " cm";
+    if (stroke.uncertainty) {
+        s += " +- " + fixed(*stroke.uncertainty * kCmPerM, 2);  // 1.5: the 1-sigma error, cm
+    }
+    s += "  (dx " + signed_fixed(stroke.displacement[0] * kCmPerM, 2) + " dy " +
          signed_fixed(stroke.displacement[1] * kCmPerM, 2) + " cm)  " +
          fixed(stroke.release - stroke.press, 2) + " s  confidence " + fixed(stroke.confidence, 2);
     if (!stroke.reasons.empty()) {

@@ -15,8 +15,9 @@ std::string fixed(double value, int decimals);
 /// Always signed: "+1.23", "-0.40", "+0.00".
 std::string signed_fixed(double value, int decimals);
 
-/// "stroke 4: 2.98 cm  (dx +0.21 dy +2.97 cm)  0.58 s  confidence 0.93" — the length is
-/// `distance`, the duration release - press (the time the button was held), and reasons follow
+/// "stroke 4: 2.98 cm +- 0.11  (dx +0.21 dy +2.97 cm)  0.58 s  confidence 0.93" — the length is
+/// `distance` and "+- 0.11" its 1-sigma `uncertainty` in cm (1.5; left out when the daemon sends
+/// none), the duration release - press (the time the button was held), and reasons follow
 /// the confidence in parentheses when there are any. Sensors other than 0 get a
 /// "sensor N " prefix.
 std::string format_stroke(const proto::Stroke& stroke);

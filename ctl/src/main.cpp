@@ -62,8 +62,9 @@ int main(int argc, char** argv) {
     CLI::App* cmd_watch = app.add_subcommand("watch", "Live strokes, cursor and receiver events");
     cmd_watch->footer(
         "On a terminal a cursor line follows the provisional position while the button is held;\n"
-        "each finished stroke prints its length, dx/dy, duration (button held) and confidence:\n"
-        "  stroke 4: 2.98 cm  (dx +0.21 dy +2.97 cm)  0.58 s  confidence 0.93\n"
+        "each finished stroke prints its length +- its 1-sigma uncertainty, dx/dy, duration\n"
+        "(button held) and confidence:\n"
+        "  stroke 4: 2.98 cm +- 0.11  (dx +0.21 dy +2.97 cm)  0.58 s  confidence 0.93\n"
         "Ctrl-C ends it (exit 0); exit 1 if zstard closes the connection.\n"
         "Example: zstarctl watch --json | jq -c 'select(.class==\"STROKE\") | .distance'");
     add_socket(cmd_watch);

@@ -68,6 +68,7 @@ proto::Stroke to_proto(const core::StrokeEnded& stroke) {
     m.displacement = array3(r.displacement_m);
     m.distance = r.distance_m;
     m.confidence = r.confidence;
+    m.uncertainty = r.uncertainty_m;
     m.reasons = reason_names(r.reasons);
     std::vector<proto::PathPoint> path;
     path.reserve(r.path.size());

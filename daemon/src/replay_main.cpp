@@ -2,6 +2,7 @@
 // the JSON lines the daemon publishes. Results depend only on the bytes.
 #include <cstdio>
 #include <memory>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -24,8 +25,9 @@ using namespace zstar;
 /// the pipeline emits (PipelineConfig::emit_*, set from the flags); `path` follows emit_path.
 class LinePrinter final : public core::EventSink {
 public:
-    explicit LinePrinter(bool path)
-        : path_(path) {}
+    LinePrinter(bool path, bool error_terms)
+        : path_(path)
+        , error_terms_(error_terms) {}
     void on_event(const core::Event& event) override {
         proto::Message message = daemon::to_message(event);
         if (auto* stroke = std::get_if<proto::Stroke>(&message)) {
@@ -34,13 +36,39 @@ public:
                 stroke->path.reset();
             }
         }
-        const std::string line = proto::encode(message);
+        std::string line = proto::encode(message);
+        const auto* ended = std::get_if<core::StrokeEnded>(&event);
+        if (error_terms_ && ended != nullptr && line.size() > 2 && line.ends_with("}\n")) {
+            line.resize(line.size() - 2);
+            line += ",\"error_terms\":" + unit_terms(ended->result.error_inputs) + "}\n";
+        }
         std::fwrite(line.data(), 1, line.size(), stdout);
     }
     [[nodiscard]] std::uint64_t strokes() const noexcept { return strokes_; }
 
 private:
+    /// The error model's terms with every constant 1 (floor 0): the physical units that
+    /// bench/fit_uncertainty.py fits the constants on. Not part of the protocol.
+    static std::string unit_terms(const core::ErrorInputs& in) {
+        core::ErrorModel unit;
+        unit.noise = unit.quantisation = unit.rest_pin = unit.tilt = unit.interp = unit.drift =
+            unit.scale = unit.weak = unit.boundary = unit.edge = unit.lost = 1.0;
+        unit.motion_in_rest = unit.short_rest = unit.saturation = unit.time_limit = 1.0;
+        unit.floor_m = 0.0;
+        const core::ErrorTerms e = core::error_terms(in, unit);
+        std::ostringstream o;
+        o.precision(9);
+        o << "{\"noise\":" << e.noise << ",\"quantisation\":" << e.quantisation
+          << ",\"rest_pin\":" << e.rest_pin << ",\"tilt\":" << e.tilt << ",\"interp\":" << e.interp
+          << ",\"drift\":" << e.drift << ",\"scale\":" << e.scale << ",\"weak\":" << e.weak
+          << ",\"boundary\":" << e.boundary << ",\"edge\":" << e.edge << ",\"lost\":" << e.lost
+          << ",\"faults\":" << e.faults << ",\"peak_lsb\":" << in.peak_accel_mps2 / in.lsb_mps2
+          << "}";
+        return o.str();
+    }
+
     bool path_;
+    bool error_terms_;
     std::uint64_t strokes_ = 0;
 };
 
@@ -57,6 +85,7 @@ int main(int argc, char** argv) {
     bool mode16 = false;
     bool stats = false;
     bool strict = false;
+    bool error_terms = false;
     CLI::App app{
         "zstar-replay: run the stroke pipeline over captures or raw ZSTAR3 receiver byte files "
         "and\n"
@@ -87,6 +116,10 @@ int main(int argc, char** argv) {
                  strict,
                  "A capture whose last record is cut short is an error (default: warn and use "
                  "the complete records before it)");
+    app.add_flag("--error-terms",
+                 error_terms,
+                 "Add the error model's terms in physical units (every constant 1) to STROKE "
+                 "lines as \"error_terms\" (for fitting the constants; not protocol)");
     CLI11_PARSE(app, argc, argv);
 
     core::PipelineConfig config;
@@ -129,7 +162,7 @@ int main(int argc, char** argv) {
         receiver.mode16 = mode16;
         driver::CaptureDecoder decoder(receiver);
         core::Pipeline pipeline(config);
-        LinePrinter printer(config.emit_path);
+        LinePrinter printer(config.emit_path, error_terms);
         daemon::PipelineFeeder feeder(pipeline, printer);
         decoder.decode(capture, feeder);
         pipeline.flush(printer);

@@ -56,6 +56,9 @@ json to_json(const Stroke& m) {
               {"distance", m.distance},
               {"confidence", m.confidence},
               {"reasons", m.reasons}};
+    if (m.uncertainty) {
+        j["uncertainty"] = *m.uncertainty;  // 1.5
+    }
     if (m.time) {
         j["time"] = *m.time;
     }

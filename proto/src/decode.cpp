@@ -200,6 +200,12 @@ Stroke decode_stroke(const json& j) {
     s.distance = number(j, "distance", std::hypot(s.displacement[0], s.displacement[1]));
     // No confidence given means nothing lowered it (and "reasons" lists nothing either).
     s.confidence = number(j, "confidence", 1.0);
+    // 1.5: absent (an older daemon), null, negative or not a number: unknown.
+    if (const json* u = field(j, "uncertainty"); u != nullptr && u->is_number()) {
+        if (const double v = u->get<double>(); std::isfinite(v) && v >= 0) {
+            s.uncertainty = v;
+        }
+    }
     if (const json* reasons = field(j, "reasons"); reasons != nullptr && reasons->is_array()) {
         for (const json& r : *reasons) {
             if (r.is_string()) {

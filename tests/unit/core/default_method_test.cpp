@@ -13,6 +13,7 @@
 
 #include "zstar/core/stroke_solver.hpp"
 #include "zstar/core/types.hpp"
+#include "zstar/core/uncertainty.hpp"
 
 namespace zstar::core {
 namespace {
@@ -166,7 +167,10 @@ TEST(DefaultMethodTest, PureTiltAtRestGivesNoDisplacement) {
             expect_finite(r);
             EXPECT_LT(r.displacement_m.norm(), 1e-9);
             EXPECT_TRUE(r.reasons.has(ConfidenceReason::LowSignal));
-            EXPECT_LT(r.confidence, 0.1);
+            // Zero measured, but a motion under half a count would not have shown: the
+            // uncertainty stays at the size of such a motion, not at zero.
+            EXPECT_GT(r.uncertainty_m, 1e-3);
+            EXPECT_DOUBLE_EQ(r.confidence, confidence_from_uncertainty(r.uncertainty_m));
         }
     }
 }
@@ -374,6 +378,47 @@ TEST(DefaultMethodTest, WeakSlowStrokeIsLowSignal) {
     expect_finite(r);
     EXPECT_TRUE(r.reasons.has(ConfidenceReason::LowSignal));
     EXPECT_LT(r.confidence, 0.7);
+}
+
+TEST(DefaultMethodTest, UncertaintyIsMeasuredOnTheStroke) {
+    // A clean stroke: a millimetre-level uncertainty, in metres, and the confidence from it.
+    Synth synth = synthesise(StrokeSpec{});
+    const StrokeResult clean = solve(synth);
+    EXPECT_GT(clean.uncertainty_m, 1e-5);
+    EXPECT_LT(clean.uncertainty_m, 2e-3);
+    EXPECT_DOUBLE_EQ(clean.confidence, confidence_from_uncertainty(clean.uncertainty_m));
+    EXPECT_NEAR(clean.error_inputs.distance_m, clean.distance_m, 1e-15);
+    EXPECT_GT(clean.error_inputs.window_s, 0.6);
+
+    // Noise on every reading (a fixed pseudo-random sequence): the rests measure it, and the
+    // uncertainty grows.
+    Synth noisy = synthesise(StrokeSpec{});
+    unsigned state = 12345;
+    for (BufferedSample& s : noisy.samples) {
+        for (int a = 0; a < 3; ++a) {
+            state = state * 1103515245U + 12345U;
+            s.accel_g[a] += 0.01 * (static_cast<double>((state >> 8) % 2001) / 1000.0 - 1.0);
+        }
+    }
+    const StrokeResult n = solve(noisy);
+    EXPECT_GT(n.error_inputs.rest_noise_mps2, clean.error_inputs.rest_noise_mps2);
+    EXPECT_GT(n.uncertainty_m, clean.uncertainty_m);
+
+    // Lost samples inside the window (filled in): counted, and the uncertainty grows.
+    for (std::size_t k = synth.press + 20; k < synth.press + 28; ++k) {
+        synth.samples[k].interpolated = true;
+    }
+    const StrokeResult lost = solve(synth);
+    EXPECT_EQ(lost.error_inputs.lost_samples, 8U);
+    EXPECT_GT(lost.uncertainty_m, clean.uncertainty_m);
+
+    // A longer, slower stroke of the same length: weaker signal, longer window, less certain.
+    StrokeSpec slow;
+    slow.duration_s = 1.4;
+    slow.quantise = true;
+    StrokeSpec fast;
+    fast.quantise = true;
+    EXPECT_GT(solve(synthesise(slow)).uncertainty_m, solve(synthesise(fast)).uncertainty_m);
 }
 
 TEST(DefaultMethodTest, PreparedAndUnpreparedScratchGiveTheSameResult) {

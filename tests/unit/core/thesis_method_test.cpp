@@ -13,6 +13,7 @@
 #include "zstar/core/fir_filter.hpp"
 #include "zstar/core/stroke_solver.hpp"
 #include "zstar/core/types.hpp"
+#include "zstar/core/uncertainty.hpp"
 
 namespace zstar::core {
 namespace {
@@ -91,7 +92,11 @@ TEST(ThesisMethodTest, RecoversNoiseFreeMinimumJerkStroke) {
     EXPECT_DOUBLE_EQ(r.press_t, r.t_start);
     EXPECT_DOUBLE_EQ(r.release_t, r.t_end);
     EXPECT_TRUE(r.reasons.empty());
-    EXPECT_DOUBLE_EQ(r.confidence, 1.0);
+    // The confidence follows from the uncertainty, which for the thesis method carries its
+    // window and filter-delay error (about a centimetre, as the method measures on the sets).
+    EXPECT_DOUBLE_EQ(r.confidence, confidence_from_uncertainty(r.uncertainty_m));
+    EXPECT_GT(r.uncertainty_m, 1e-3);
+    EXPECT_LT(r.uncertainty_m, 0.05);
     // Peak |a| = 5.7735 D / T^2 = 0.80 m/s^2, about 5.2 counts.
     EXPECT_NEAR(r.peak_accel_lsb, 5.7735 * 0.05 / 0.36 / (kGravityMps2 / 63.0), 0.05);
     // One path point per window sample, ending at the displacement.
@@ -135,7 +140,8 @@ TEST(ThesisMethodTest, PureTiltAtRestGivesNoDisplacement) {
         const StrokeResult r = solve_thesis(input_for(samples, on, off), {}, scratch);
         EXPECT_LT(r.displacement_m.norm(), 1e-12);
         EXPECT_TRUE(r.reasons.has(ConfidenceReason::LowSignal));  // nothing moved
-        EXPECT_DOUBLE_EQ(r.confidence, 0.5);
+        EXPECT_GT(r.uncertainty_m, 0.0);                          // ... that it could see
+        EXPECT_LT(r.confidence, 1.0);
     }
     // The pen tilts by (3, -2) degrees, linearly in time across the window, without moving: the
     // thesis's linear-in-time interpolation is then exact.
@@ -155,6 +161,7 @@ TEST(ThesisMethodTest, ShortRestGivesZeroConfidenceAndNoNaN) {
     SolverScratch scratch;
     const auto check_zero = [](const StrokeResult& r) {
         EXPECT_EQ(r.confidence, 0.0);
+        EXPECT_EQ(r.uncertainty_m, kNoMeasurementUncertaintyM);
         EXPECT_EQ(r.displacement_m, Eigen::Vector3d::Zero());
         EXPECT_EQ(r.distance_m, 0.0);
         EXPECT_TRUE(r.path.empty());
@@ -197,6 +204,7 @@ TEST(ThesisMethodTest, ConfidenceReasons) {
     std::size_t off = 0;
     std::vector<BufferedSample> samples = synthesize(stroke, on, off);
     SolverScratch scratch;
+    const StrokeResult clean = solve_thesis(input_for(samples, on, off), {}, scratch);
     samples[on + 5].interpolated = true;
     samples[1].saturated = true;
     StrokeInput in = input_for(samples, on, off);
@@ -206,7 +214,8 @@ TEST(ThesisMethodTest, ConfidenceReasons) {
     EXPECT_EQ(
         r.reasons,
         ConfidenceReason::LostFrames | ConfidenceReason::Saturation | ConfidenceReason::TimeLimit);
-    EXPECT_NEAR(r.confidence, 0.7 * 0.5 * 0.5, 1e-15);
+    EXPECT_GT(r.uncertainty_m, clean.uncertainty_m);
+    EXPECT_LT(r.confidence, clean.confidence);
     EXPECT_TRUE(r.path.empty());
     EXPECT_LT(r.displacement_m.norm() - stroke.length_m, 1e-3);  // still solved
 
@@ -217,7 +226,8 @@ TEST(ThesisMethodTest, ConfidenceReasons) {
     const std::vector<BufferedSample> weak = synthesize(slow, on, off);
     const StrokeResult w = solve_thesis(input_for(weak, on, off), {}, scratch);
     EXPECT_EQ(w.reasons, ConfidenceReason::LowSignal);
-    EXPECT_DOUBLE_EQ(w.confidence, 0.5);
+    EXPECT_GT(w.uncertainty_m, 0.0);
+    EXPECT_DOUBLE_EQ(w.confidence, confidence_from_uncertainty(w.uncertainty_m));
     EXPECT_LT(w.peak_accel_lsb, 1.5);
 }
 

@@ -55,6 +55,17 @@ TEST(FormatTest, StrokeLineListsReasonsAndOtherSensors) {
               "(low_signal, lost_frames)");
 }
 
+TEST(FormatTest, StrokeLineShowsTheUncertaintyInCm) {
+    // 1.5: "3.02 cm +- 0.14" (the 1-sigma error of the distance); a 1.4 daemon's STROKE keeps
+    // the old line (the tests above).
+    const auto s = decoded<proto::Stroke>(
+        R"({"class":"STROKE","sensor":0,"stroke":4,"press":15.02,"release":15.60,)"
+        R"("displacement":[0.0021,0.0301,-0.0004],"distance":0.03017,"confidence":0.9,)"
+        R"("uncertainty":0.00137,"reasons":[]})");
+    EXPECT_EQ(format_stroke(s),
+              "stroke 4: 3.02 cm +- 0.14  (dx +0.21 dy +3.01 cm)  0.58 s  confidence 0.90");
+}
+
 TEST(FormatTest, CursorShowsProvisionalPositionInCm) {
     const auto p = decoded<proto::Position>(
         R"({"class":"POSITION","sensor":0,"stroke":4,"t":15.2,"position":[0.0123,-0.0040,-0.0003],"provisional":true})");

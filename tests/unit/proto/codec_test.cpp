@@ -42,6 +42,9 @@ TEST(CodecTest, StrokeCarriesTheFieldsZstarReplayPrints) {
     EXPECT_EQ(j["path"][1][0], 1.875);
     EXPECT_EQ(j["reasons"][0], "low_signal");
     EXPECT_FALSE(j.contains("time"));
+    EXPECT_FALSE(j.contains("uncertainty"));  // only when known (1.5)
+    s.uncertainty = 0.0014;
+    EXPECT_EQ(nlohmann::json::parse(encode(s))["uncertainty"].get<double>(), 0.0014);
     s.path.reset();
     EXPECT_FALSE(nlohmann::json::parse(encode(s)).contains("path"));
 }

@@ -73,10 +73,34 @@ Stroke full_stroke() {
     s.displacement = {0.0021, 0.0298, -0.0004};
     s.distance = 0.02987;
     s.confidence = 0.93;
+    s.uncertainty = 0.0014;
     s.reasons = {"low_signal", "lost_frames"};
     s.path = std::vector<PathPoint>{{14.91, {0, 0, 0}}, {14.9183, {1e-5, -2e-5, 1.0 / 3.0}}};
     s.time = "2024-06-10T08:00:00.250Z";
     return s;
+}
+
+TEST(ProtoDecodeTest, StrokeUncertaintyRoundTripsAndIsOptional) {
+    // 1.5: `uncertainty` (m) round-trips exactly; a 1.4 daemon's STROKE has none and decodes
+    // as before; a negative, non-finite or non-number value is no uncertainty.
+    Stroke s = full_stroke();
+    s.uncertainty = 1.0 / 700.0;
+    expect_decodes_to(encode(s), Decoded{Message{s}});
+    s.uncertainty.reset();
+    const std::string old_line = encode(s);
+    EXPECT_EQ(old_line.find("uncertainty"), std::string::npos);
+    expect_decodes_to(old_line, Decoded{Message{s}});
+    Stroke want;
+    want.confidence = 1.0;
+    for (const char* bad : {R"({"class":"STROKE","uncertainty":-0.01})",
+                            R"({"class":"STROKE","uncertainty":"0.01"})",
+                            R"({"class":"STROKE","uncertainty":null})",
+                            R"({"class":"STROKE","uncertainty":[0.01]})"}) {
+        SCOPED_TRACE(bad);
+        expect_decodes_to(bad, Decoded{Message{want}});
+    }
+    want.uncertainty = 0.0;
+    expect_decodes_to(R"({"class":"STROKE","uncertainty":0})", Decoded{Message{want}});
 }
 
 Status full_status() {

@@ -13,6 +13,7 @@
 #include "zstar/core/fir_filter.hpp"
 #include "zstar/core/integrator.hpp"
 #include "zstar/core/types.hpp"
+#include "zstar/core/uncertainty.hpp"
 
 namespace zstar::core {
 
@@ -49,6 +50,8 @@ struct StrokeInput {
 struct ThesisMethodConfig {
     IntegratorKind integrator = IntegratorKind::Simpson13;
     std::size_t min_rest_samples = 3;
+    /// The error model's constants for this method (uncertainty.hpp).
+    ErrorModel error_model = thesis_error_model();
 };
 
 /// Tunables of the default method (docs/algorithm.md B.1-B.6). Times in seconds (converted to whole
@@ -93,9 +96,11 @@ struct DefaultMethodConfig {
     double progress_min_chord_m = 0.003;  ///< below this horizontal chord, keep linear in time
     bool scale_trim = false;  ///< B.4: divide by |mean rest reading| (interpolated), so the
                               ///< rest reads exactly 1 g on both sides
-    // Confidence.
+    // Uncertainty and confidence.
     double low_signal_lsb = 1.5;  ///< peak horizontal motion acceleration below this many
-                                  ///< counts sets LowSignal; confidence is 0.5 x 1.25 there
+                                  ///< counts sets LowSignal
+    /// The error model's constants (uncertainty.hpp); confidence follows from the uncertainty.
+    ErrorModel error_model = default_error_model();
 };
 
 /// Scratch buffers, sized once (reserve) so solving allocates nothing but the result's path.

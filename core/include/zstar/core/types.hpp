@@ -10,6 +10,8 @@
 
 #include <Eigen/Core>
 
+#include "zstar/core/uncertainty.hpp"
+
 namespace zstar::core {
 
 /// Standard gravity, m/s^2 (the simulator and the datasets use it too).
@@ -123,9 +125,13 @@ struct StrokeResult {
     double press_t = 0;        ///< button press (after debounce)
     double release_t = 0;
     Eigen::Vector3d displacement_m{0, 0, 0};
-    double distance_m = 0;        ///< horizontal length of the displacement
+    double distance_m = 0;  ///< horizontal length of the displacement
+    /// Predicted 1-sigma error of distance_m, metres (the error model, uncertainty.hpp); the
+    /// confidence is derived from it (confidence_from_uncertainty).
+    double uncertainty_m = 0;
     double confidence = 0;        ///< in [0, 1]
     ReasonSet reasons;            ///< why confidence was lowered
+    ErrorInputs error_inputs;     ///< what the error model was given (diagnostics, fitting)
     double peak_accel_lsb = 0;    ///< peak horizontal motion acceleration, in counts
     std::vector<PathPoint> path;  ///< one point per sample of the window (empty if disabled)
 };

@@ -39,7 +39,8 @@ using Decoded = std::variant<Message, UnknownClass, NotAnObject>;
 /// - a field that is absent, null or of the wrong type keeps the default of its struct member,
 ///   except where the message says more: a STROKE's `press` and `release` default to `t_start`
 ///   and `t_end`, its `distance` to the horizontal length of `displacement`, its `confidence` to
-///   1 (no reason given); VERSION's `proto_major` and `proto_minor` to 0 (unknown: a client must
+///   1 (no reason given), its `uncertainty` (1.5) to none (also for a negative or non-finite
+///   value); VERSION's `proto_major` and `proto_minor` to 0 (unknown: a client must
 ///   not take a banner without them for its own protocol);
 /// - integer fields take JSON integers within the member's range only (3.0, -1 for a sensor or
 ///   2^32 for a stroke number keep the default); a literal beyond a double's range (1e400)

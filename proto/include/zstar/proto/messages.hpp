@@ -18,7 +18,7 @@ inline constexpr int kProtoMajor = 1;
 /// 1.3: GAP filled (every loss is a GAP), DEVICE on every link state change, stroke numbers
 /// unique per sensor for the daemon's lifetime, polled readings counted in STATUS.
 /// 1.4: ?STROKES; (the daemon's last finished strokes) and its STROKES summary.
-inline constexpr int kProtoMinor = 4;
+inline constexpr int kProtoMinor = 5;
 
 struct Version {
     std::string release;
@@ -73,6 +73,8 @@ struct Stroke {
     std::array<double, 3> displacement{};  ///< m: x, y horizontal (heading at start), z up
     double distance = 0;                   ///< m, horizontal
     double confidence = 0;
+    /// m, predicted 1-sigma error of `distance` (1.5); absent from an older daemon
+    std::optional<double> uncertainty;
     std::vector<std::string> reasons;  ///< why confidence was lowered
     std::optional<std::vector<PathPoint>> path;
     std::optional<std::string> time;  ///< wall clock, ISO 8601 (daemon only)

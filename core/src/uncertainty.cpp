@@ -1,0 +1,169 @@
+// The per-stroke error model (core/METHODS.md, "Error model").
+#include "zstar/core/uncertainty.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "zstar/core/types.hpp"
+
+namespace zstar::core {
+
+namespace {
+
+/// x if finite and positive, else 0.
+double pos(double x) noexcept {
+    return std::isfinite(x) && x > 0 ? x : 0.0;
+}
+
+double sq(double x) noexcept {
+    return x * x;
+}
+
+/// Per-axis variance of a rest mean of `n` samples: white noise averages down, the quantisation
+/// step of an undithered rest does not (`undithered` in [0, 1]). No rest (n = 0): 0 here, the
+/// prior kNoRestTiltRad stands in for it.
+double rest_mean_variance(double noise, double lsb, std::size_t n, double undithered) noexcept {
+    if (n == 0) {
+        return 0.0;
+    }
+    return sq(noise) / static_cast<double>(n) + sq(lsb) / 12.0 * undithered;
+}
+
+/// No rest on a side: the gravity direction is borrowed from the other side or the window's
+/// end, known to some 0.05 rad (a prior, not fitted: no such stroke in the data sets).
+constexpr double kNoRestTiltRad = 0.05;
+/// A stroke too short to measure: at least its own distance plus a typical 2 cm stroke.
+constexpr double kTooShortM = 0.02;
+
+}  // namespace
+
+double ErrorTerms::total() const noexcept {
+    const double s = sq(noise) + sq(quantisation) + sq(rest_pin) + sq(tilt) + sq(interp) +
+                     sq(drift) + sq(scale) + sq(weak) + sq(boundary) + sq(edge) + sq(lost) +
+                     sq(faults) + sq(floor);
+    return std::isfinite(s) ? std::sqrt(s) : 0.0;
+}
+
+ErrorTerms error_terms(const ErrorInputs& in, const ErrorModel& m) noexcept {
+    ErrorTerms e;
+    const double dt = pos(in.dt_s) > 0 ? in.dt_s : 1.0 / 120.0;
+    const double t = std::max(pos(in.window_s), dt);
+    const double lsb = pos(in.lsb_mps2) > 0 ? in.lsb_mps2 : kGravityMps2 / 63.0;
+    const double noise = pos(in.rest_noise_mps2);
+    const double dist = pos(in.distance_m);
+    // A white acceleration error of variance s^2 per sample is a velocity random walk of
+    // density s^2 dt; after the linear de-drift (a Brownian bridge in velocity) the position at
+    // the end has variance s^2 dt T^3 / 12.
+    const double bridge = std::sqrt(dt * t * t * t / 12.0);
+    e.noise = m.noise * noise * bridge;
+    // Quantisation: an error of lsb/sqrt(12) that stays put while the signal moves by less than
+    // one count, i.e. correlated over lsb / |da/dt| (between one sample and the window). Noise of
+    // dither_lsb counts or more decorrelates it sample by sample.
+    const double undithered = std::exp(-sq(noise / (std::max(m.dither_lsb, 1e-9) * lsb)));
+    const double jerk = pos(in.mean_jerk_mps3);
+    const double tau_q = jerk > 0 ? std::clamp(lsb / jerk, dt, t) : t;
+    const double tau = dt + (tau_q - dt) * undithered;
+    e.quantisation = m.quantisation * lsb / std::sqrt(12.0) * std::sqrt(tau * t * t * t / 12.0);
+    // The gravity directions' errors at both ends, interpolated across the window: the constant
+    // part is removed by the de-drift, the difference is a ramp b t / T whose position error at
+    // the end is b T^2 / 12.
+    const double var_pin = rest_mean_variance(noise, lsb, in.pre_rest_samples, undithered) +
+                           rest_mean_variance(noise, lsb, in.post_rest_samples, undithered);
+    const double no_rest =
+        (in.pre_rest_samples == 0 ? 1.0 : 0.0) + (in.post_rest_samples == 0 ? 1.0 : 0.0);
+    e.rest_pin = std::sqrt(sq(m.rest_pin) * var_pin + no_rest * sq(kNoRestTiltRad * kGravityMps2)) *
+                 t * t / 12.0;
+    // The tilt change itself: placed by the interpolation, not measured inside the stroke; a
+    // mistimed change of theta leaves up to g theta T^2 / 12.
+    e.tilt = m.tilt * kGravityMps2 * pos(in.tilt_change_rad) * t * t / 12.0;
+    // How far the progress interpolation moved the result from the time interpolation: the
+    // result's sensitivity to the unknown timing of the rotation.
+    e.interp = m.interp * pos(in.interp_change_m);
+    // The drift the linear de-drift removed: exact for a constant bias, a residual for any
+    // other; scaled by the window (velocity x time).
+    e.drift = m.drift * pos(in.drift_velocity_mps) * t;
+    // Scale, cross-axis and bias errors of the sensor act on the whole distance; a rest reading
+    // away from 1 g says the calibration is off.
+    e.scale = m.scale * dist * (1.0 + 10.0 * pos(in.rest_norm_error));
+    // A peak near one count: the part of the signal under one step is lost to quantisation
+    // (relative error ~ (1 count / peak)^2, less with dither), of the measured distance or of the
+    // largest motion that stays under half a count (lsb/2 over T: lsb T^2 / 16), whichever is
+    // larger: a stroke that reads nothing has not shown that nothing moved.
+    const double peak = pos(in.peak_accel_mps2);
+    const double rel = peak > 0 ? std::min(1.0, sq(lsb / peak)) : 1.0;
+    const double hidden = lsb * t * t / 16.0;
+    e.weak = m.weak * rel * (0.25 + 0.75 * undithered) * std::max(dist, hidden);
+    // Motion under the threshold outside the window: up to tau for about a sample at each end,
+    // carried to the end of the window as velocity.
+    e.boundary = m.boundary * pos(in.threshold_mps2) * dt * t;
+    // Acceleration left at the window's ends (the window cuts into the motion): it acts for
+    // about as long as the ends are uncertain and is carried over the window.
+    e.edge = m.edge * pos(in.edge_accel_mps2) * t * t / 12.0;
+    // Lost samples filled linearly: the acceleration's curvature over a run of L samples is
+    // missed, a velocity error ~ a (L dt)^3 / T^2 per run, carried over the window.
+    e.lost = m.lost * peak * pos(in.lost_cubed_s3) / (t * t) * t;
+    double faults = 0;
+    if (in.motion_in_rest) {
+        faults += sq(m.motion_in_rest * (dist + pos(in.drift_velocity_mps) * t));
+    }
+    if (in.short_rest) {
+        faults += sq(m.short_rest * dist);
+    }
+    if (in.saturated) {
+        faults += sq(m.saturation * dist);
+    }
+    if (in.time_limit) {
+        faults += sq(m.time_limit * dist);
+    }
+    if (in.too_short) {
+        faults += sq(dist + kTooShortM);
+    }
+    e.faults = std::sqrt(faults);
+    e.floor = pos(m.floor_m);
+    return e;
+}
+
+double confidence_from_uncertainty(double uncertainty_m) noexcept {
+    if (!(uncertainty_m >= 0) || !std::isfinite(uncertainty_m)) {
+        return 0.0;
+    }
+    return 1.0 / (1.0 + sq(uncertainty_m / kConfidenceScaleM));
+}
+
+ErrorModel default_error_model() noexcept {
+    // bench/fit_uncertainty.py on the shared replica, full and faults sets (core/METHODS.md);
+    // lost, saturation, time limit and short rests are priors (see there), not fitted.
+    ErrorModel m;
+    m.noise = 0.94;
+    m.quantisation = 0.0;
+    m.rest_pin = 0.185;
+    m.tilt = 0.0;
+    m.interp = 0.0;
+    m.drift = 0.0707;
+    m.scale = 0.0173;
+    m.weak = 0.248;
+    m.boundary = 0.0;
+    m.edge = 0.383;
+    m.lost = 1.0;
+    m.motion_in_rest = 0.0;
+    m.floor_m = 0.0;
+    return m;
+}
+
+ErrorModel thesis_error_model() noexcept {
+    // Fitted like the default's: only the drift removed by the constant correction, the motion
+    // left at the button edges (the uncompensated filter delay) and a floor carry weight.
+    ErrorModel m;
+    m.noise = 0.0;
+    m.quantisation = 0.0;
+    m.rest_pin = 0.0;
+    m.drift = 0.352;
+    m.scale = 0.0;
+    m.weak = 0.0;
+    m.edge = 0.27;
+    m.lost = 1.0;
+    m.floor_m = 0.0114;
+    return m;
+}
+
+}  // namespace zstar::core
