@@ -290,7 +290,7 @@ Eigen::Vector3d integrate_pass(std::span<const Eigen::Vector3d> f,
     // acceleration correction). Starting from v(w0) also removes the integrator's half-sample
     // start value, so the position starts at exactly 0.
     const Eigen::Vector3d v0 = pos[0];
-    const Eigen::Vector3d dv = pos[m - 1] - v0;
+    Eigen::Vector3d dv = pos[m - 1] - v0;  // not const: returned (moved)
     const double denom = m > 1 ? static_cast<double>(m - 1) : 1.0;
     for (std::size_t i = 0; i < m; ++i) {
         pos[i] -= v0 + dv * (static_cast<double>(i) / denom);
