@@ -9,6 +9,7 @@
 #include "probe.hpp"
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cerrno>
 #include <chrono>
@@ -376,10 +377,11 @@ std::optional<ProbeCalibration> parse_k(const Bytes& r, bool mode16) {
     if (r.size() != per * 3) {
         return std::nullopt;
     }
+    constexpr std::array<std::uint8_t, 3> kAxisLetters{'X', 'Y', 'Z'};
     ProbeCalibration k;
     for (std::size_t a = 0; a < 3; ++a) {
         const std::uint8_t* p = r.data() + a * per;
-        if (p[0] != "XYZ"[a]) {
+        if (p[0] != kAxisLetters.at(a)) {
             return std::nullopt;
         }
         if (mode16) {

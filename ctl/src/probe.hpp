@@ -19,15 +19,13 @@
 namespace zstar::ctl {
 
 /// Exit codes of `zstarctl probe` (README "zstarctl probe").
-enum ProbeExit : int {
-    kProbeOk = 0,          ///< the receiver works with the written configuration
-    kProbeFailed = 1,      ///< another failure (the config file could not be written, ...)
-    kProbeNoDevice = 3,    ///< nothing that could be the receiver was found or the path is absent
-    kProbeNoAnswer = 4,    ///< the port opened but nothing usable came back (silence, garbage)
-    kProbePermission = 5,  ///< the tty exists but may not be opened by this user
-    kProbeBusy = 6,        ///< another program (zstard) holds the port
-    kProbeHungUp = 7,      ///< the receiver went away during the probe
-};
+inline constexpr int kProbeOk = 0;          ///< the receiver works with the written configuration
+inline constexpr int kProbeFailed = 1;      ///< another failure (the config file not written, ...)
+inline constexpr int kProbeNoDevice = 3;    ///< nothing that could be the receiver, or no such path
+inline constexpr int kProbeNoAnswer = 4;    ///< the port opened, nothing usable came back
+inline constexpr int kProbePermission = 5;  ///< the tty exists but this user may not open it
+inline constexpr int kProbeBusy = 6;        ///< another program (zstard) holds the port
+inline constexpr int kProbeHungUp = 7;      ///< the receiver went away during the probe
 
 struct ProbeOptions {
     std::string device = "auto";  ///< a tty path, or auto: the Find step's best candidate
