@@ -701,6 +701,11 @@ StrokeResult solve_default(const StrokeInput& input,
     result.error_inputs = err;
     result.uncertainty_m = error_terms(err, config.error_model).total();
     result.confidence = confidence_from_uncertainty(result.uncertainty_m);
+    if (!disp.allFinite()) {
+        // The integration blew up: distance 0 is no measurement (the thesis method does the same).
+        result.uncertainty_m = kNoMeasurementUncertaintyM;
+        result.confidence = 0.0;
+    }
 
     if (input.want_path) {
         result.path.resize(m);

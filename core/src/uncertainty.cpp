@@ -41,7 +41,8 @@ double ErrorTerms::total() const noexcept {
     const double s = sq(noise) + sq(quantisation) + sq(rest_pin) + sq(tilt) + sq(interp) +
                      sq(drift) + sq(scale) + sq(weak) + sq(boundary) + sq(edge) + sq(lost) +
                      sq(faults) + sq(floor);
-    return std::isfinite(s) ? std::sqrt(s) : 0.0;
+    // A sum that overflowed says nothing was measured, not that nothing is wrong.
+    return std::isfinite(s) ? std::sqrt(s) : kNoMeasurementUncertaintyM;
 }
 
 ErrorTerms error_terms(const ErrorInputs& in, const ErrorModel& m) noexcept {

@@ -512,6 +512,11 @@ private:
             if (!c.tty.empty()) {
                 path_ = c.tty;
                 pid_ = c.vid == kFreescaleVendorId ? std::optional(c.pid) : std::nullopt;
+                // zstard's `auto` finds only Freescale devices: another tty must be named in
+                // the config, by its stable /dev/serial/by-id link where there is one.
+                if (c.vid != kFreescaleVendorId) {
+                    auto_device_ = c.by_id.empty() ? c.tty : c.by_id;
+                }
                 log_.verdict(
                     true,
                     "using " + path_ +
@@ -933,6 +938,10 @@ private:
         if (o_.device != "auto") {
             findings_.device = o_.device;
             findings_.device_why = "the receiver answered on this path (--device)";
+        } else if (!auto_device_.empty()) {
+            findings_.device = auto_device_;
+            findings_.device_why =
+                "not a Freescale device: zstard's `auto` would not find it, so it is named";
         }
         findings_.notes.insert(findings_.notes.begin(), "probed " + path_);
         const std::string text = probe_config_text(findings_);
@@ -962,6 +971,7 @@ private:
     boost::asio::io_context io_context_;
     std::unique_ptr<Port> port_;
     std::string path_;
+    std::string auto_device_;  ///< what the config must name when `auto` would not find path_
     std::optional<std::uint16_t> pid_;
     Dialect dialect_;
     std::uint16_t mask_ = 0;

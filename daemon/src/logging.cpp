@@ -37,13 +37,18 @@ constexpr int kStuckWaitMs = 1000;
 /// At most this much per write: a pipe or a Unix stream socket that polls writable takes it
 /// without blocking (a pipe has a free 4 KiB slot; a socket has 3/4 of its buffer free).
 constexpr std::size_t kWriteChunk = 4096;
+/// A tty polls writable with 256 bytes of room (its output stopped by Ctrl-S fills it).
+constexpr std::size_t kTtyWriteChunk = 256;
 
 /// stderr for every logger, written only from the log thread, each write after a bounded
 /// wait (poll) for room; lines it could not write are counted and reported once it can.
 class BoundedStderrSink final : public spdlog::sinks::base_sink<std::mutex> {
 public:
-    BoundedStderrSink()
-        : colour_(::isatty(STDERR_FILENO) == 1) {}
+    /// `pool`: the log thread's pool, alive as long as the thread runs this sink.
+    explicit BoundedStderrSink(spdlog::details::thread_pool* pool)
+        : pool_(pool)
+        , colour_(::isatty(STDERR_FILENO) == 1)
+        , chunk_(colour_ ? kTtyWriteChunk : kWriteChunk) {}
 
 protected:
     void sink_it_(const spdlog::details::log_msg& msg) override {
@@ -60,8 +65,10 @@ protected:
             coloured_.append(line.substr(msg.color_range_end));
             line = coloured_;
         }
-        // Lines the full queue lost, besides those this sink could not write.
-        const std::size_t overruns = spdlog::thread_pool()->overrun_counter();
+        // Lines the full queue lost, besides those this sink could not write. Through the
+        // pool itself, never spdlog's registry: stop_logging() holds the registry's lock while
+        // it joins this thread, and a queued line that asked the registry would deadlock.
+        const std::size_t overruns = pool_ != nullptr ? pool_->overrun_counter() : overruns_;
         dropped_ += overruns - overruns_;
         overruns_ = overruns;
         if (dropped_ > 0) {
@@ -115,8 +122,7 @@ private:
                 stuck_ = true;
                 return false;
             }
-            const ssize_t n =
-                ::write(STDERR_FILENO, data.data(), std::min(data.size(), kWriteChunk));
+            const ssize_t n = ::write(STDERR_FILENO, data.data(), std::min(data.size(), chunk_));
             if (n < 0 && errno == EINTR) {
                 continue;
             }
@@ -132,7 +138,9 @@ private:
         return true;
     }
 
+    spdlog::details::thread_pool* pool_;
     bool colour_;
+    std::size_t chunk_;         ///< the most one write may take without blocking
     bool stuck_ = false;        ///< the last wait timed out: do not wait again until a write works
     bool cut_ = false;          ///< a line was written in part
     std::size_t dropped_ = 0;   ///< lines lost and not yet reported
@@ -140,20 +148,30 @@ private:
     std::string coloured_;
 };
 
-/// The log thread: started once, with every signal blocked (they belong to the loop's
-/// signal_set), and the one sink all loggers share.
-std::shared_ptr<BoundedStderrSink> shared_sink() {
-    static std::once_flag once;
-    static std::shared_ptr<BoundedStderrSink> sink;
-    std::call_once(once, [] {
-        spdlog::init_thread_pool(kQueuedLines, 1, [] {
-            sigset_t all;
-            sigfillset(&all);
-            pthread_sigmask(SIG_BLOCK, &all, nullptr);
-        });
-        sink = std::make_shared<BoundedStderrSink>();
-    });
-    return sink;
+/// The log thread and the one sink all loggers share, made once. The pool is ours, not
+/// spdlog's registry's (see sink_it_); every signal is blocked in its thread (they belong to
+/// the loop's signal_set).
+struct LogThread {
+    std::shared_ptr<spdlog::details::thread_pool> pool;
+    std::shared_ptr<BoundedStderrSink> sink;
+};
+
+LogThread& log_thread() {
+    static LogThread thread = [] {
+        LogThread t;
+        t.pool = std::make_shared<spdlog::details::thread_pool>(
+            kQueuedLines,
+            1,
+            [] {
+                sigset_t all;
+                sigfillset(&all);
+                pthread_sigmask(SIG_BLOCK, &all, nullptr);
+            },
+            [] {});
+        t.sink = std::make_shared<BoundedStderrSink>(t.pool.get());
+        return t;
+    }();
+    return thread;
 }
 
 }  // namespace
@@ -177,9 +195,9 @@ std::shared_ptr<spdlog::logger> make_logger(const std::string& name, const std::
     if (auto existing = spdlog::get(name)) {
         return existing;
     }
-    auto sink = shared_sink();
+    LogThread& thread = log_thread();
     auto logger = std::make_shared<spdlog::async_logger>(
-        name, sink, spdlog::thread_pool(), spdlog::async_overflow_policy::overrun_oldest);
+        name, thread.sink, thread.pool, spdlog::async_overflow_policy::overrun_oldest);
     // journald stamps and colours lines itself; interactively a timestamp helps.
     const bool journal = std::getenv("JOURNAL_STREAM") != nullptr;
     logger->set_pattern(journal ? "%^%l%$ [%n] %v" : "%Y-%m-%d %H:%M:%S.%e %^%l%$ [%n] %v");
@@ -199,7 +217,10 @@ void set_log_level(const std::string& level) {
 }
 
 void stop_logging() noexcept {
-    spdlog::shutdown();  // the log thread writes what is queued (bounded, see kStuckWaitMs)
+    // The loggers go first (their lines are queued already); the pool's destructor then has
+    // the thread write what is queued, each line within the sink's bound, and joins it.
+    spdlog::drop_all();
+    log_thread().pool.reset();
 }
 
 }  // namespace zstar::daemon

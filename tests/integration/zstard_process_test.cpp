@@ -179,6 +179,33 @@ bool churn_once(const std::string& path) {
     return ok;
 }
 
+/// Connects and closes until zstard's stderr pipe (read end `reader`, never read) is full, then
+/// 2000 times more; each connection logs debug lines (connected, closed) of about 100 bytes.
+/// Slower builds, such as TSan's, take longer to fill it. The connections made, or -1 when the
+/// pipe did not fill within 30 s.
+int fill_with_log_lines(const std::string& socket, int reader) {
+    int churned = 0;
+    int after_full = -1;
+    const auto churn_end = std::chrono::steady_clock::now() + 30s;
+    while (after_full < 2000 && std::chrono::steady_clock::now() < churn_end) {
+        if (!churn_once(socket)) {
+            std::this_thread::sleep_for(1ms);  // backlog full: let zstard accept
+            continue;
+        }
+        ++churned;
+        if (after_full >= 0) {
+            ++after_full;
+        } else if (churned % 50 == 0) {
+            int bytes = 0;
+            if (::ioctl(reader, FIONREAD, &bytes) != 0) {
+                return -1;
+            }
+            after_full = bytes > 60000 ? 0 : -1;
+        }
+    }
+    return after_full >= 0 ? churned : -1;
+}
+
 TEST_F(ZstardProcessTest, AStderrNobodyReadsNeverStopsTheSamples) {
     // journald stalled, or `zstard 2>&1 | less` paused: stderr is a pipe whose reader never
     // reads. Once its 64 KiB are full, a write to it blocks; the loop must not be the writer.
@@ -191,26 +218,8 @@ TEST_F(ZstardProcessTest, AStderrNobodyReadsNeverStopsTheSamples) {
     ASSERT_TRUE(watcher->connected());
     watcher->send(R"(?WATCH={"enable":true,"samples":true};)");
     ASSERT_TRUE(watcher->read_class("SAMPLE", 5s).has_value());
-    // Debug lines per connection (connected, closed), about 100 bytes each: connect until the
-    // pipe is full, then 2000 times more (slower builds, such as TSan's, take longer to fill it).
-    int churned = 0;
-    int after_full = -1;
-    const auto churn_end = std::chrono::steady_clock::now() + 30s;
-    while (after_full < 2000 && std::chrono::steady_clock::now() < churn_end) {
-        if (!churn_once(socket_)) {
-            std::this_thread::sleep_for(1ms);  // backlog full: let zstard accept
-            continue;
-        }
-        ++churned;
-        if (after_full >= 0) {
-            ++after_full;
-        } else if (churned % 50 == 0) {
-            int bytes = 0;
-            ASSERT_EQ(::ioctl(reader, FIONREAD, &bytes), 0);
-            after_full = bytes > 60000 ? 0 : -1;
-        }
-    }
-    ASSERT_GE(after_full, 0) << "the pipe did not fill: " << churned << " connections";
+    const int churned = fill_with_log_lines(socket_, reader);
+    ASSERT_GT(churned, 0) << "the pipe did not fill";
     // Samples go on arriving at 120 Hz, and requests are answered, while the pipe stays full.
     int samples = 0;
     const auto end = std::chrono::steady_clock::now() + 1s;
@@ -263,6 +272,32 @@ TEST_F(ZstardProcessTest, AStderrNobodyReadsNeverStopsTheSamples) {
     EXPECT_GE(lines + dropped, 2 * (last_client - 1))
         << lines << " written, " << dropped << " dropped";
     EXPECT_NE(tail.find("stopping"), std::string::npos) << tail;
+}
+
+TEST_F(ZstardProcessTest, AStuckStderrDoesNotHoldUpTheExit) {
+    // Lines are still queued at the stop while the log thread waits for room in a full pipe:
+    // the exit writes or drops them within the sink's bound (1 s), it does not wait for stderr
+    // (nor deadlock on spdlog's registry, which a queued line once asked for its pool).
+    const std::string fifo = dir_.file("stderr.fifo");
+    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+    const int reader = ::open(fifo.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    ASSERT_GE(reader, 0);
+    Process daemon({ZSTARD_EXE, "--simulate", "--socket", socket_, "--log-level", "debug"}, fifo);
+    auto watcher = connect_when_ready(socket_, 5s);
+    ASSERT_TRUE(watcher->connected());
+    ASSERT_GT(fill_with_log_lines(socket_, reader), 0) << "the pipe did not fill";
+    // A little room: the log thread writes again, fills the pipe and waits in its poll.
+    std::array<char, 8192> buf{};
+    ASSERT_GT(::read(reader, buf.data(), buf.size()), 0);
+    for (int i = 0; i < 200; ++i) {
+        churn_once(socket_);
+    }
+    std::this_thread::sleep_for(100ms);
+    const auto t0 = std::chrono::steady_clock::now();
+    daemon.signal(SIGTERM);
+    EXPECT_EQ(daemon.wait(10s), 0);
+    EXPECT_LT(std::chrono::steady_clock::now() - t0, 3s);
+    ::close(reader);
 }
 
 TEST_F(ZstardProcessTest, NotifiesReadyWatchdogAndStoppingLikeSystemdExpects) {

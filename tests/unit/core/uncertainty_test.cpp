@@ -160,6 +160,15 @@ TEST(UncertaintyTest, NonFiniteInputsGiveAFiniteNonNegativeResult) {
     EXPECT_TRUE(std::isfinite(sigma(ErrorInputs{})));
 }
 
+TEST(UncertaintyTest, ATermThatOverflowsIsNoMeasurementNotPerfect) {
+    ErrorTerms e;
+    e.noise = 1e200;  // squared: inf
+    EXPECT_EQ(e.total(), kNoMeasurementUncertaintyM);
+    e.noise = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_EQ(e.total(), kNoMeasurementUncertaintyM);
+    EXPECT_EQ(confidence_from_uncertainty(e.total()), confidence_from_uncertainty(1.0));
+}
+
 TEST(UncertaintyTest, ConfidenceMappingIsDocumentedAndMonotonic) {
     EXPECT_DOUBLE_EQ(confidence_from_uncertainty(0.0), 1.0);
     EXPECT_DOUBLE_EQ(confidence_from_uncertainty(kConfidenceScaleM), 0.5);
