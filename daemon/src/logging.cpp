@@ -66,8 +66,8 @@ protected:
             line = coloured_;
         }
         // Lines the full queue lost, besides those this sink could not write. Through the
-        // pool itself, never spdlog's registry: stop_logging() holds the registry's lock while
-        // it joins this thread, and a queued line that asked the registry would deadlock.
+        // pool itself, never spdlog's registry: spdlog::shutdown() joins this thread under the
+        // registry's lock, and a queued line that asked the registry then would deadlock.
         const std::size_t overruns = pool_ != nullptr ? pool_->overrun_counter() : overruns_;
         dropped_ += overruns - overruns_;
         overruns_ = overruns;
