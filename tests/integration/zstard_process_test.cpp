@@ -179,6 +179,15 @@ bool churn_once(const std::string& path) {
     return ok;
 }
 
+/// Makes the FIFO `path` and opens its read end without blocking: a reader that holds the
+/// pipe open and never reads. The fd, or -1.
+int open_unread_fifo(const std::string& path) {
+    if (::mkfifo(path.c_str(), 0600) != 0) {
+        return -1;
+    }
+    return ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+}
+
 /// Connects and closes until zstard's stderr pipe (read end `reader`, never read) is full, then
 /// 2000 times more; each connection logs debug lines (connected, closed) of about 100 bytes.
 /// Slower builds, such as TSan's, take longer to fill it. The connections made, or -1 when the
@@ -210,8 +219,7 @@ TEST_F(ZstardProcessTest, AStderrNobodyReadsNeverStopsTheSamples) {
     // journald stalled, or `zstard 2>&1 | less` paused: stderr is a pipe whose reader never
     // reads. Once its 64 KiB are full, a write to it blocks; the loop must not be the writer.
     const std::string fifo = dir_.file("stderr.fifo");
-    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
-    const int reader = ::open(fifo.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    const int reader = open_unread_fifo(fifo);
     ASSERT_GE(reader, 0);
     Process daemon({ZSTARD_EXE, "--simulate", "--socket", socket_, "--log-level", "debug"}, fifo);
     auto watcher = connect_when_ready(socket_, 5s);
@@ -279,8 +287,7 @@ TEST_F(ZstardProcessTest, AStuckStderrDoesNotHoldUpTheExit) {
     // the exit writes or drops them within the sink's bound (1 s), it does not wait for stderr
     // (nor deadlock on spdlog's registry, which a queued line once asked for its pool).
     const std::string fifo = dir_.file("stderr.fifo");
-    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
-    const int reader = ::open(fifo.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    const int reader = open_unread_fifo(fifo);
     ASSERT_GE(reader, 0);
     Process daemon({ZSTARD_EXE, "--simulate", "--socket", socket_, "--log-level", "debug"}, fifo);
     auto watcher = connect_when_ready(socket_, 5s);
