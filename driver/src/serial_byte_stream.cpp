@@ -123,113 +123,31 @@ namespace {
 
 namespace asio_detail = boost::asio::detail;
 
-/// One read of what the tty holds, performed by the reactor: at once when it is started (unless
-/// the previous read drained the tty) and again on each readiness edge. A read that returns less
-/// than the buffer reports "done and exhausted", so the reactor queues the next read without
-/// trying it until epoll reports the descriptor again: one read per frame, none that returns
-/// EAGAIN. A full buffer reports "done": the next read is tried at once (reading stays bounded
-/// by the buffer, and the handler runs between two reads).
-class ReadOp final : public asio_detail::reactor_op {
-public:
-    ReadOp(boost::asio::any_io_executor executor,
-           int fd,
-           std::span<std::byte> buffer,
-           ByteStream::ReadHandler handler)
-        : reactor_op(boost::system::error_code(), &ReadOp::do_perform, &ReadOp::do_complete)
+/// What the read and the write share: the executor and handler they complete on, and the
+/// completion, which frees the operation before its upcall (the upcall usually starts the next
+/// one). `Derived` supplies `perform` (the system call, run by the reactor) and `finish` (how the
+/// result reaches the ByteStream handler).
+template <typename Derived, typename Handler>
+class TtyOp : public asio_detail::reactor_op {
+protected:
+    TtyOp(boost::asio::any_io_executor executor, int fd, Handler handler)
+        : reactor_op(boost::system::error_code(), &TtyOp::do_perform, &TtyOp::do_complete)
         , executor_(std::move(executor))
         , fd_(fd)
-        , buffer_(buffer)
         , handler_(std::move(handler)) {}
 
-private:
-    static status do_perform(reactor_op* base) {
-        auto* op = static_cast<ReadOp*>(base);
-        for (;;) {
-            const ssize_t n = ::read(op->fd_, op->buffer_.data(), op->buffer_.size());
-            if (n > 0) {
-                op->bytes_transferred_ = static_cast<std::size_t>(n);
-                return op->bytes_transferred_ < op->buffer_.size() ? done_and_exhausted : done;
-            }
-            if (n == 0) {
-                op->ec_ = boost::asio::error::eof;
-                return done;
-            }
-            if (errno == EINTR) {
-                continue;
-            }
-            if (errno == EAGAIN) {  // == EWOULDBLOCK on Linux
-                return not_done;    // woken for nothing (the bytes went to the previous read)
-            }
-            op->ec_ = boost::system::error_code(errno, boost::asio::error::get_system_category());
-            return done;
-        }
-    }
+    int fd() const { return fd_; }
 
-    /// owner == nullptr: the io_context is being destroyed with the read pending; only free it.
+private:
+    static status do_perform(reactor_op* base) { return static_cast<Derived*>(base)->perform(); }
+
+    /// owner == nullptr: the io_context is being destroyed with the operation pending; only free
+    /// it.
     static void do_complete(void* owner,
                             asio_detail::operation* base,
                             const boost::system::error_code& /*unused*/,
                             std::size_t /*unused*/) {
-        std::unique_ptr<ReadOp> op(static_cast<ReadOp*>(base));
-        if (owner == nullptr) {
-            return;
-        }
-        auto executor = std::move(op->executor_);
-        const auto ec = op->ec_;
-        const auto n = op->bytes_transferred_;
-        auto handler = std::move(op->handler_);
-        op.reset();  // before the upcall, which usually starts the next read
-        // As Asio's own operations complete: inline when this thread runs the io_context.
-        boost::asio::dispatch(
-            executor, [handler = std::move(handler), ec, n] { finish_read(handler, ec, n); });
-    }
-
-    boost::asio::any_io_executor executor_;
-    int fd_;
-    std::span<std::byte> buffer_;
-    ByteStream::ReadHandler handler_;
-};
-
-/// Writes all of `bytes`: at once if the tty takes them, the rest on writability (EPOLLOUT).
-class WriteOp final : public asio_detail::reactor_op {
-public:
-    WriteOp(boost::asio::any_io_executor executor,
-            int fd,
-            std::span<const std::byte> bytes,
-            ByteStream::WriteHandler handler)
-        : reactor_op(boost::system::error_code(), &WriteOp::do_perform, &WriteOp::do_complete)
-        , executor_(std::move(executor))
-        , fd_(fd)
-        , bytes_(bytes)
-        , handler_(std::move(handler)) {}
-
-private:
-    static status do_perform(reactor_op* base) {
-        auto* op = static_cast<WriteOp*>(base);
-        while (op->bytes_transferred_ < op->bytes_.size()) {
-            const auto rest = op->bytes_.subspan(op->bytes_transferred_);
-            const ssize_t n = ::write(op->fd_, rest.data(), rest.size());
-            if (n > 0) {
-                op->bytes_transferred_ += static_cast<std::size_t>(n);
-                continue;
-            }
-            if (n < 0 && errno == EINTR) {
-                continue;
-            }
-            if (n == 0 || errno == EAGAIN) {
-                return not_done;  // the rest when the tty is writable again
-            }
-            op->ec_ = boost::system::error_code(errno, boost::asio::error::get_system_category());
-            return done;
-        }
-        return done;
-    }
-
-    static void do_complete(void* owner,
-                            asio_detail::operation* base,
-                            const boost::system::error_code& /*unused*/,
-                            std::size_t /*unused*/) {
-        std::unique_ptr<WriteOp> op(static_cast<WriteOp*>(base));
+        std::unique_ptr<Derived> op(static_cast<Derived*>(base));
         if (owner == nullptr) {
             return;
         }
@@ -238,14 +156,105 @@ private:
         const auto n = op->bytes_transferred_;
         auto handler = std::move(op->handler_);
         op.reset();
-        boost::asio::dispatch(executor,
-                              [handler = std::move(handler), ec, n] { handler(classify(ec), n); });
+        // As Asio's own operations complete: inline when this thread runs the io_context.
+        boost::asio::dispatch(
+            executor, [handler = std::move(handler), ec, n] { Derived::finish(handler, ec, n); });
     }
 
     boost::asio::any_io_executor executor_;
     int fd_;
+    Handler handler_;
+};
+
+/// One read of what the tty holds, performed by the reactor: at once when it is started (unless
+/// the previous read drained the tty) and again on each readiness edge. A read that returns less
+/// than the buffer reports "done and exhausted", so the reactor queues the next read without
+/// trying it until epoll reports the descriptor again: one read per frame, none that returns
+/// EAGAIN. A full buffer reports "done": the next read is tried at once (reading stays bounded
+/// by the buffer, and the handler runs between two reads).
+class ReadOp final : public TtyOp<ReadOp, ByteStream::ReadHandler> {
+public:
+    ReadOp(boost::asio::any_io_executor executor,
+           int fd,
+           std::span<std::byte> buffer,
+           ByteStream::ReadHandler handler)
+        : TtyOp(std::move(executor), fd, std::move(handler))
+        , buffer_(buffer) {}
+
+private:
+    friend TtyOp;
+
+    status perform() {
+        for (;;) {
+            const ssize_t n = ::read(fd(), buffer_.data(), buffer_.size());
+            if (n > 0) {
+                bytes_transferred_ = static_cast<std::size_t>(n);
+                return bytes_transferred_ < buffer_.size() ? done_and_exhausted : done;
+            }
+            if (n == 0) {
+                ec_ = boost::asio::error::eof;
+                return done;
+            }
+            if (errno == EINTR) {
+                continue;
+            }
+            if (errno == EAGAIN) {  // == EWOULDBLOCK on Linux
+                return not_done;    // woken for nothing (the bytes went to the previous read)
+            }
+            ec_ = boost::system::error_code(errno, boost::asio::error::get_system_category());
+            return done;
+        }
+    }
+
+    static void finish(const ByteStream::ReadHandler& handler,
+                       const boost::system::error_code& ec,
+                       std::size_t n) {
+        finish_read(handler, ec, n);
+    }
+
+    std::span<std::byte> buffer_;
+};
+
+/// Writes all of `bytes`: at once if the tty takes them, the rest on writability (EPOLLOUT).
+class WriteOp final : public TtyOp<WriteOp, ByteStream::WriteHandler> {
+public:
+    WriteOp(boost::asio::any_io_executor executor,
+            int fd,
+            std::span<const std::byte> bytes,
+            ByteStream::WriteHandler handler)
+        : TtyOp(std::move(executor), fd, std::move(handler))
+        , bytes_(bytes) {}
+
+private:
+    friend TtyOp;
+
+    status perform() {
+        while (bytes_transferred_ < bytes_.size()) {
+            const auto rest = bytes_.subspan(bytes_transferred_);
+            const ssize_t n = ::write(fd(), rest.data(), rest.size());
+            if (n > 0) {
+                bytes_transferred_ += static_cast<std::size_t>(n);
+                continue;
+            }
+            if (n < 0 && errno == EINTR) {
+                continue;
+            }
+            if (n == 0 || errno == EAGAIN) {
+                return not_done;  // the rest when the tty is writable again
+            }
+            ec_ = boost::system::error_code(errno, boost::asio::error::get_system_category());
+            return done;
+        }
+        return done;
+    }
+
+    static void finish(const ByteStream::WriteHandler& handler,
+                       const boost::system::error_code& ec,
+                       std::size_t n) {
+        handler(classify(ec), n);
+    }
+
     std::span<const std::byte> bytes_;
-    ByteStream::WriteHandler handler_;
 };
 
 }  // namespace
