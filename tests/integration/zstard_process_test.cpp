@@ -7,6 +7,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <future>
+#include <string>
 #include <thread>
 
 #include <fcntl.h>
@@ -215,6 +217,31 @@ int fill_with_log_lines(const std::string& socket, int reader) {
     return after_full >= 0 ? churned : -1;
 }
 
+/// Reads the FIFO `reader` (non-blocking) on a thread of its own until end of file (zstard, the
+/// only writer, has exited) or `limit`. From the call on, the pipe never fills again, so a line
+/// written after it may not be lost, however long zstard still takes with its backlog.
+std::future<std::string> read_until_eof(int reader, std::chrono::milliseconds limit) {
+    return std::async(std::launch::async, [reader, limit] {
+        std::string out;
+        std::array<char, 65536> buf{};
+        const auto end = std::chrono::steady_clock::now() + limit;
+        while (std::chrono::steady_clock::now() < end) {
+            pollfd ready{reader, POLLIN, 0};
+            if (::poll(&ready, 1, 100) <= 0) {
+                continue;
+            }
+            const ssize_t n = ::read(reader, buf.data(), buf.size());
+            if (n == 0) {
+                break;  // the writer closed its end: zstard exited
+            }
+            if (n > 0) {
+                out.append(buf.data(), static_cast<std::size_t>(n));
+            }
+        }
+        return out;
+    });
+}
+
 TEST_F(ZstardProcessTest, AStderrNobodyReadsNeverStopsTheSamples) {
     // journald stalled, or `zstard 2>&1 | less` paused: stderr is a pipe whose reader never
     // reads. Once its 64 KiB are full, a write to it blocks; the loop must not be the writer.
@@ -240,13 +267,14 @@ TEST_F(ZstardProcessTest, AStderrNobodyReadsNeverStopsTheSamples) {
     EXPECT_GT(samples, 100) << churned << " connections";
     watcher->send("?STATUS;");
     EXPECT_TRUE(watcher->read_class("STATUS", 2s).has_value());
-    // Once the pipe is read again, the log says how much it lost, and a stop goes through the
-    // orderly shutdown with its last lines written.
+    // Once the pipe is read again (here, then on a thread to the end), the log says how much it
+    // lost, and a stop goes through the orderly shutdown with its last lines written.
     std::string written;
     std::array<char, 65536> buf{};
     for (ssize_t n = 0; (n = ::read(reader, buf.data(), buf.size())) > 0;) {
         written.append(buf.data(), static_cast<std::size_t>(n));
     }
+    auto reading = read_until_eof(reader, 30s);
     {
         // Its id counts every connection zstard accepted (the churn was queued before it).
         test::SocketClient last(socket_);
@@ -254,19 +282,21 @@ TEST_F(ZstardProcessTest, AStderrNobodyReadsNeverStopsTheSamples) {
     }
     daemon.signal(SIGTERM);
     EXPECT_EQ(daemon.wait(10s), 0);
-    std::string tail;
-    for (ssize_t n = 0; (n = ::read(reader, buf.data(), buf.size())) > 0;) {
-        tail.append(buf.data(), static_cast<std::size_t>(n));
-    }
+    written += reading.get();
     ::close(reader);
-    written += tail;
     // Every line is either written or counted as dropped (by the full queue or by the sink):
     // the last client's id N means N - 1 connections before it, two lines each at least.
-    const auto note = tail.find(" log line(s) dropped");
-    ASSERT_NE(note, std::string::npos) << tail;
-    const auto number = tail.rfind("zstard: ", note);
-    ASSERT_NE(number, std::string::npos) << tail;
-    const std::size_t dropped = std::stoul(tail.substr(number + 8, note - number - 8));
+    // (One note each time stderr recovers: add them up.)
+    std::size_t dropped = 0;
+    int notes = 0;
+    for (auto note = written.find(" log line(s) dropped"); note != std::string::npos;
+         note = written.find(" log line(s) dropped", note + 1)) {
+        const auto number = written.rfind("zstard: ", note);
+        ASSERT_NE(number, std::string::npos) << written.substr(0, 2000);
+        dropped += std::stoul(written.substr(number + 8, note - number - 8));
+        ++notes;
+    }
+    ASSERT_GT(notes, 0) << written.substr(0, 2000);
     const std::size_t lines =
         static_cast<std::size_t>(std::count(written.begin(), written.end(), '\n'));
     std::size_t last_client = 0;
@@ -279,7 +309,8 @@ TEST_F(ZstardProcessTest, AStderrNobodyReadsNeverStopsTheSamples) {
     EXPECT_GT(last_client, static_cast<std::size_t>(churned));
     EXPECT_GE(lines + dropped, 2 * (last_client - 1))
         << lines << " written, " << dropped << " dropped";
-    EXPECT_NE(tail.find("stopping"), std::string::npos) << tail;
+    EXPECT_NE(written.find("stopping"), std::string::npos)
+        << written.substr(written.size() - std::min<std::size_t>(written.size(), 2000));
 }
 
 TEST_F(ZstardProcessTest, AStuckStderrDoesNotHoldUpTheExit) {
