@@ -4,8 +4,9 @@
 #
 #   ./run.sh demo    zstard on its built-in fake receiver (simulated strokes) and a live
 #                    `zstarctl watch` for 20 s (DURATION=seconds to change)
-#   ./run.sh test    the whole test suite (unit, integration, replay, USB discovery, fuzz smoke)
-#   ./run.sh asan    the suite again under AddressSanitizer + UndefinedBehaviorSanitizer
+#   ./run.sh test    the whole test suite (unit, integration, replay, USB discovery, house rules)
+#   ./run.sh asan    the suite again under AddressSanitizer + UndefinedBehaviorSanitizer (clang),
+#                    and the libFuzzer smoke runs (seed corpora, then a short bounded run each)
 #   ./run.sh tsan    the suites where threads meet, again under ThreadSanitizer (the tests' fake
 #                    sticks, clients and child processes run beside the daemon's loop)
 #   ./run.sh soak    zstard for 2 minutes under client churn, replugs and request floods, with
@@ -25,7 +26,7 @@ PACKAGES=(
     libgtest-dev libgmock-dev nlohmann-json3-dev libcli11-dev
     libopenigtlink-dev openigtlink-examples # OpenIGTLink server; Debian's example client (tests)
     umockdev libumockdev-dev            # USB discovery tests (emulated sysfs/usbfs)
-    clang libclang-rt-14-dev            # libFuzzer targets
+    clang libclang-rt-14-dev            # the sanitizer builds and the libFuzzer targets
     clang-format                        # the formatting check (tools/dev/check-format.sh)
     clang-tidy                          # the lint job (./run.sh tidy, tools/dev/check-tidy.sh)
     python3 python3-numpy python3-scipy # cross-check against ../shared/sim (skipped if absent)
@@ -81,16 +82,6 @@ run_tests() {
     ctest --preset "$1" -j "$JOBS"
 }
 
-fuzz_smoke() {
-    # The parsers of hostile input under libFuzzer (clang): receiver bytes, client requests,
-    # configuration files, OpenIGTLink requests, and the client library's decoder; seed corpus,
-    # then a short run. Only the fuzz targets (and the libraries they link) are built
-    # with clang; the rest of the tree is tested by the gcc build.
-    stage "fuzz build" configure_build fuzz
-    # Each bounded run takes ZSTAR_FUZZ_SECONDS whatever the machine: run them side by side.
-    stage "fuzz runs" run_tests fuzz
-}
-
 case "${1:-}" in
     demo)
         deps
@@ -107,14 +98,20 @@ case "${1:-}" in
         stage "packages" deps
         stage "build" configure_build dev
         stage "tests" run_tests dev
-        fuzz_smoke
         ;;
     asan)
         stage "packages" deps
-        # Every suite and the programs it runs, at -Og (no -Werror: GCC warns differently with
-        # sanitizer instrumentation).
+        # Every suite and the programs it runs, at -Og, with clang (gcc builds everything in
+        # `test`), and in the same build the libFuzzer targets (clang only, so no build of their
+        # own) of the parsers of hostile input: receiver bytes, client requests, configuration
+        # files, OpenIGTLink requests, captures, the whole receive chain and the client library's
+        # decoder. No -Werror: warnings differ between compilers.
         stage "asan build" configure_build asan
         stage "asan tests" run_tests asan
+        # Each fuzzer's seed corpus, then a bounded run of ZSTAR_FUZZ_SECONDS whatever the
+        # machine: after the suites (a fuzzer takes a whole core, which the suites' real-time
+        # tests must not share), two side by side.
+        stage "fuzz runs" run_tests asan-fuzz
         ;;
     tsan)
         stage "packages" deps
