@@ -6,6 +6,13 @@ include(GoogleTest)
 # under test keeps the preset's optimisation).
 set(ZSTAR_TEST_COMPILE_OPTIONS "" CACHE STRING "Extra compile options for test code only (e.g. -O0)")
 
+# Each suite is compiled as unity batches (CMake UNITY_BUILD): its test files share one parse of
+# the headers they all include (gtest, Asio, JSON, the project's), which is most of a test
+# file's compile time: a third of the CPU in the daemon's end-to-end suite, measured. The price:
+# names local to a test file must be unique within its suite; a file whose helpers would clash
+# puts them in a namespace named after the file (zstar::core::integrator_test).
+option(ZSTAR_UNITY_TESTS "Compile each test suite as unity batches" ON)
+
 # Where the optional cross-checks find ../shared (datasets, zfake.py). Tests skip when absent.
 set(ZSTAR_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "shared/ folder for cross-checks")
 
@@ -59,6 +66,7 @@ function(zstar_add_test_suite name label)
     target_link_libraries(${name} PRIVATE zstar_test_support GTest::gtest_main)
   endif()
   target_compile_options(${name} PRIVATE ${ZSTAR_TEST_COMPILE_OPTIONS})
+  set_target_properties(${name} PROPERTIES UNITY_BUILD ${ZSTAR_UNITY_TESTS} UNITY_BUILD_BATCH_SIZE 8)
   zstar_target_warnings(${name})
   # One label per test: gtest_discover_tests flattens a list of labels into its PROPERTIES.
   # `ctest -L` matches a regular expression, so `-L unit` still selects `unit_threads`.

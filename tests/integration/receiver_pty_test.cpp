@@ -24,7 +24,7 @@
 #include "asio_util.hpp"
 #include "test_util.hpp"
 
-namespace zstar {
+namespace zstar::receiver_pty_test {
 namespace {
 
 using namespace std::chrono_literals;
@@ -455,4 +455,4 @@ TEST(SerialByteStreamTest, MissingPortIsAnOsError) {
 }
 
 }  // namespace
-}  // namespace zstar
+}  // namespace zstar::receiver_pty_test

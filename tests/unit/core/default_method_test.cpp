@@ -15,7 +15,7 @@
 #include "zstar/core/types.hpp"
 #include "zstar/core/uncertainty.hpp"
 
-namespace zstar::core {
+namespace zstar::core::default_method_test {
 namespace {
 
 constexpr double kRateHz = 120.0;
@@ -439,4 +439,4 @@ TEST(DefaultMethodTest, PreparedAndUnpreparedScratchGiveTheSameResult) {
 }
 
 }  // namespace
-}  // namespace zstar::core
+}  // namespace zstar::core::default_method_test

@@ -12,7 +12,7 @@
 #include <Eigen/Dense>
 #include <gtest/gtest.h>
 
-namespace zstar::core {
+namespace zstar::core::integrator_test {
 namespace {
 
 constexpr double kFs = 120.0;
@@ -218,4 +218,4 @@ TEST(IntegratorTest, RecursionSteadyStateEqualsResponse) {
 }
 
 }  // namespace
-}  // namespace zstar::core
+}  // namespace zstar::core::integrator_test

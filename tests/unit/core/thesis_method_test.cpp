@@ -15,7 +15,7 @@
 #include "zstar/core/types.hpp"
 #include "zstar/core/uncertainty.hpp"
 
-namespace zstar::core {
+namespace zstar::core::thesis_method_test {
 namespace {
 
 constexpr double kFs = 120.0;
@@ -407,4 +407,4 @@ TEST(ThesisMethodTest, MatchesReferenceOnRecordB) {
 }
 
 }  // namespace
-}  // namespace zstar::core
+}  // namespace zstar::core::thesis_method_test

@@ -6,7 +6,7 @@
 
 #include "zstar/core/stroke_solver.hpp"
 
-namespace zstar::core {
+namespace zstar::core::zvc_test {
 namespace {
 
 constexpr double kDt = 1.0 / 120.0;
@@ -64,4 +64,4 @@ TEST(ZeroVelocityCompensationTest, RemovesAConstantBiasInTheDefaultMethod) {
 }
 
 }  // namespace
-}  // namespace zstar::core
+}  // namespace zstar::core::zvc_test

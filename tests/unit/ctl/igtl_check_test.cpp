@@ -17,7 +17,7 @@
 #include <arpa/inet.h>
 #include <netinet/in.h>
 
-namespace zstar::ctl {
+namespace zstar::ctl::igtl_check_test {
 namespace {
 
 using namespace std::chrono_literals;
@@ -195,4 +195,4 @@ TEST(IgtlCheckTest, ServerClosingIsExit3) {
 }
 
 }  // namespace
-}  // namespace zstar::ctl
+}  // namespace zstar::ctl::igtl_check_test

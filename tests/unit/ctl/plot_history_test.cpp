@@ -12,7 +12,7 @@
 #include "fake_daemon.hpp"
 #include "test_util.hpp"
 
-namespace zstar::ctl {
+namespace zstar::ctl::plot_history_test {
 namespace {
 
 /// A STROKE line numbered `n`, with a short path.
@@ -223,4 +223,4 @@ TEST(PlotHistoryTest, WaitAsksForNoHistory) {
 }
 
 }  // namespace
-}  // namespace zstar::ctl
+}  // namespace zstar::ctl::plot_history_test

@@ -12,7 +12,7 @@
 #include "config.hpp"
 #include "service.hpp"
 
-namespace zstar::daemon {
+namespace zstar::daemon::stroke_history_test {
 namespace {
 
 using Line = std::shared_ptr<const std::string>;
@@ -125,4 +125,4 @@ TEST(StrokeHistoryTest, ConfigKeySetsTheCapacity) {
 }
 
 }  // namespace
-}  // namespace zstar::daemon
+}  // namespace zstar::daemon::stroke_history_test

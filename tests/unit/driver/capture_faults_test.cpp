@@ -39,7 +39,7 @@
 #include "scripted_byte_stream.hpp"
 #include "test_util.hpp"
 
-namespace zstar::driver {
+namespace zstar::driver::capture_faults_test {
 namespace {
 
 using namespace std::chrono_literals;
@@ -794,4 +794,4 @@ TEST(CaptureTailToolsTest, DumpAndReplayWarnAndUseTheCompleteRecordsUnlessStrict
 }
 
 }  // namespace
-}  // namespace zstar::driver
+}  // namespace zstar::driver::capture_faults_test

@@ -19,7 +19,7 @@
 
 #include "zstar/driver/error.hpp"
 
-namespace zstar::driver {
+namespace zstar::driver::capture_test {
 namespace {
 
 using std::chrono::nanoseconds;
@@ -483,4 +483,4 @@ TEST(CaptureTest, SurvivesPseudoRandomCorruption) {
 }
 
 }  // namespace
-}  // namespace zstar::driver
+}  // namespace zstar::driver::capture_test

@@ -17,7 +17,7 @@
 
 #include <gtest/gtest.h>
 
-namespace zstar::driver {
+namespace zstar::driver::framer_test {
 namespace {
 
 using Bytes = std::vector<std::uint8_t>;
@@ -1221,9 +1221,9 @@ TEST(FramerTest, CancelReplyWithoutTextReturnsNothing) {
 }
 
 }  // namespace
-}  // namespace zstar::driver
+}  // namespace zstar::driver::framer_test
 
-namespace zstar::driver {
+namespace zstar::driver::framer_test {
 namespace {
 
 TEST(FramerByteOrderTest, SixteenBitSamplesCanBeReadLeastSignificantByteFirst) {
@@ -1251,4 +1251,4 @@ TEST(FramerByteOrderTest, SixteenBitSamplesCanBeReadLeastSignificantByteFirst) {
 }
 
 }  // namespace
-}  // namespace zstar::driver
+}  // namespace zstar::driver::framer_test

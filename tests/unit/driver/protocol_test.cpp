@@ -12,7 +12,7 @@
 
 #include "frames.hpp"
 
-namespace zstar::driver {
+namespace zstar::driver::protocol_test {
 namespace {
 
 using namespace std::chrono_literals;
@@ -503,4 +503,4 @@ TEST_F(ProtocolTest, NeverSendsForbiddenCommandsWhateverItReceives) {
 }
 
 }  // namespace
-}  // namespace zstar::driver
+}  // namespace zstar::driver::protocol_test

@@ -10,7 +10,7 @@
 
 #include "zstar/driver/frame.hpp"
 
-namespace zstar::driver {
+namespace zstar::driver::timestamp_test {
 namespace {
 
 using Kind = TimestampStep::Kind;
@@ -263,4 +263,4 @@ TEST(TimestampUnwrapperTest, IgnoresBitsAbove24) {
 }
 
 }  // namespace
-}  // namespace zstar::driver
+}  // namespace zstar::driver::timestamp_test

@@ -12,7 +12,7 @@
 
 #include "zstar/fake/sources.hpp"
 
-namespace zstar::fake {
+namespace zstar::fake::stick_emulator_test {
 namespace {
 
 using Bytes = std::vector<std::uint8_t>;
@@ -665,4 +665,4 @@ TEST(StickEmulatorDialectTest, ButtonScheduleSourcePressesEachButtonInTurn) {
 }
 
 }  // namespace
-}  // namespace zstar::fake
+}  // namespace zstar::fake::stick_emulator_test

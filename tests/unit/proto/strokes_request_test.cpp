@@ -12,7 +12,7 @@
 #include "zstar/proto/codec.hpp"
 #include "zstar/proto/requests.hpp"
 
-namespace zstar::proto {
+namespace zstar::proto::strokes_request_test {
 namespace {
 
 std::string reason_of(const Request& r) {
@@ -138,4 +138,4 @@ TEST(StrokesRequestTest, TheSummaryMessageRoundTrips) {
 }
 
 }  // namespace
-}  // namespace zstar::proto
+}  // namespace zstar::proto::strokes_request_test
