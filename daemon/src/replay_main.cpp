@@ -144,27 +144,40 @@ int main(int argc, char** argv) {
 
     int status = 0;
     for (const auto& path : files) {
-        driver::Capture capture;
-        try {
-            capture = driver::Capture::load(
-                path, strict ? driver::TailPolicy::Strict : driver::TailPolicy::Accept);
-        } catch (const std::exception& e) {
-            std::fprintf(stderr, "zstar-replay: %s\n", e.what());
-            status = 1;
-            continue;
-        }
-        if (capture.truncated_tail) {
-            // A recording cut by a crash or a full disk: use what is whole, say what is not.
-            std::fprintf(
-                stderr, "zstar-replay: warning: %s\n", capture.truncation_warning(path).c_str());
-        }
         driver::ReceiverConfig receiver;
         receiver.mode16 = mode16;
         driver::CaptureDecoder decoder(receiver);
         core::Pipeline pipeline(config);
         LinePrinter printer(config.emit_path, error_terms);
         daemon::PipelineFeeder feeder(pipeline, printer);
-        decoder.decode(capture, feeder);
+        // A raw file is streamed through the decoder (holding an hour of it in memory cost a
+        // page fault per 4 KiB); a capture, or anything else, is loaded and checked whole.
+        bool streamed = false;
+        try {
+            streamed = decoder.decode_raw_file(path, feeder);
+        } catch (const std::exception& e) {
+            std::fprintf(stderr, "zstar-replay: %s\n", e.what());
+            status = 1;
+            continue;
+        }
+        if (!streamed) {
+            driver::Capture capture;
+            try {
+                capture = driver::Capture::load(
+                    path, strict ? driver::TailPolicy::Strict : driver::TailPolicy::Accept);
+            } catch (const std::exception& e) {
+                std::fprintf(stderr, "zstar-replay: %s\n", e.what());
+                status = 1;
+                continue;
+            }
+            if (capture.truncated_tail) {
+                // A recording cut by a crash or a full disk: use what is whole, say what is not.
+                std::fprintf(stderr,
+                             "zstar-replay: warning: %s\n",
+                             capture.truncation_warning(path).c_str());
+            }
+            decoder.decode(capture, feeder);
+        }
         pipeline.flush(printer);
         if (stats) {
             const auto& f = decoder.framer_stats();

@@ -29,7 +29,7 @@ constexpr std::size_t kRecordHeaderSize = 1 + 8 + 4;
 /// Metadata is a handful of short lines; anything larger is a corrupt or hostile length field.
 constexpr std::uint32_t kMaxMetadataBytes = 64 * 1024;
 /// Captures are seconds long (kilobytes); refuse to slurp anything absurd.
-constexpr std::size_t kMaxFileBytes = std::size_t{256} << 20U;
+constexpr std::size_t kMaxFileBytes = Capture::kMaxFileBytes;
 
 [[noreturn]] void fail(const std::string& name, std::size_t offset, const std::string& what) {
     throw std::system_error(make_error_code(Errc::BadCapture),
@@ -544,6 +544,18 @@ void CaptureWriter::close() noexcept {
 
 // --- Capture ----------------------------------------------------------------------------------
 
+bool is_raw_capture(std::span<const std::byte> head) noexcept {
+    // A raw dump (cat /dev/ttyACM0 > x.bin) or an empty file: no capture magic at the start.
+    // Receiver output never starts with "ZSTA...".
+    const std::size_t magic_len = std::min(head.size(), kMagic.size());
+    const bool magic_prefix =
+        std::equal(head.begin(),
+                   head.begin() + static_cast<std::ptrdiff_t>(magic_len),
+                   kMagic.begin(),
+                   [](std::byte b, char c) { return std::to_integer<char>(b) == c; });
+    return head.empty() || !magic_prefix;
+}
+
 Capture Capture::load(const std::string& path, TailPolicy tail) {
     // ifstream "opens" a directory and then reads nothing, which would look like an empty raw
     // capture.
@@ -557,8 +569,16 @@ Capture Capture::load(const std::string& path, TailPolicy tail) {
         throw std::system_error(err, std::generic_category(), "cannot open capture " + path);
     }
     // Read in chunks with a cap, so that pointing the tool at a device node or a huge file
-    // fails cleanly instead of exhausting memory.
+    // fails cleanly instead of exhausting memory. A regular file's size is reserved up front:
+    // growing the vector byte by byte cost a copy and a page fault per page for every doubling
+    // (a third of zstar-replay's time on a one-hour recording).
     std::vector<std::byte> bytes;
+    if (std::error_code size_ec; std::filesystem::is_regular_file(path, size_ec)) {
+        const auto size = std::filesystem::file_size(path, size_ec);
+        if (!size_ec && size <= kMaxFileBytes) {
+            bytes.reserve(static_cast<std::size_t>(size));
+        }
+    }
     std::array<char, 64 * 1024> chunk{};
     while (in) {
         in.read(chunk.data(), static_cast<std::streamsize>(chunk.size()));
@@ -568,29 +588,29 @@ Capture Capture::load(const std::string& path, TailPolicy tail) {
                  kMaxFileBytes,
                  "file is larger than the " + std::to_string(kMaxFileBytes >> 20U) + " MiB limit");
         }
-        std::transform(
-            chunk.begin(),
-            chunk.begin() + static_cast<std::ptrdiff_t>(got),
-            std::back_inserter(bytes),
-            [](char c) { return static_cast<std::byte>(static_cast<unsigned char>(c)); });
+        const auto* first = reinterpret_cast<const std::byte*>(chunk.data());
+        bytes.insert(bytes.end(), first, first + got);
     }
     if (in.bad()) {
         const int err = errno != 0 ? errno : EIO;
         throw std::system_error(err, std::generic_category(), "cannot read capture " + path);
+    }
+    if (is_raw_capture(bytes)) {
+        // The whole file is the one record: moved into it, not copied.
+        Capture capture;
+        capture.raw = true;
+        if (!bytes.empty()) {
+            capture.records.push_back(
+                {Direction::FromDevice, std::chrono::nanoseconds{0}, std::move(bytes)});
+        }
+        return capture;
     }
     return parse(bytes, path, tail);
 }
 
 Capture Capture::parse(std::span<const std::byte> bytes, const std::string& name, TailPolicy tail) {
     Capture capture;
-    const std::size_t magic_len = std::min(bytes.size(), kMagic.size());
-    const bool magic_prefix =
-        std::equal(bytes.begin(),
-                   bytes.begin() + static_cast<std::ptrdiff_t>(magic_len),
-                   kMagic.begin(),
-                   [](std::byte b, char c) { return std::to_integer<char>(b) == c; });
-
-    if (bytes.empty() || !magic_prefix) {
+    if (is_raw_capture(bytes)) {
         // A raw dump (cat /dev/ttyACM0 > x.bin): receiver output with no timing. An empty file
         // is an empty raw capture.
         capture.raw = true;
@@ -600,8 +620,6 @@ Capture Capture::parse(std::span<const std::byte> bytes, const std::string& name
         }
         return capture;
     }
-    // A file that starts like the magic but is too short is a truncated capture, not a raw dump:
-    // receiver output never starts with "ZSTA...".
     Cursor cur(bytes, name);
     cur.take(kMagic.size(), "magic");
     capture.version = cur.le<std::uint16_t>("header version");

@@ -2,11 +2,57 @@
 #include "zstar/driver/capture_decoder.hpp"
 
 #include <algorithm>
+#include <cerrno>
+#include <cstddef>
+#include <system_error>
 #include <variant>
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include "zstar/driver/protocol.hpp"
 
 namespace zstar::driver {
+namespace {
+
+/// Reads into `buffer` until it is full or the file ends; the bytes read, or -1 (errno set).
+std::ptrdiff_t read_full(int fd, std::span<std::uint8_t> buffer) noexcept {
+    std::size_t got = 0;
+    while (got < buffer.size()) {
+        const ssize_t n = ::read(fd, buffer.data() + got, buffer.size() - got);
+        if (n < 0) {
+            if (errno == EINTR) {
+                continue;
+            }
+            return -1;
+        }
+        if (n == 0) {
+            break;
+        }
+        got += static_cast<std::size_t>(n);
+    }
+    return static_cast<std::ptrdiff_t>(got);
+}
+
+class FileDescriptor {
+public:
+    explicit FileDescriptor(int fd) noexcept
+        : fd_(fd) {}
+    FileDescriptor(const FileDescriptor&) = delete;
+    FileDescriptor& operator=(const FileDescriptor&) = delete;
+    ~FileDescriptor() {
+        if (fd_ >= 0) {
+            ::close(fd_);
+        }
+    }
+    [[nodiscard]] int get() const noexcept { return fd_; }
+
+private:
+    int fd_;
+};
+
+}  // namespace
 
 CaptureDecoder::CaptureDecoder(const ReceiverConfig& config)
     : config_(config)
@@ -30,6 +76,36 @@ void CaptureDecoder::decode(const Capture& capture, SampleSink& sink) {
             on_device_bytes(bytes, sink, time);
         }
     }
+}
+
+bool CaptureDecoder::decode_raw_file(const std::string& path, SampleSink& sink) {
+    const FileDescriptor fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
+    struct stat st {};
+    if (fd.get() < 0 || ::fstat(fd.get(), &st) != 0 || !S_ISREG(st.st_mode) ||
+        static_cast<std::uint64_t>(st.st_size) > Capture::kMaxFileBytes) {
+        return false;
+    }
+    // A multiple of on_device_bytes' 4 KiB pieces, so the framer is fed what decode() feeds it.
+    std::vector<std::uint8_t> buffer(std::size_t{64} * 1024);
+    std::ptrdiff_t got = read_full(fd.get(), buffer);
+    if (got < 0 ||
+        !is_raw_capture(std::as_bytes(std::span(buffer).first(static_cast<std::size_t>(got))))) {
+        return false;
+    }
+    assume_streaming();
+    while (got > 0) {
+        const auto n = static_cast<std::size_t>(got);
+        on_device_bytes(std::span(buffer).first(n), sink);
+        if (n < buffer.size()) {
+            break;  // the end of the file
+        }
+        got = read_full(fd.get(), buffer);
+        if (got < 0) {
+            const int err = errno;
+            throw std::system_error(err, std::generic_category(), "cannot read capture " + path);
+        }
+    }
+    return true;
 }
 
 void CaptureDecoder::host_activity(std::optional<std::chrono::nanoseconds> time) noexcept {

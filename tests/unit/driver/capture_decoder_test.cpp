@@ -8,6 +8,8 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <filesystem>
+#include <fstream>
 #include <span>
 #include <string>
 #include <string_view>
@@ -18,6 +20,7 @@
 #include "zstar/driver/protocol.hpp"
 
 #include "frames.hpp"
+#include "test_util.hpp"
 
 namespace zstar::driver {
 namespace {
@@ -254,6 +257,67 @@ std::vector<std::byte> to_bytes(std::string_view s) {
         out.push_back(static_cast<std::byte>(static_cast<unsigned char>(c)));
     }
     return out;
+}
+
+/// A sample as a line, for comparing two decodings.
+std::string describe(const Sample& x) {
+    return std::to_string(x.sensor) + " " + std::to_string(x.epoch) + " " + std::to_string(x.seq) +
+           " " + std::to_string(x.device_time.count()) + " " + std::to_string(x.counts[0]) + " " +
+           std::to_string(x.counts[1]) + " " + std::to_string(x.counts[2]) + " " +
+           std::to_string(x.buttons) + " " + std::to_string(x.frame_status);
+}
+
+TEST(CaptureDecoderTest, ARawFileStreamedDecodesAsTheLoadedFile) {
+    // Over 64 KiB (several reads), not a multiple of 4 KiB, with garbage and a lost frame.
+    std::string raw;
+    for (std::uint64_t i = 0; i < 5000; ++i) {
+        if (i == 1234) {
+            continue;  // lost
+        }
+        if (i % 1100 == 5) {
+            raw += "garbage";
+        }
+        raw += test::rest_frame(period_ticks(i), 0, {1, -2, 63});
+    }
+    raw += "cut";
+    ASSERT_GT(raw.size(), std::size_t{3 * 64 * 1024});
+    const test::TempDir dir;
+    const std::string path = dir.file("hour.raw");
+    std::ofstream(path, std::ios::binary)
+        .write(raw.data(), static_cast<std::streamsize>(raw.size()));
+
+    CaptureDecoder loaded{ReceiverConfig{}};
+    Events whole;
+    loaded.decode(Capture::load(path), whole);
+    CaptureDecoder streamed{ReceiverConfig{}};
+    Events pieces;
+    ASSERT_TRUE(streamed.decode_raw_file(path, pieces));
+
+    ASSERT_EQ(pieces.samples.size(), whole.samples.size());
+    ASSERT_GT(whole.samples.size(), 11'000U);
+    for (std::size_t i = 0; i < whole.samples.size(); ++i) {
+        ASSERT_EQ(describe(pieces.samples[i]), describe(whole.samples[i])) << "sample " << i;
+    }
+    ASSERT_EQ(pieces.gaps.size(), whole.gaps.size());
+    EXPECT_EQ(whole.gaps.size(), 1U);
+    EXPECT_EQ(streamed.framer_stats().bytes_discarded, loaded.framer_stats().bytes_discarded);
+    EXPECT_EQ(streamed.decoder_stats().frames, loaded.decoder_stats().frames);
+}
+
+TEST(CaptureDecoderTest, OnlyARegularRawFileIsStreamed) {
+    const test::TempDir dir;
+    const std::string capture = dir.file("rec.cap");
+    std::ofstream(capture, std::ios::binary) << "ZSTARCAP" << test::rest_frame(period_ticks(0));
+    const std::string empty = dir.file("empty.raw");
+    std::ofstream(empty, std::ios::binary).flush();
+    Events events;
+    CaptureDecoder decoder{ReceiverConfig{}};
+    EXPECT_FALSE(decoder.decode_raw_file(capture, events));  // the magic: Capture::load's
+    EXPECT_FALSE(decoder.decode_raw_file(dir.path().string(), events));  // a directory
+    EXPECT_FALSE(decoder.decode_raw_file(dir.file("missing"), events));
+    EXPECT_TRUE(events.samples.empty());
+    EXPECT_TRUE(decoder.decode_raw_file(empty, events));  // an empty raw capture, as load says
+    EXPECT_TRUE(events.samples.empty());
 }
 
 TEST(CaptureDecoderTest, ACommandCutAcrossHostWritesIsStillRecognised) {

@@ -134,9 +134,17 @@ struct TruncatedTail {
     std::string reason;      ///< what was cut ("truncated record length: need 4 bytes, ...")
 };
 
+/// True when `head`, a file's first bytes (at least 8 unless the file is shorter), is not the
+/// start of a capture: a raw dump of receiver output, or an empty file. A file that starts like
+/// the capture magic but is too short is a truncated capture, not a raw dump.
+[[nodiscard]] bool is_raw_capture(std::span<const std::byte> head) noexcept;
+
 /// Reads a whole capture or raw file into memory (captures are small). Throws
 /// std::system_error (Errc::BadCapture or the OS error) naming the file and the offset.
 struct Capture {
+    /// The largest file load() reads (a capture is seconds long; a raw hour is 4.8 MB).
+    static constexpr std::size_t kMaxFileBytes = std::size_t{256} << 20U;
+
     bool raw = false;  ///< the file had no capture magic: one FromDevice record, time 0
     std::uint16_t version = 0;
     CaptureMetadata metadata;

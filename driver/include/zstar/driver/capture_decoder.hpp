@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <optional>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "zstar/driver/capture.hpp"
@@ -41,6 +42,14 @@ public:
 
     /// A raw file has no host side: burst frames are decoded from the first byte.
     void assume_streaming() noexcept { streaming_ = true; }
+
+    /// Decodes the raw file at `path` as decode(Capture::load(path), sink) would, reading it
+    /// 64 KiB at a time instead of holding it in memory (the same framer input: both feed 4 KiB
+    /// pieces). Returns false, having decoded nothing, when the file is anything else: a capture,
+    /// not a regular file, over Capture::kMaxFileBytes, not openable or readable at the start;
+    /// the caller then uses Capture::load, which reads it or says what is wrong. A read error
+    /// later, after samples went out, throws std::system_error naming the file.
+    bool decode_raw_file(const std::string& path, SampleSink& sink);
 
     [[nodiscard]] const FramerStats& framer_stats() const noexcept { return framer_.stats(); }
     [[nodiscard]] const DecoderStats& decoder_stats() const noexcept { return decoder_.stats(); }
