@@ -1,8 +1,12 @@
 // JSON encoding of protocol messages with nlohmann-json.
 #include "zstar/proto/codec.hpp"
 
+#include <array>
+#include <charconv>
+#include <cmath>
 #include <cstdint>
 #include <string>
+#include <string_view>
 
 #include <nlohmann/json.hpp>
 
@@ -192,9 +196,207 @@ json to_json(const Strokes& m) {
     return {{"class", "STROKES"}, {"count", m.count}, {"limit", m.limit}};
 }
 
+/// The messages the daemon publishes per sample and per stroke, written straight into the line
+/// instead of through a json tree (an allocation per field; the JSON was a twentieth of
+/// zstar-replay's time). The bytes are those of to_json(m).dump(-1, ' ', false, replace): the
+/// same field order, nlohmann's own float formatting (detail::to_chars, "null" for NaN and
+/// infinity), integers and booleans as it prints them. Strings are copied only when no byte
+/// needs escaping or UTF-8 checking (printable ASCII without '"' and '\\'); for any other string
+/// the writer gives up and encode() takes the json path. codec_test compares both.
+class LineWriter {
+public:
+    explicit LineWriter(std::string& out)
+        : out_(out) {}
+
+    void raw(std::string_view text) { out_.append(text); }
+    void key(std::string_view name) {
+        out_.push_back(',');
+        out_.push_back('"');
+        out_.append(name);
+        out_.append("\":");
+    }
+    void number(double x) {
+        if (!std::isfinite(x)) {
+            out_.append("null");
+            return;
+        }
+        std::array<char, 64> buffer{};  // the size of nlohmann's serializer buffer
+        char* end = nlohmann::detail::to_chars(buffer.data(), buffer.data() + buffer.size(), x);
+        out_.append(buffer.data(), static_cast<std::size_t>(end - buffer.data()));
+    }
+    void number(std::uint64_t v) {
+        std::array<char, 24> buffer{};
+        const auto result = std::to_chars(buffer.data(), buffer.data() + buffer.size(), v);
+        out_.append(buffer.data(), static_cast<std::size_t>(result.ptr - buffer.data()));
+    }
+    void boolean(bool b) { out_.append(b ? "true" : "false"); }
+    void array3(const std::array<double, 3>& v) {
+        out_.push_back('[');
+        number(v[0]);
+        out_.push_back(',');
+        number(v[1]);
+        out_.push_back(',');
+        number(v[2]);
+        out_.push_back(']');
+    }
+    /// False (nothing written) for a string the json path must escape or check.
+    [[nodiscard]] bool string(std::string_view text) {
+        for (const char c : text) {
+            const auto b = static_cast<unsigned char>(c);
+            if (b < 0x20U || b > 0x7EU || c == '"' || c == '\\') {
+                return false;
+            }
+        }
+        out_.push_back('"');
+        out_.append(text);
+        out_.push_back('"');
+        return true;
+    }
+
+private:
+    std::string& out_;
+};
+
+bool write_fields(LineWriter& w, const Sample& m) {
+    w.raw("{\"class\":\"SAMPLE\"");
+    w.key("sensor");
+    w.number(std::uint64_t{m.sensor});
+    w.key("t");
+    w.number(m.t);
+    w.key("acc");
+    w.array3(m.acc);
+    w.key("buttons");
+    w.number(std::uint64_t{m.buttons});
+    if (m.interpolated) {
+        w.key("interpolated");
+        w.boolean(true);
+    }
+    return true;
+}
+
+bool write_fields(LineWriter& w, const StrokeStart& m) {
+    w.raw("{\"class\":\"STROKE_START\"");
+    w.key("sensor");
+    w.number(std::uint64_t{m.sensor});
+    w.key("stroke");
+    w.number(std::uint64_t{m.stroke});
+    w.key("t");
+    w.number(m.t);
+    return true;
+}
+
+bool write_fields(LineWriter& w, const Position& m) {
+    w.raw("{\"class\":\"POSITION\"");
+    w.key("sensor");
+    w.number(std::uint64_t{m.sensor});
+    w.key("stroke");
+    w.number(std::uint64_t{m.stroke});
+    w.key("t");
+    w.number(m.t);
+    w.key("position");
+    w.array3(m.position);
+    w.key("provisional");
+    w.boolean(m.provisional);
+    return true;
+}
+
+bool write_fields(LineWriter& w, const Stroke& m) {
+    w.raw("{\"class\":\"STROKE\"");
+    w.key("sensor");
+    w.number(std::uint64_t{m.sensor});
+    w.key("stroke");
+    w.number(std::uint64_t{m.stroke});
+    w.key("t_start");
+    w.number(m.t_start);
+    w.key("t_end");
+    w.number(m.t_end);
+    w.key("press");
+    w.number(m.press);
+    w.key("release");
+    w.number(m.release);
+    w.key("displacement");
+    w.array3(m.displacement);
+    w.key("distance");
+    w.number(m.distance);
+    w.key("confidence");
+    w.number(m.confidence);
+    w.key("reasons");
+    w.raw("[");
+    for (std::size_t i = 0; i < m.reasons.size(); ++i) {
+        if (i > 0) {
+            w.raw(",");
+        }
+        if (!w.string(m.reasons[i])) {
+            return false;
+        }
+    }
+    w.raw("]");
+    if (m.uncertainty) {
+        w.key("uncertainty");
+        w.number(*m.uncertainty);
+    }
+    if (m.time) {
+        w.key("time");
+        if (!w.string(*m.time)) {
+            return false;
+        }
+    }
+    if (m.path) {
+        w.key("path");
+        w.raw("[");
+        for (std::size_t i = 0; i < m.path->size(); ++i) {
+            const PathPoint& p = (*m.path)[i];
+            w.raw(i > 0 ? ",[" : "[");
+            w.number(p.t);
+            w.raw(",");
+            w.number(p.p[0]);
+            w.raw(",");
+            w.number(p.p[1]);
+            w.raw(",");
+            w.number(p.p[2]);
+            w.raw("]");
+        }
+        w.raw("]");
+    }
+    return true;
+}
+
+bool write_fields(LineWriter& w, const Gap& m) {
+    w.raw("{\"class\":\"GAP\"");
+    w.key("sensor");
+    w.number(std::uint64_t{m.sensor});
+    w.key("first_seq");
+    w.number(m.first_seq);
+    w.key("samples");
+    w.number(m.samples);
+    if (!m.filled) {
+        w.key("filled");
+        w.boolean(false);
+    }
+    return true;
+}
+
+/// The other messages (replies, a few per request) go through the json tree.
+template <typename M>
+bool write_fields(LineWriter& /*w*/, const M& /*m*/) {
+    return false;
+}
+
 }  // namespace
 
 std::string encode(const Message& message) {
+    {
+        std::string line;
+        LineWriter writer(line);
+        if (std::visit([&](const auto& m) { return write_fields(writer, m); }, message)) {
+            line.append("}\n");
+            return line;
+        }
+    }
+    return encode_json(message);
+}
+
+std::string encode_json(const Message& message) {
     std::string line = std::visit([](const auto& m) { return to_json(m); }, message)
                            .dump(-1, ' ', false, json::error_handler_t::replace);
     line.push_back('\n');

@@ -1,6 +1,10 @@
 // JSON-lines encoding: one line per message, exact golden lines, floats that round-trip.
 #include "zstar/proto/codec.hpp"
 
+#include <limits>
+#include <string>
+#include <vector>
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -158,6 +162,79 @@ TEST(CodecTest, PollHoldsSampleAndPositionObjects) {
     EXPECT_STREQ(class_name(Message{p}), "POLL");
     EXPECT_STREQ(class_name(Message{Watch{}}), "WATCH");
     EXPECT_STREQ(class_name(Message{Devices{}}), "DEVICES");
+}
+
+TEST(CodecTest, DirectEncoderWritesTheBytesOfTheJsonTree) {
+    // encode() writes SAMPLE, STROKE_START, POSITION, STROKE and GAP without a json tree; every
+    // byte must be what encode_json() (nlohmann's dump) gives, for awkward numbers and strings.
+    const double values[] = {0.0,
+                             -0.0,
+                             1.0,
+                             -1.0,
+                             0.1,
+                             1.0 / 3.0,
+                             0.6000000000000001,
+                             1e-7,
+                             -2.5e-300,
+                             4.9e-324,
+                             1e15,
+                             1e16,
+                             1e21,
+                             123456789.125,
+                             1.7976931348623157e308,
+                             std::numeric_limits<double>::quiet_NaN(),
+                             std::numeric_limits<double>::infinity(),
+                             -std::numeric_limits<double>::infinity()};
+    const std::string strings[] = {"",
+                                   "low_signal",
+                                   "2026-12-15T19:41:58.123Z",
+                                   "quote \" in",
+                                   "back\\slash",
+                                   "tab\there",
+                                   "del \x7f",
+                                   "caf\xc3\xa9",
+                                   "bad \xff utf-8"};
+    std::vector<Message> messages;
+    for (const double v : values) {
+        messages.emplace_back(Sample{3, v, {v, -v, 2 * v}, 5, false});
+        messages.emplace_back(Sample{15, v, {1, 2, 3}, 0, true});
+        messages.emplace_back(StrokeStart{1, 4294967295U, v});
+        messages.emplace_back(Position{2, 7, v, {v, 0.5, -v}, true});
+        messages.emplace_back(Position{2, 7, v, {v, 0.5, -v}, false});
+        Stroke s;
+        s.sensor = 9;
+        s.stroke = 12;
+        s.t_start = v;
+        s.t_end = 1.5;
+        s.press = -v;
+        s.release = 2.25;
+        s.displacement = {v, 0.01, -0.02};
+        s.distance = v;
+        s.confidence = 0.93;
+        messages.emplace_back(s);
+        s.uncertainty = v;
+        s.reasons = {"low_signal", "lost_frames"};
+        messages.emplace_back(s);
+        s.path = std::vector<PathPoint>{};
+        messages.emplace_back(s);
+        s.path = std::vector<PathPoint>{{v, {0, v, 1}}, {1.875, {0.01, -0.02, v}}};
+        s.time = "2026-12-15T19:41:58Z";
+        messages.emplace_back(s);
+    }
+    for (const std::string& text : strings) {
+        Stroke s;
+        s.reasons = {text};
+        messages.emplace_back(s);
+        s.reasons = {"low_signal", text};
+        s.time = text;
+        messages.emplace_back(s);
+    }
+    messages.emplace_back(Gap{0, 0, 0, true});
+    messages.emplace_back(Gap{15, 18446744073709551615ULL, 241, false});
+    messages.emplace_back(Version{"0.1.0", 1, 5});
+    for (const Message& m : messages) {
+        EXPECT_EQ(encode(m), encode_json(m)) << encode_json(m);
+    }
 }
 
 }  // namespace

@@ -13,6 +13,10 @@ namespace zstar::proto {
 /// One line, terminated by '\n'. Floats print with enough digits to round-trip; the output
 /// depends only on the message (deterministic).
 std::string encode(const Message& message);
+/// The same line built as an nlohmann::ordered_json tree and dumped. encode() writes the
+/// per-sample and per-stroke messages (SAMPLE, STROKE_START, POSITION, STROKE, GAP) directly and
+/// the others through this; both give the same bytes (codec_test checks it).
+std::string encode_json(const Message& message);
 
 /// The "class" name of a message ("VERSION", "SAMPLE", "STROKE_START", ...).
 const char* class_name(const Message& message) noexcept;
