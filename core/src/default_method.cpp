@@ -3,11 +3,14 @@
 // slerp across the window by motion progress, linear velocity de-drift, trapezoid integration.
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <limits>
 #include <numbers>
 #include <span>
+#include <utility>
 
 #include <Eigen/Core>
 
@@ -257,6 +260,9 @@ std::size_t filter_centred(const FirConfig& config,
 /// gravity direction interpolated at u[k] (stored in u_store[k].x()), remove gravity, integrate
 /// twice with the velocity de-drift. Positions go to `pos` (window-relative indices).
 /// Returns the velocity change v(w1) - v(w0) the de-drift removed.
+/// A progress pass holds u on plateaus (before and after the motion, where the path turns
+/// back): a sample with the same u as the one before reuses its rotation, the same bits as
+/// computing it again (nav_from_gravity(gravity.at(u)) depends on u alone).
 Eigen::Vector3d integrate_pass(std::span<const Eigen::Vector3d> f,
                                std::size_t w0,
                                std::size_t w1,
@@ -272,10 +278,15 @@ Eigen::Vector3d integrate_pass(std::span<const Eigen::Vector3d> f,
     const std::size_t m = w1 - w0 + 1;
     const Eigen::Vector3d up{0, 0, 1};
     const SphericalInterpolator gravity(g1, g2);
+    Eigen::Matrix3d r = Eigen::Matrix3d::Identity();
+    std::uint64_t r_of = 0;  // the bits of the u that `r` was computed for
     for (std::size_t i = 0; i < m; ++i) {
         const double u = u_store[i].x();
-        const Eigen::Vector3d g_dir = gravity.at(u);
-        const Eigen::Matrix3d r = nav_from_gravity(g_dir);
+        const auto u_bits = std::bit_cast<std::uint64_t>(u);
+        if (i == 0 || u_bits != r_of) {
+            r = nav_from_gravity(gravity.at(u));
+            r_of = u_bits;
+        }
         // The rest reads |f_rest| = 1 g only with a perfect calibration. Uncalibrated bias moves
         // it by up to ~0.1 g, and that says nothing about the horizontal axes' scale: by default
         // subtract the interpolated rest magnitude (vertical channel only); the optional trim
@@ -493,12 +504,15 @@ Defects inspect(std::span<const BufferedSample> s, const Window& w, const Gravit
 }
 
 /// Phase 5 (B.3, B.5-B.7): pass 1 interpolates the tilt linearly in time, further passes by
-/// motion progress. Leaves the navigation-frame acceleration in `acc_nav` and the positions in
-/// `pos` (window-relative indices); `u_store` is working space.
+/// motion progress. `u_store` is working space; each pass writes the navigation-frame
+/// acceleration and the positions (window-relative indices) into one of two pairs of buffers,
+/// (acc_a, pos_a) or (acc_b, pos_b), and PassInfo says which holds the kept pass.
 /// What the passes tell the error model.
 struct PassInfo {
     Eigen::Vector3d time_interp_end{0, 0, 0};  ///< endpoint of pass 1 (tilt linear in time)
     Eigen::Vector3d drift_dv{0, 0, 0};         ///< velocity change removed by the kept pass
+    std::span<Eigen::Vector3d> acc_nav;        ///< the kept pass's acceleration, m samples
+    std::span<Eigen::Vector3d> pos;            ///< the kept pass's positions, m samples
 };
 
 PassInfo integrate_window(std::span<const Eigen::Vector3d> f,
@@ -507,24 +521,31 @@ PassInfo integrate_window(std::span<const Eigen::Vector3d> f,
                           const DefaultMethodConfig& config,
                           double dt,
                           std::span<Eigen::Vector3d> u_store,
-                          std::span<Eigen::Vector3d> acc_nav,
-                          std::span<Eigen::Vector3d> pos) {
+                          std::span<Eigen::Vector3d> acc_a,
+                          std::span<Eigen::Vector3d> pos_a,
+                          std::span<Eigen::Vector3d> acc_b,
+                          std::span<Eigen::Vector3d> pos_b) {
     const std::size_t m = w.size();
     PassInfo info;
-    const auto pass = [&] {
-        info.drift_dv = integrate_pass(
+    const auto pass = [&](std::span<Eigen::Vector3d> acc_nav, std::span<Eigen::Vector3d> pos) {
+        return integrate_pass(
             f, w.w0, w.w1, g.g1, g.g2, g.norm1, g.norm2, u_store, config, dt, acc_nav, pos);
     };
     for (std::size_t i = 0; i < m; ++i) {
         u_store[i].x() = m > 1 ? static_cast<double>(i) / static_cast<double>(m - 1) : 0.0;
     }
-    pass();
+    // (acc_nav, pos): the kept pass; (acc_next, pos_next): where the next one is tried.
+    std::span<Eigen::Vector3d> acc_nav = acc_a.first(m);
+    std::span<Eigen::Vector3d> pos = pos_a.first(m);
+    std::span<Eigen::Vector3d> acc_next = acc_b.first(m);
+    std::span<Eigen::Vector3d> pos_next = pos_b.first(m);
+    info.drift_dv = pass(acc_nav, pos);
     info.time_interp_end = pos[m - 1];
     // Each progress pass is a fixed-point step u <- progress(p(u)). It converges fast when the
     // path is mostly real motion; when gravity leak dominates (a weak stroke with rotation) it
     // can run away. A pass after the first progress pass is kept only if it moved the endpoint
     // less than `pass_contraction` times the move of the pass before; otherwise the previous
-    // pass is restored (its u is kept in the y slot) and the iteration stops.
+    // pass stays (it is still in its buffers) and the iteration stops.
     const unsigned passes = config.progress_interpolation ? std::max(config.passes, 1U) : 1U;
     Eigen::Vector3d end_prev = pos[m - 1];
     double last_move = std::numeric_limits<double>::infinity();
@@ -538,22 +559,22 @@ PassInfo integrate_window(std::span<const Eigen::Vector3d> f,
         for (std::size_t i = 0; i < m; ++i) {
             const double p = std::clamp(pos[i].head<2>().dot(chord) / c2, 0.0, 1.0);
             run_max = std::max(run_max, p);
-            u_store[i].y() = u_store[i].x();
             u_store[i].x() = run_max;
         }
         u_store[m - 1].x() = 1.0;
-        pass();
-        const double move = (pos[m - 1] - end_prev).norm();
+        const Eigen::Vector3d dv = pass(acc_next, pos_next);
+        const double move = (pos_next[m - 1] - end_prev).norm();
         if (k >= 2 && !(move <= config.pass_contraction * last_move)) {
-            for (std::size_t i = 0; i < m; ++i) {
-                u_store[i].x() = u_store[i].y();
-            }
-            pass();
             break;
         }
+        std::swap(acc_nav, acc_next);
+        std::swap(pos, pos_next);
+        info.drift_dv = dv;
         last_move = move;
         end_prev = pos[m - 1];
     }
+    info.acc_nav = acc_nav;
+    info.pos = pos;
     return info;
 }
 
@@ -653,6 +674,8 @@ StrokeResult solve_default(const StrokeInput& input,
     scratch.b.resize(n);
     scratch.c.resize(n);
     scratch.d.resize(n);
+    scratch.e.resize(n);
+    scratch.f.resize(n);
     for (std::size_t k = 0; k < n; ++k) {
         scratch.a[k] = s[k].accel_g.allFinite() ? s[k].accel_g : Eigen::Vector3d{0, 0, 1};
     }
@@ -678,9 +701,10 @@ StrokeResult solve_default(const StrokeInput& input,
     // The raw record is not needed any more: its storage holds the progress parameter.
     ErrorInputs err = error_inputs_of(result, scratch.a, w, g, d, dt, lsb);
     const std::span<Eigen::Vector3d> u_store{scratch.a.data(), m};
-    const std::span<Eigen::Vector3d> acc_nav{scratch.c.data(), m};
-    const std::span<Eigen::Vector3d> pos{scratch.d.data(), m};
-    const PassInfo info = integrate_window(f, w, g, config, dt, u_store, acc_nav, pos);
+    const PassInfo info =
+        integrate_window(f, w, g, config, dt, u_store, scratch.c, scratch.d, scratch.e, scratch.f);
+    const std::span<const Eigen::Vector3d> acc_nav = info.acc_nav;
+    const std::span<const Eigen::Vector3d> pos = info.pos;
 
     const Eigen::Vector3d disp = pos[m - 1];
     if (disp.allFinite()) {

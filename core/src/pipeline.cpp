@@ -100,6 +100,11 @@ Pipeline::Pipeline(const PipelineConfig& config)
             "pipeline: history_samples must hold pre_rest_max_s + max_stroke_s + post_rest_s");
     }
     static_cast<void>(design_lowpass(config_.fir));  // validates the filter now
+    // Converted once here, not at every sample of a stroke.
+    max_stroke_samples_ = to_samples(config_.max_stroke_s, config_.sample_rate_hz);
+    post_wait_samples_ = to_samples(
+        config_.method == Method::Thesis ? config_.thesis_max_post_rest_s : config_.post_rest_s,
+        config_.sample_rate_hz);
 }
 
 Pipeline::~Pipeline() = default;
@@ -187,11 +192,15 @@ void Pipeline::admit(SensorState& s,
                      std::uint64_t seq,
                      EventSink& sink) noexcept {
     const std::uint64_t index = s.count;
-    sample.causal_g = s.causal.process(sample.accel_g);
-    if (index == kThesisStartup) {
-        // The filter's start-up transient is not a rest reading (reference implementation).
-        for (std::uint64_t i = 0; i < kThesisStartup; ++i) {
-            s.at(i).causal_g = sample.causal_g;
+    if (config_.method == Method::Thesis) {
+        // Only the thesis method reads the causal output (the default method filters the record
+        // itself, zero-phase): the default method leaves causal_g at zero and saves the filter.
+        sample.causal_g = s.causal.process(sample.accel_g);
+        if (index == kThesisStartup) {
+            // The filter's start-up transient is not a rest reading (reference implementation).
+            for (std::uint64_t i = 0; i < kThesisStartup; ++i) {
+                s.at(i).causal_g = sample.causal_g;
+            }
         }
     }
 
@@ -244,11 +253,10 @@ void Pipeline::admit(SensorState& s,
         }
     }
 
-    const double rate = config_.sample_rate_hz;
     switch (s.phase) {
         case SensorState::Phase::InStroke:
             advance_live(s, sensor, sink);
-            if (s.count - s.press >= to_samples(config_.max_stroke_s, rate)) {
+            if (s.count - s.press >= max_stroke_samples_) {
                 // Held too long: solve what there is; the rest of this press is ignored.
                 s.cut = true;
                 s.release = s.count;
@@ -256,9 +264,7 @@ void Pipeline::admit(SensorState& s,
             }
             break;
         case SensorState::Phase::AwaitPost: {
-            const bool thesis = config_.method == Method::Thesis;
-            const std::uint64_t wait =
-                to_samples(thesis ? config_.thesis_max_post_rest_s : config_.post_rest_s, rate);
+            const std::uint64_t wait = post_wait_samples_;
             // The record [rest_start or press - pre, now) must still fit in the history.
             const bool history_full =
                 s.count - std::max(s.rest_start, s.oldest()) + 2 >= s.ring.size();

@@ -8,6 +8,8 @@ void SolverScratch::reserve(std::size_t n) {
     b.reserve(n);
     c.reserve(n);
     d.reserve(n);
+    e.reserve(n);
+    f.reserve(n);
 }
 
 void SolverScratch::prepare(std::size_t n, const FirConfig& fir_config) {

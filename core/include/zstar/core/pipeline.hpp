@@ -96,6 +96,8 @@ private:
     void flush_sensor(SensorState& s, std::uint8_t sensor, EventSink& sink) noexcept;
 
     PipelineConfig config_;
+    std::uint64_t max_stroke_samples_ = 0;  ///< max_stroke_s in samples
+    std::uint64_t post_wait_samples_ = 0;   ///< rest awaited after a release, in samples
     PipelineStats stats_;
     std::array<std::unique_ptr<SensorState>, kMaxSensors> sensors_;
     std::array<std::uint32_t, kMaxSensors> last_stroke_{};  ///< survives reset_sensor

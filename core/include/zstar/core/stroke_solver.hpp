@@ -20,11 +20,13 @@ namespace zstar::core {
 /// One sample as the pipeline buffers it.
 struct BufferedSample {
     double t_s = 0;
-    Eigen::Vector3d accel_g{0, 0, 0};   ///< calibrated specific force, body frame, in g
-    Eigen::Vector3d causal_g{0, 0, 0};  ///< causal FIR output at this sample (no delay alignment)
-    bool pressed = false;               ///< stroke button after debounce
-    bool interpolated = false;          ///< filled in for a lost sample
-    bool saturated = false;             ///< a raw count at the sensor's limits
+    Eigen::Vector3d accel_g{0, 0, 0};  ///< calibrated specific force, body frame, in g
+    /// Causal FIR output at this sample (no delay alignment). Pipeline fills it for the thesis
+    /// method only, the one that reads it; with the default method it stays zero.
+    Eigen::Vector3d causal_g{0, 0, 0};
+    bool pressed = false;       ///< stroke button after debounce
+    bool interpolated = false;  ///< filled in for a lost sample
+    bool saturated = false;     ///< a raw count at the sensor's limits
 };
 
 /// The record a solver works on: rest before, the button-held part, rest after.
@@ -105,7 +107,9 @@ struct DefaultMethodConfig {
 
 /// Scratch buffers, sized once (reserve) so solving allocates nothing but the result's path.
 struct SolverScratch {
-    std::vector<Eigen::Vector3d> a, b, c, d;
+    /// a-d: both methods' working arrays; e, f: the default method's second navigation-frame
+    /// acceleration and position, so that a rejected integration pass need not be recomputed.
+    std::vector<Eigen::Vector3d> a, b, c, d, e, f;
     /// The default method's zero-phase filter, designed once at set-up (prepare()). A solver
     /// given a scratch without it, or with another design, builds its own (and allocates).
     std::optional<FirFilter> fir;
