@@ -2,6 +2,10 @@
 add_executable(zstar-bench-throughput throughput.cpp)
 target_link_libraries(zstar-bench-throughput PRIVATE zstar::daemon_lib zstar::fake CLI11::CLI11)
 zstar_target_warnings(zstar-bench-throughput)
+# It also times zstar-replay as a whole process on the same recording.
+target_compile_definitions(zstar-bench-throughput PRIVATE
+  ZSTAR_REPLAY_EXE="$<TARGET_FILE:zstar-replay>")
+add_dependencies(zstar-bench-throughput zstar-replay)
 
 add_executable(zstar-bench-daemon daemon_latency.cpp)
 target_link_libraries(zstar-bench-daemon PRIVATE zstar::fake zstar::version CLI11::CLI11
