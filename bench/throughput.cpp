@@ -105,6 +105,7 @@ struct ProcessRun {
 /// fails.
 ProcessRun run_process(std::vector<std::string> argv) {
     std::vector<char*> args;
+    args.reserve(argv.size() + 1);
     for (auto& a : argv) {
         args.push_back(a.data());
     }

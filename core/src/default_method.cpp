@@ -706,7 +706,7 @@ StrokeResult solve_default(const StrokeInput& input,
     const std::span<const Eigen::Vector3d> acc_nav = info.acc_nav;
     const std::span<const Eigen::Vector3d> pos = info.pos;
 
-    const Eigen::Vector3d disp = pos[m - 1];
+    const Eigen::Vector3d& disp = pos[m - 1];
     if (disp.allFinite()) {
         result.displacement_m = disp;
         result.distance_m = disp.head<2>().norm();
