@@ -161,7 +161,7 @@ target_compile_definitions(zstar_integration_tests PRIVATE
 add_dependencies(zstar_integration_tests zstar-fake zstar-dump)
 
 # zstarctl probe against the fake receiver on real ptys in every dialect; the config it writes is
-# read by zstard's loader and drives the driver on the same fake.
+# read by zstard's loader and drives the driver, and the in-process daemon, on the same fake.
 zstar_add_test_suite(zstar_probe_tests integration
   integration/probe_test.cpp
 )

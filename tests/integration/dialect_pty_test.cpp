@@ -1,13 +1,11 @@
-// Every receiver dialect the fake speaks (fake::Dialect), on a real pty: the driver configured
-// with the matching ReceiverConfig streams the same samples (g, buttons, sequence) as the
-// default dialect; configured with the default instead, it does not.
+// Every receiver dialect the fake speaks (fake::Dialect; the table in dialect_cases.hpp), on a
+// real pty: the driver configured with the matching ReceiverConfig streams the same samples (g,
+// buttons, sequence) as the default dialect; configured with the default instead, it does not.
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <memory>
-#include <ostream>
 #include <string>
-#include <utility>
 #include <vector>
 
 #include <unistd.h>
@@ -19,6 +17,7 @@
 #include "zstar/fake/sources.hpp"
 
 #include "asio_util.hpp"
+#include "dialect_cases.hpp"
 #include "test_util.hpp"
 
 namespace zstar {
@@ -56,11 +55,7 @@ struct Collector final : driver::ReceiverListener, driver::SampleSink {
     }
 };
 
-struct Case {
-    std::string name;
-    fake::Dialect dialect;
-    driver::ReceiverConfig config;
-};
+using test::DialectCase;
 
 /// One run of the simulator (with scheduled button presses) through `dialect`, read with
 /// `config`. Returns what the driver decoded, or nothing complete within `timeout`.
@@ -100,59 +95,7 @@ Collector run(const fake::Dialect& dialect,
     return collector;
 }
 
-std::vector<Case> cases() {
-    std::vector<Case> out;
-    auto add = [&out](std::string name, auto setup) {
-        Case c{std::move(name), {}, {}};
-        setup(c.dialect, c.config);
-        out.push_back(std::move(c));
-    };
-    add("capital_z_16bit", [](fake::Dialect& d, driver::ReceiverConfig& c) {
-        d.r_reply = 'Z';
-        c.mode16 = true;
-        c.r_replies = "Z";
-    });
-    add("ascii_index", [](fake::Dialect& d, driver::ReceiverConfig& c) {
-        d.ascii_index = true;
-        c.index_encoding = driver::IndexEncoding::Ascii;
-    });
-    add("mask_lsb_first", [](fake::Dialect& d, driver::ReceiverConfig& c) {
-        d.mask_lsb_first = true;
-        c.mask_msb_first = false;
-    });
-    add("sample_lsb_first_16bit", [](fake::Dialect& d, driver::ReceiverConfig& c) {
-        d.sample_lsb_first = true;
-        c.mode16 = true;
-        c.sample_msb_first = false;
-    });
-    add("button_bits_567", [](fake::Dialect& d, driver::ReceiverConfig& c) {
-        d.button_bits = {5, 6, 7};
-        c.button_bits = {5, 6, 7};
-    });
-    add("ascii_index_and_mask_lsb_first", [](fake::Dialect& d, driver::ReceiverConfig& c) {
-        d.ascii_index = true;
-        d.mask_lsb_first = true;
-        c.index_encoding = driver::IndexEncoding::Ascii;
-        c.mask_msb_first = false;
-    });
-    add("capital_z_sample_lsb_buttons_743", [](fake::Dialect& d, driver::ReceiverConfig& c) {
-        d.r_reply = 'Z';
-        d.sample_lsb_first = true;
-        d.button_bits = {7, 4, 3};
-        c.mode16 = true;
-        c.r_replies = "zZ";
-        c.sample_msb_first = false;
-        c.button_bits = {7, 4, 3};
-    });
-    return out;
-}
-
-/// The case's name, not its bytes, in test output and ctest's test names.
-void PrintTo(const Case& c, std::ostream* os) {
-    *os << c.name;
-}
-
-class DialectPtyTest : public ::testing::TestWithParam<Case> {
+class DialectPtyTest : public ::testing::TestWithParam<DialectCase> {
 protected:
     void SetUp() override {
         if (::access("/dev/ptmx", R_OK | W_OK) != 0) {
@@ -171,7 +114,7 @@ TEST_P(DialectPtyTest, MatchingConfigStreamsWhatTheDefaultDialectStreams) {
     }
     ASSERT_EQ(pressed, 0b111);
 
-    const Case& c = GetParam();
+    const DialectCase& c = GetParam();
     const Collector got = run(c.dialect, c.config);
     ASSERT_TRUE(got.complete()) << c.name << ": " << got.samples[0].size() << " and "
                                 << got.samples[1].size() << " samples";
@@ -193,8 +136,13 @@ TEST_P(DialectPtyTest, MatchingConfigStreamsWhatTheDefaultDialectStreams) {
 
 INSTANTIATE_TEST_SUITE_P(Dialects,
                          DialectPtyTest,
-                         ::testing::ValuesIn(cases()),
-                         [](const ::testing::TestParamInfo<Case>& p) { return p.param.name; });
+                         // the default dialect is the reference itself
+                         ::testing::ValuesIn(test::dialect_cases_where([](const DialectCase& c) {
+                             return c.name != "default";
+                         })),
+                         [](const ::testing::TestParamInfo<DialectCase>& p) {
+                             return p.param.name;
+                         });
 
 // The dialects are real differences: the default configuration does not read them right.
 TEST(DialectMismatchTest, DefaultConfigFailsOnEachNonDefaultDialect) {

@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include <unistd.h>
@@ -51,6 +52,21 @@ inline std::vector<std::uint8_t> simulated_burst(double seconds, std::uint64_t s
     std::vector<std::uint8_t> out;
     for (int i = 0; i < static_cast<int>(seconds * 30); ++i) {
         const auto period = stick.next_period();
+        out.insert(out.end(), period->begin(), period->end());
+    }
+    return out;
+}
+
+/// Burst bytes of a stick with `config` (in the default dialect) playing a finite `source` to
+/// its end, as the stick sends them once every connected sensor bursts.
+inline std::vector<std::uint8_t> source_burst(const fake::StickConfig& config,
+                                              fake::SampleSource source) {
+    fake::StickEmulator stick(config, std::move(source));
+    const auto mask = static_cast<std::uint16_t>((1U << config.sensors) - 1U);
+    static_cast<void>(stick.on_host_bytes(std::vector<std::uint8_t>{
+        'R', 'X', static_cast<std::uint8_t>(mask >> 8U), static_cast<std::uint8_t>(mask & 0xFFU)}));
+    std::vector<std::uint8_t> out;
+    while (auto period = stick.next_period()) {
         out.insert(out.end(), period->begin(), period->end());
     }
     return out;

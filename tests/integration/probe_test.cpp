@@ -1,16 +1,18 @@
 // `zstarctl probe` (run_probe) against the fake receiver on a real pty, in every dialect the fake
-// speaks: the written configuration, loaded as zstard loads it, makes the driver stream the same
-// samples as the default dialect does. And the receivers that do not work: silent, garbage, hung
-// up mid-probe, busy, missing, not permitted; a Freescale stick with an unknown product ID.
+// speaks (dialect_cases.hpp): the written configuration, loaded as zstard loads it, makes the
+// driver stream the same samples as the default dialect does, and zstard measure the same strokes.
+// And the receivers that do not work: silent, garbage, hung up mid-probe, busy, missing, not
+// permitted; a Freescale stick with an unknown product ID.
 #include "probe.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <memory>
-#include <ostream>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -22,6 +24,7 @@
 #include <unistd.h>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "zstar/driver/receiver.hpp"
 #include "zstar/driver/serial_byte_stream.hpp"
@@ -30,6 +33,8 @@
 
 #include "asio_util.hpp"
 #include "config.hpp"
+#include "dialect_cases.hpp"
+#include "in_process_daemon.hpp"
 #include "service.hpp"
 #include "test_util.hpp"
 
@@ -145,78 +150,74 @@ Collector stream_with(const fake::Dialect& dialect, const driver::ReceiverConfig
     return collector;
 }
 
-struct DialectCase {
-    std::string name;
-    fake::Dialect dialect;
-    std::vector<std::string> keys;  ///< lines the written config must hold
-};
+using test::DialectCase;
 
-std::vector<DialectCase> dialect_cases() {
-    std::vector<DialectCase> out;
-    auto add = [&out](std::string name, std::vector<std::string> keys, auto setup) {
-        DialectCase c{std::move(name), {}, std::move(keys)};
-        setup(c.dialect);
-        out.push_back(std::move(c));
-    };
-    add("default", {}, [](fake::Dialect&) {});
-    add("capital_z", {}, [](fake::Dialect& d) { d.r_reply = 'Z'; });
-    add("ascii_index", {"index_encoding = ascii"}, [](fake::Dialect& d) { d.ascii_index = true; });
-    add("mask_lsb_first", {"mask_msb_first = false"}, [](fake::Dialect& d) {
-        d.mask_lsb_first = true;
-    });
-    add("sample_lsb_first", {"sample_msb_first = false"}, [](fake::Dialect& d) {
-        d.sample_lsb_first = true;
-    });
-    add("ascii_index_and_mask_lsb_first",
-        {"index_encoding = ascii", "mask_msb_first = false"},
-        [](fake::Dialect& d) {
-            d.ascii_index = true;
-            d.mask_lsb_first = true;
-        });
-    add("capital_z_sample_lsb_mask_lsb",
-        {"sample_msb_first = false", "mask_msb_first = false"},
-        [](fake::Dialect& d) {
-            d.r_reply = 'Z';
-            d.sample_lsb_first = true;
-            d.mask_lsb_first = true;
-        });
-    return out;
+constexpr std::uint64_t kStrokeSamples = 1260;  // per sensor: 10.5 s, button 1 pressed 4 times
+
+/// The fake's pressed-button stroke schedule over simulated motion: buttons 1, 2, 3 in turn,
+/// 0.5 s each, so a stroke (button 1) every 3 s, and buttons 2 and 3 on the bits a wrong
+/// button_bits would take for button 1.
+fake::SampleSource stroke_source() {
+    sim::SimConfig sim;
+    sim.seed = 21;
+    fake::ButtonSchedule schedule;
+    schedule.start = 60;
+    schedule.hold = 60;
+    schedule.release = 60;
+    return fake::button_schedule_source(fake::simulated_source(sim, kStrokeSamples), schedule);
 }
 
-/// The case's name, not its bytes, in test output and ctest's test names.
-void PrintTo(const DialectCase& c, std::ostream* os) {
-    *os << c.name;
-}
-
-class ProbeDialectTest : public ::testing::TestWithParam<DialectCase> {
-protected:
-    void SetUp() override {
-        if (!have_ptys()) {
-            GTEST_SKIP() << "/dev/ptmx is not available";
+/// Equal JSON values; numbers within `relative` of each other (0: exactly equal).
+void expect_same_json(const nlohmann::json& have,
+                      const nlohmann::json& want,
+                      double relative,
+                      const std::string& where) {
+    if (relative > 0 && have.is_number() && want.is_number()) {
+        const double w = want.get<double>();
+        EXPECT_NEAR(have.get<double>(), w, relative * std::max(1.0, std::abs(w))) << where;
+    } else if (have.is_object() && want.is_object()) {
+        EXPECT_EQ(have.size(), want.size()) << where << ": " << have << " vs " << want;
+        for (const auto& [key, value] : want.items()) {
+            ASSERT_TRUE(have.contains(key)) << where << ": no " << key;
+            expect_same_json(have[key], value, relative, where + "." + key);
         }
+    } else if (have.is_array() && want.is_array() && relative > 0) {
+        ASSERT_EQ(have.size(), want.size()) << where;
+        for (std::size_t i = 0; i < want.size(); ++i) {
+            expect_same_json(have[i], want[i], relative, where + "[" + std::to_string(i) + "]");
+        }
+    } else {
+        EXPECT_EQ(have, want) << where;
     }
-};
+}
 
-TEST_P(ProbeDialectTest, ProbeWritesAConfigThatStreamsLikeTheDefaultDialect) {
+/// The probe on a fake in each dialect, then zstard (the in-process Service, with the daemon
+/// test fixture) started with the configuration the probe wrote, on a fake in the same dialect at
+/// the same path.
+class ProbeDialectTest : public test::InProcessDaemonTest,
+                         public ::testing::WithParamInterface<DialectCase> {};
+
+TEST_P(ProbeDialectTest, ProbeWritesAConfigWithWhichZstardMeasuresTheDefaultDialectsStrokes) {
     const DialectCase& c = GetParam();
-    test::TempDir dir;
-    fake::PtyStickOptions options;
-    options.link = dir.file("zstar3");
-    options.stick.sensors = kSensors;
-    options.stick.dialect = c.dialect;
-    fake::PtyStick stick(options, fake::constant_source());
-    stick.start();
-
-    ctl::ProbeOptions o;
-    o.device = options.link;
-    o.out = dir.file("zstard.conf");
-    o.record = dir.file("probe.log");
-    const ProbeRun r = probe(o, dir);
-    stick.stop();
-    ASSERT_EQ(r.rc, ctl::kProbeOk) << r.out;
-    EXPECT_LT(r.seconds, 20.0);
-    const std::string conf = slurp(o.out);
-    for (const std::string& key : c.keys) {
+    const std::string conf_path = dir_.file("zstard.conf");
+    const std::string record = dir_.file("probe.log");
+    {
+        fake::PtyStickOptions options;
+        options.link = link_;
+        options.stick.sensors = kSensors;
+        options.stick.dialect = c.dialect;
+        fake::PtyStick stick(options, fake::constant_source());
+        stick.start();
+        ctl::ProbeOptions o;
+        o.device = link_;
+        o.out = conf_path;
+        o.record = record;
+        const ProbeRun r = probe(o, dir_);
+        ASSERT_EQ(r.rc, ctl::kProbeOk) << r.out;
+        EXPECT_LT(r.seconds, 20.0);
+    }
+    const std::string conf = slurp(conf_path);
+    for (const std::string& key : c.probe_keys) {
         EXPECT_NE(conf.find("\n" + key + "\n"), std::string::npos) << key << " missing in\n"
                                                                    << conf;
     }
@@ -225,27 +226,31 @@ TEST_P(ProbeDialectTest, ProbeWritesAConfigThatStreamsLikeTheDefaultDialect) {
                             "sample_msb_first",
                             "button_bits",
                             "strict_manage_byte"}) {
-        const bool wanted = std::any_of(c.keys.begin(), c.keys.end(), [key](const std::string& k) {
-            return k.rfind(key, 0) == 0;
-        });
+        const bool wanted =
+            std::any_of(c.probe_keys.begin(), c.probe_keys.end(), [key](const std::string& k) {
+                return k.rfind(key, 0) == 0;
+            });
         EXPECT_EQ(conf.find(std::string("\n") + key + " ") != std::string::npos, wanted)
             << key << " in\n"
             << conf;
     }
-    EXPECT_NE(conf.find("device = " + options.link), std::string::npos) << conf;
-    EXPECT_NE(slurp(o.record).find("> 43"), std::string::npos) << "the record holds the bytes sent";
+    EXPECT_NE(conf.find("device = " + link_), std::string::npos) << conf;
+    EXPECT_NE(slurp(record).find("> 43"), std::string::npos) << "the record holds the bytes sent";
 
-    // zstard's configuration loader reads the file; the driver with it streams as the default.
-    daemon::ServiceOptions service;
+    // zstard's configuration loader reads the file; the driver with it streams the samples of
+    // the default dialect.
     std::string log_level;
-    daemon::apply_daemon_config(daemon::ConfigFile::load(o.out), service, log_level);
-    driver::ReceiverConfig config = service.receiver.protocol;
-    if (c.dialect.sample_lsb_first) {
-        config.mode16 = true;  // the byte order of samples only shows in 16-bit mode
+    options_.device = "auto";  // the written file must name the device
+    daemon::apply_daemon_config(daemon::ConfigFile::load(conf_path), options_, log_level);
+    ASSERT_EQ(options_.device, link_) << conf;
+    if (c.config.mode16) {
+        // What differs in this dialect (the sample byte order, the `r` reply) only shows in
+        // 16-bit mode, which the probe never turns on: zstard runs it with mode16 = true added.
+        options_.receiver.protocol.mode16 = true;
     }
     static const Collector reference = stream_with({}, {});
     ASSERT_TRUE(reference.complete());
-    const Collector got = stream_with(c.dialect, config);
+    const Collector got = stream_with(c.dialect, options_.receiver.protocol);
     ASSERT_TRUE(got.complete()) << c.name << "\n" << conf;
     for (unsigned s = 0; s < kSensors; ++s) {
         for (std::size_t i = 0; i < kSamples; ++i) {
@@ -258,11 +263,42 @@ TEST_P(ProbeDialectTest, ProbeWritesAConfigThatStreamsLikeTheDefaultDialect) {
             }
         }
     }
+
+    // And zstard with it measures the default dialect's strokes. The reference is the offline
+    // pipeline on the default dialect's bytes of the same source, which the live daemon matches
+    // exactly (DaemonE2ETest.StrokesMatchTheOfflinePipelineExactly; the `default` case here is
+    // that live run through the probe's config).
+    fake::StickConfig stick_config;
+    stick_config.sensors = kSensors;
+    const std::vector<nlohmann::json> expected =
+        test::offline_strokes(test::source_burst(stick_config, stroke_source()));
+    ASSERT_GE(expected.size(), 6U) << "the schedule makes strokes on both sensors";
+    fake::PtyStickOptions stroke_stick;
+    stroke_stick.pacing = fake::Pacing::Fast;
+    stroke_stick.stick = stick_config;
+    stroke_stick.stick.dialect = c.dialect;
+    start_daemon();
+    auto client = watcher();  // connected before the stick streams: no stroke is missed
+    start_stick(stroke_stick, stroke_source());
+    // 8-bit samples are the same bytes in every dialect, so the strokes are exactly equal;
+    // 16-bit ones are scaled by the 16-bit K, equal up to rounding.
+    const double tolerance = c.config.mode16 ? 1e-9 : 0.0;
+    for (std::size_t i = 0; i < expected.size(); ++i) {
+        auto line = client->read_class("STROKE", 10s);
+        ASSERT_TRUE(line.has_value())
+            << c.name << ": " << i << " of " << expected.size() << " strokes\n"
+            << conf;
+        auto j = nlohmann::json::parse(*line);
+        j.erase("time");
+        expect_same_json(j, expected[i], tolerance, c.name + " stroke " + std::to_string(i + 1));
+    }
 }
 
 INSTANTIATE_TEST_SUITE_P(Dialects,
                          ProbeDialectTest,
-                         ::testing::ValuesIn(dialect_cases()),
+                         ::testing::ValuesIn(test::dialect_cases_where([](const DialectCase& c) {
+                             return c.probed_unattended;
+                         })),
                          [](const ::testing::TestParamInfo<DialectCase>& p) {
                              return p.param.name;
                          });
