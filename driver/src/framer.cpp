@@ -111,12 +111,8 @@ std::optional<BurstLayout> layout_for_length(std::size_t length) noexcept {
     }
 }
 
-/// Whether the manage byte agrees with the layout: bit 5 = 16-bit, bits 7-6 = rate code
-/// (00: 1 sample, 01: 2, 10: 4; 11 is not defined).
 bool manage_matches(std::uint8_t manage, const BurstLayout& layout) noexcept {
-    const bool mode16 = (manage & 0x20U) != 0;
-    static constexpr std::array<std::uint8_t, 4> kSamplesForRate{1, 2, 4, 0};
-    return mode16 == layout.mode16 && kSamplesForRate[manage >> 6U] == layout.samples;
+    return manage_byte_matches(manage, layout.mode16, layout.samples);
 }
 
 /// Decodes a burst frame whose length and alphabet have been checked.
@@ -176,6 +172,11 @@ AsyncAnswer decode_async(const std::uint8_t* p, std::size_t length) noexcept {
 }
 
 }  // namespace
+
+bool manage_byte_matches(std::uint8_t manage, bool mode16, unsigned samples) noexcept {
+    static constexpr std::array<std::uint8_t, 4> kSamplesForRate{1, 2, 4, 0};
+    return ((manage & 0x20U) != 0) == mode16 && kSamplesForRate[manage >> 6U] == samples;
+}
 
 Framer::Framer(FramerConfig config)
     : config_(config) {

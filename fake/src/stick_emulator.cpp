@@ -259,13 +259,15 @@ void StickEmulator::execute(std::span<const std::uint8_t> cmd, std::vector<std::
         case 'O':
             put({'X', 0, 'Y', 0, 'Z', 0});
             break;
-        case 'K':
+        case 'K': {
+            const auto& k = config_.calibration;
             if (mode16_) {
-                put({'X', 0, 0, 0x3F, 0, 'Y', 0, 0, 0x3F, 0, 'Z', 0, 0, 0x3F, 0});
+                put({'X', k[0], 0, k[1], 0, 'Y', k[2], 0, k[3], 0, 'Z', k[4], 0, k[5], 0});
             } else {
-                put({'X', 0, 0x3F, 'Y', 0, 0x3F, 'Z', 0, 0x3F});
+                put({'X', k[0], k[1], 'Y', k[2], k[3], 'Z', k[4], k[5]});
             }
             break;
+        }
         case 'G':
             put({g_select_});
             break;

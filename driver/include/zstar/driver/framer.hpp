@@ -24,6 +24,11 @@ struct FramerConfig {
     std::size_t max_buffered_bytes = 64 * 1024;
 };
 
+/// Whether a burst frame's manage byte agrees with the layout its length gives: bit 5 set for
+/// 16-bit samples, bits 7-6 the rate code (00: 1 sample per frame, 01: 2, 10: 4; 11 is not
+/// defined). What FramerConfig::strict_manage_byte checks, for code that judges frames itself.
+[[nodiscard]] bool manage_byte_matches(std::uint8_t manage, bool mode16, unsigned samples) noexcept;
+
 /// Counters; every byte fed ends up in exactly one frame or in bytes_discarded.
 struct FramerStats {
     std::uint64_t bytes_in = 0;

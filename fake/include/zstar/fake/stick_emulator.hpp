@@ -67,6 +67,9 @@ struct StickConfig {
     std::uint8_t stick_state = 1;                  ///< reply to `B`
     std::array<std::uint8_t, 2> rssi{0xB4, 0xB0};  ///< reply to `S`
     std::array<std::uint8_t, 5> identity{0x02, 0x01, 0x00, 0x03, 0x00};  ///< reply to `W`
+    /// The `K` calibration, 8-bit counts at 0 g and at 1 g per axis (x0 x1 y0 y1 z0 z1); in
+    /// 16-bit mode the same values in the high byte.
+    std::array<std::uint8_t, 6> calibration{0, 0x3F, 0, 0x3F, 0, 0x3F};
 };
 
 /// Radio period in ticks of 4 us: 33.333 ms = 25000 ticks per 3 periods.
