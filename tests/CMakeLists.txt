@@ -166,6 +166,9 @@ zstar_add_test_suite(zstar_probe_tests integration
   integration/probe_test.cpp
 )
 target_link_libraries(zstar_probe_tests PRIVATE zstar::ctl_lib zstar::daemon_lib zstar::fake zstar::sim)
+# Ctrl-C and the keyboard are the program's own (signal handler, standard input): run zstarctl.
+target_compile_definitions(zstar_probe_tests PRIVATE ZSTARCTL_EXE="$<TARGET_FILE:zstarctl>")
+add_dependencies(zstar_probe_tests zstarctl)
 
 # The client server on real Unix sockets (no socket mocks).
 zstar_add_test_suite(zstar_daemon_integration_tests integration
@@ -234,13 +237,15 @@ if(ZSTAR_WITH_LIBUSB)
     # libusb's hot-plug thread runs beside the locator.
     set_tests_properties(zstar_usb_tests PROPERTIES LABELS unit_threads TIMEOUT 120)
     list(APPEND ZSTAR_THREADED_SUITES zstar_usb_tests)
-    if(ZSTAR_SANITIZE MATCHES "address")
-      # umockdev's LD_PRELOAD library comes before the ASan runtime; that order is harmless here.
-      set_tests_properties(zstar_usb_tests PROPERTIES ENVIRONMENT "ASAN_OPTIONS=verify_asan_link_order=0:halt_on_error=1")
-    elseif(ZSTAR_SANITIZE MATCHES "thread")
-      set_tests_properties(zstar_usb_tests PROPERTIES ENVIRONMENT
-        "TSAN_OPTIONS=halt_on_error=1:suppressions=${CMAKE_CURRENT_SOURCE_DIR}/tsan-umockdev.supp")
-    endif()
+    foreach(umockdev_test zstar_usb_tests)
+      if(ZSTAR_SANITIZE MATCHES "address")
+        # umockdev's LD_PRELOAD library comes before the ASan runtime; that order is harmless here.
+        set_tests_properties(${umockdev_test} PROPERTIES ENVIRONMENT "ASAN_OPTIONS=verify_asan_link_order=0:halt_on_error=1")
+      elseif(ZSTAR_SANITIZE MATCHES "thread")
+        set_tests_properties(${umockdev_test} PROPERTIES ENVIRONMENT
+          "TSAN_OPTIONS=halt_on_error=1:suppressions=${CMAKE_CURRENT_SOURCE_DIR}/tsan-umockdev.supp")
+      endif()
+    endforeach()
   else()
     message(WARNING "umockdev not found: USB discovery tests are not built (apt-get install umockdev libumockdev-dev)")
   endif()

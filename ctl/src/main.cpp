@@ -6,7 +6,6 @@
 #include <optional>
 #include <string>
 
-#include <poll.h>
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -197,8 +196,10 @@ int main(int argc, char** argv) {
         "losses, manage byte, 16-bit sample byte order), 4 Buttons (press each in turn), 5 Still\n"
         "(noise, |g| at rest), 6 Write (the zstard config keys that differ from the defaults).\n"
         "It opens the tty itself: stop zstard first (sudo systemctl stop zstard).\n"
-        "Exit 0 works with the written config; 1 other failure; 3 no device; 4 no usable answer\n"
-        "(silence, garbage, no frames); 5 permission denied; 6 port busy (zstard); 7 hung up.\n"
+        "Exit 0 works with the written config; 1 other failure; 2 command-line error; 3 no\n"
+        "device; 4 no usable answer (silence, garbage, no frames, takes no bytes); 5 permission\n"
+        "denied; 6 port busy (zstard); 7 hung up; 8 config written but the Stream or Still\n"
+        "check failed; 130 interrupted (Ctrl-C), nothing written.\n"
         "Example: zstarctl probe --out zstard.conf");
     cmd_probe
         ->add_option("--device", probe.device, "the receiver's tty, or auto (the Find step's pick)")
@@ -251,16 +252,7 @@ int main(int argc, char** argv) {
         return run_plot(socket, plot, io);
     }
     if (cmd_probe->parsed()) {
-        // Enter skips a button: poll stdin without blocking (a terminal delivers whole lines).
-        probe.skip_requested = [] {
-            pollfd p{STDIN_FILENO, POLLIN, 0};
-            if (::poll(&p, 1, 0) != 1 || (p.revents & POLLIN) == 0) {
-                return false;
-            }
-            // End of input (stdin from /dev/null) is no answer: it must not skip every button.
-            std::string line;
-            return static_cast<bool>(std::getline(std::cin, line));
-        };
+        probe.input_fd = STDIN_FILENO;  // Enter skips a button
         return run_probe(probe, io);
     }
     if (cmd_igtl->parsed()) {

@@ -18,6 +18,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iomanip>
 #include <memory>
 #include <optional>
@@ -25,6 +26,7 @@
 #include <sstream>
 #include <string>
 #include <system_error>
+#include <utility>
 #include <variant>
 #include <vector>
 
@@ -33,8 +35,11 @@
 #include <termios.h>
 #include <unistd.h>
 
+#include "zstar/driver/commands.hpp"
 #include "zstar/driver/error.hpp"
 #include "zstar/driver/framer.hpp"
+#include "zstar/driver/receiver_config.hpp"
+#include "zstar/driver/sample_decoder.hpp"
 #include "zstar/driver/serial_byte_stream.hpp"
 
 namespace zstar::ctl {
@@ -48,6 +53,8 @@ using std::chrono::milliseconds;
 
 constexpr milliseconds kReplyTimeout{250};
 constexpr milliseconds kDrain{250};
+/// The longest a wait goes without looking at the stop request (Ctrl-C).
+constexpr milliseconds kStopPollInterval{100};
 constexpr std::uint16_t kFreescaleVendorId =
     0x15A2;  // as driver/usb_locator.hpp (libusb-free here)
 constexpr std::uint16_t kDefaultProductId = 0x0120;
@@ -100,6 +107,13 @@ public:
             record_ << stamp() << ' ' << direction << ' ' << hex(b, 4096) << '\n';
         }
     }
+    /// The configuration written (to stdout or --out), each line marked "|" in the record.
+    void config(const std::string& text) {
+        std::istringstream lines(text);
+        for (std::string l; std::getline(lines, l);) {
+            record_ << stamp() << " | " << l << '\n';
+        }
+    }
     [[nodiscard]] std::string recorded() const { return record_.str(); }
 
 private:
@@ -113,41 +127,62 @@ private:
 };
 
 /// The tty, opened as the driver opens it; blocking reads with deadlines on its descriptor.
+///
+/// How a conversation can end early, each its own verdict: the receiver hung up (POLLHUP without
+/// data, end of file, EIO, ENXIO or ENODEV: the tty of an unplugged stick), another I/O error,
+/// or the user asked to stop (`stop`, polled at least every 100 ms inside every wait). A
+/// receiver that takes no bytes (a write still blocked after 250 ms) has not gone away: that is
+/// "no answer", and the port stays usable.
 class Port {
 public:
-    Port(boost::asio::io_context& io, const std::string& path, std::error_code& ec, Log& log)
+    Port(boost::asio::io_context& io,
+         const std::string& path,
+         std::error_code& ec,
+         Log& log,
+         std::function<bool()> stop)
         : stream_(driver::SerialByteStream::open(io.get_executor(), path, {}, ec))
-        , log_(log) {}
-    [[nodiscard]] bool is_open() const { return stream_ != nullptr; }
+        , log_(log)
+        , stop_(std::move(stop)) {}
     [[nodiscard]] bool hung_up() const { return hung_up_; }
+    [[nodiscard]] bool interrupted() const { return interrupted_; }
+    [[nodiscard]] const std::error_code& error() const { return error_; }
+    /// The conversation is over: hung up, failed or interrupted.
+    [[nodiscard]] bool gone() const { return hung_up_ || interrupted_ || error_; }
+    /// A write was still blocked after 250 ms (since the last write that went through).
+    [[nodiscard]] bool write_stalled() const { return write_stalled_; }
 
-    bool write(const Bytes& bytes) {
+    bool write(std::span<const std::uint8_t> bytes) {
         log_.bytes(">", bytes);
         std::size_t done = 0;
         const Clock::time_point deadline = Clock::now() + kReplyTimeout;
-        while (done < bytes.size() && !hung_up_) {
+        while (done < bytes.size() && !gone() && !check_stop()) {
             const ssize_t n = ::write(fd(), bytes.data() + done, bytes.size() - done);
             if (n > 0) {
                 done += static_cast<std::size_t>(n);
-            } else if (n < 0 && (errno == EAGAIN || errno == EINTR) && Clock::now() < deadline) {
+            } else if (n == 0 || errno == EAGAIN || errno == EINTR) {
+                if (Clock::now() >= deadline) {
+                    write_stalled_ = true;
+                    return false;
+                }
                 wait(POLLOUT, milliseconds(10));
             } else {
-                hung_up_ = true;
+                failed(errno);
             }
         }
-        return !hung_up_;
+        write_stalled_ = write_stalled_ && done < bytes.size();
+        return done == bytes.size();
     }
 
     /// Reads until `want` bytes came (0: until the deadline) or the time is up.
     Bytes read(std::size_t want, milliseconds timeout) {
         Bytes out;
         const Clock::time_point deadline = Clock::now() + timeout;
-        while (!hung_up_ && (want == 0 || out.size() < want)) {
+        while (!gone() && !check_stop() && (want == 0 || out.size() < want)) {
             const auto left = std::chrono::duration_cast<milliseconds>(deadline - Clock::now());
             if (left.count() <= 0) {
                 break;
             }
-            if (!wait(POLLIN, left)) {
+            if (!wait(POLLIN, std::min(left, kStopPollInterval))) {
                 continue;
             }
             std::array<std::uint8_t, 4096> buf{};
@@ -156,21 +191,28 @@ public:
             const ssize_t n = ::read(fd(), buf.data(), room);
             if (n > 0) {
                 out.insert(out.end(), buf.begin(), buf.begin() + n);
-            } else if (n == 0 || (errno != EAGAIN && errno != EINTR)) {
-                hung_up_ = true;  // EIO, ENODEV: the stick went away
+            } else if (n == 0) {
+                hung_up_ = true;  // end of file: what a hung-up tty reads
+            } else if (errno != EAGAIN && errno != EINTR) {
+                failed(errno);
             }
         }
         log_.bytes("<", out);
         return out;
     }
 
-    /// A command and its reply of `length` bytes (fewer on time-out).
-    Bytes ask(const Bytes& command, std::size_t length, milliseconds timeout = kReplyTimeout) {
+    /// Sends a command, the input flushed first (so that a reply is told from what came before).
+    bool send(const driver::Command& command) {
         static_cast<void>(::tcflush(fd(), TCIFLUSH));
-        if (!write(command)) {
+        return write(command.wire());
+    }
+
+    /// A command and its reply, of the length the driver's encoder gives (fewer on time-out).
+    Bytes ask(const driver::Command& command, milliseconds timeout = kReplyTimeout) {
+        if (!send(command)) {
             return {};
         }
-        return read(length, timeout);
+        return read(command.reply.length, timeout);
     }
 
     /// Asserts DTR and RTS (a real ttyACM has them up after open already; a pty has no lines).
@@ -181,23 +223,97 @@ public:
 
 private:
     int fd() const { return stream_->native_handle(); }
+    bool check_stop() {
+        if (!interrupted_ && stop_ && stop_()) {
+            interrupted_ = true;
+        }
+        return interrupted_;
+    }
+    void failed(int err) {
+        if (err == EIO || err == ENXIO || err == ENODEV) {
+            hung_up_ = true;  // the tty of a receiver that was unplugged
+        } else {
+            error_ = std::error_code(err, std::system_category());
+        }
+    }
+    /// Whether the port is ready for `events`; POLLERR lets the read or write that follows
+    /// report its errno.
     bool wait(short events, milliseconds timeout) {
         pollfd p{fd(), events, 0};
         const int r = ::poll(&p, 1, static_cast<int>(std::max<long>(0, timeout.count())));
-        if (r > 0 && (p.revents & (POLLERR | POLLNVAL)) != 0) {
+        if (r <= 0) {
+            return false;  // time-out, or EINTR (Ctrl-C): the caller's loop checks the stop
+        }
+        if ((p.revents & POLLNVAL) != 0) {
+            error_ = std::make_error_code(std::errc::bad_file_descriptor);
+            return false;
+        }
+        if ((p.revents & POLLHUP) != 0 && (p.revents & POLLIN) == 0) {
             hung_up_ = true;
             return false;
         }
-        if (r > 0 && (p.revents & POLLHUP) != 0 && (p.revents & POLLIN) == 0) {
-            hung_up_ = true;
-            return false;
-        }
-        return r > 0;
+        return true;
     }
 
     std::unique_ptr<driver::SerialByteStream> stream_;
     Log& log_;
+    std::function<bool()> stop_;
     bool hung_up_ = false;
+    bool interrupted_ = false;
+    bool write_stalled_ = false;
+    std::error_code error_;
+};
+
+/// Whether `reply` is the whole answer to `command`: its length, and a first byte that the
+/// driver's encoder allows.
+bool answers(const driver::Command& command, const Bytes& reply) {
+    return !reply.empty() && reply.size() == command.reply.length &&
+           (command.reply.first_bytes.none() || command.reply.first_bytes.test(reply[0]));
+}
+
+/// A reply as the driver's parsers take it.
+driver::Reply to_reply(const Bytes& bytes) {
+    driver::Reply r;
+    r.size = static_cast<std::uint8_t>(std::min(bytes.size(), r.bytes.size()));
+    std::copy_n(bytes.begin(), r.size, r.bytes.begin());
+    return r;
+}
+
+/// Lines typed at the keyboard, read without blocking: poll() first, then read() only what is
+/// there, so a partial line (no Enter yet) never holds a step past its time-out. End of input
+/// (stdin from /dev/null, a closed pipe) is no answer: it stops the reading, and skips nothing.
+class Keyboard {
+public:
+    explicit Keyboard(int fd)
+        : fd_(fd) {}
+    /// True once per Enter typed (typed ahead or now).
+    bool line_entered() {
+        while (lines_ == 0 && fd_ >= 0) {
+            pollfd p{fd_, POLLIN, 0};
+            if (::poll(&p, 1, 0) != 1) {
+                break;
+            }
+            std::array<char, 256> buf{};
+            const ssize_t n = ::read(fd_, buf.data(), buf.size());
+            if (n < 0 && (errno == EINTR || errno == EAGAIN)) {
+                break;
+            }
+            if (n <= 0) {
+                fd_ = -1;
+                break;
+            }
+            lines_ += static_cast<unsigned>(std::count(buf.begin(), buf.begin() + n, '\n'));
+        }
+        if (lines_ == 0) {
+            return false;
+        }
+        --lines_;
+        return true;
+    }
+
+private:
+    int fd_;
+    unsigned lines_ = 0;
 };
 
 // --- Find ----------------------------------------------------------------------------------
@@ -317,18 +433,17 @@ void explain_permission(Log& log, const std::string& path) {
 struct Dialect {
     bool ascii_index = false;
     bool mask_msb_first = true;
+    [[nodiscard]] driver::IndexEncoding encoding() const {
+        return ascii_index ? driver::IndexEncoding::Ascii : driver::IndexEncoding::Raw;
+    }
 };
 
-Bytes mask_bytes(std::uint16_t mask, bool msb_first) {
-    const auto hi = static_cast<std::uint8_t>(mask >> 8U);
-    const auto lo = static_cast<std::uint8_t>(mask & 0xFFU);
-    return msb_first ? Bytes{hi, lo} : Bytes{lo, hi};
-}
-
-std::uint8_t index_byte(unsigned sensor, bool ascii) {
-    static constexpr char kDigits[] = "0123456789ABCDEF";
-    return ascii ? static_cast<std::uint8_t>(kDigits[sensor & 15U])
-                 : static_cast<std::uint8_t>(sensor & 15U);
+/// The 8-bit (`R`) or 16-bit (`r`, answered with `z` or `Z`) handshake, as the driver sends it.
+driver::Command select_mode(bool mode16) {
+    driver::ReceiverConfig config;
+    config.mode16 = mode16;
+    config.r_replies = "zZ";
+    return driver::command::select_mode(config);
 }
 
 /// Bursts with `mask` for `duration` and returns the frames (the stick is stopped again).
@@ -336,16 +451,13 @@ std::vector<ProbeFrame> burst(Port& port,
                               std::uint16_t mask,
                               bool msb_first,
                               milliseconds duration) {
-    Bytes x{'X'};
-    const Bytes m = mask_bytes(mask, msb_first);
-    x.insert(x.end(), m.begin(), m.end());
-    static_cast<void>(port.ask(x, 0, milliseconds(0)));
+    static_cast<void>(port.send(driver::command::start_burst(mask, msb_first)));
     driver::FramerConfig fc;
-    fc.strict_manage_byte = false;  // the probe judges the manage byte itself
+    fc.strict_manage_byte = false;  // the probe counts the frames whose manage byte disagrees
     driver::Framer framer(fc);
     std::vector<ProbeFrame> frames;
     const Clock::time_point deadline = Clock::now() + duration;
-    while (!port.hung_up() && Clock::now() < deadline) {
+    while (!port.gone() && Clock::now() < deadline) {
         const Bytes got =
             port.read(0,
                       std::min(milliseconds(100),
@@ -367,32 +479,28 @@ std::vector<ProbeFrame> burst(Port& port,
             }
         }
     }
-    port.write({'x'});
+    static_cast<void>(port.write(driver::command::stop_burst().wire()));
     static_cast<void>(port.read(0, kDrain));  // what was in flight after the stop
     return frames;
 }
 
-std::optional<ProbeCalibration> parse_k(const Bytes& r, bool mode16) {
-    const std::size_t per = mode16 ? 5 : 3;
-    if (r.size() != per * 3) {
+ProbeCalibration to_probe(const driver::AxisCalibration& k) {
+    ProbeCalibration p;
+    for (std::size_t a = 0; a < 3; ++a) {
+        p.zero_g.at(a) = k.zero_g.at(a);
+        p.one_g.at(a) = k.one_g.at(a);
+    }
+    return p;
+}
+
+/// A `K` reply read as zstard reads it (driver::parse_calibration): nullopt where zstard rejects
+/// it (wrong echo letters, wrong length, an axis whose 0 g and 1 g are equal).
+std::optional<ProbeCalibration> parse_k(const Bytes& reply, bool mode16) {
+    const auto k = driver::parse_calibration(to_reply(reply), mode16);
+    if (!k || reply.size() != driver::command::calibration(mode16).reply.length) {
         return std::nullopt;
     }
-    constexpr std::array<std::uint8_t, 3> kAxisLetters{'X', 'Y', 'Z'};
-    ProbeCalibration k;
-    for (std::size_t a = 0; a < 3; ++a) {
-        const std::uint8_t* p = r.data() + a * per;
-        if (p[0] != kAxisLetters.at(a)) {
-            return std::nullopt;
-        }
-        if (mode16) {
-            k.zero_g.at(a) = static_cast<std::int16_t>((p[1] << 8U) | p[2]);
-            k.one_g.at(a) = static_cast<std::int16_t>((p[3] << 8U) | p[4]);
-        } else {
-            k.zero_g.at(a) = static_cast<std::int8_t>(p[1]);
-            k.one_g.at(a) = static_cast<std::int8_t>(p[2]);
-        }
-    }
-    return k;
+    return to_probe(*k);
 }
 
 std::string sensors_text(std::uint16_t mask) {
@@ -428,34 +536,49 @@ public:
 
 private:
     int steps() {
-        if (int rc = find(); rc != kProbeOk) {
+        // Ctrl-C is looked at after every step as well as inside every wait of the port: a
+        // step that ends early because of it must not be mistaken for a receiver that failed.
+        const auto step_done = [this](int rc) {
+            return io_.stop_requested() ? interrupted() : rc;
+        };
+        if (int rc = step_done(find()); rc != kProbeOk) {
             return rc;
         }
         std::error_code ec;
-        port_ = std::make_unique<Port>(io_context_, path_, ec, log_);
+        port_ = std::make_unique<Port>(io_context_, path_, ec, log_, io_.stop_requested);
         if (ec) {
             return open_failed(ec);
         }
-        if (int rc = talk(); rc != kProbeOk) {
-            return rc;
+        for (int (Probe::*step)() :
+             {&Probe::talk, &Probe::stream, &Probe::buttons, &Probe::still}) {
+            if (int rc = step_done((this->*step)()); rc != kProbeOk) {
+                return rc;
+            }
         }
-        if (int rc = stream(); rc != kProbeOk) {
-            return rc;
-        }
-        if (int rc = buttons(); rc != kProbeOk) {
-            return rc;
-        }
-        if (int rc = still(); rc != kProbeOk) {
-            return rc;
-        }
-        return write();
+        return step_done(write());
     }
 
-    int hung_up() {
+    /// The port's conversation ended early: interrupted, hung up, or another I/O error.
+    int lost() {
+        if (port_->interrupted()) {
+            return interrupted();
+        }
+        if (port_->error()) {
+            log_.verdict(false, "I/O error on " + path_ + ": " + port_->error().message());
+            return kProbeFailed;
+        }
         log_.verdict(
             false, "the receiver went away (the tty hung up): re-plug it and run the probe again");
         return kProbeHungUp;
     }
+
+    int interrupted() {
+        log_.verdict(false, "interrupted (Ctrl-C): stopped, no configuration written");
+        return kProbeInterrupted;
+    }
+
+    /// A step the configuration depends on failed: said again at the end, and exit 8.
+    void check_failed(const std::string& what) { failed_checks_.push_back(what); }
 
     int find() {
         log_.step("1/6 Find");
@@ -557,11 +680,21 @@ private:
         return kProbeFailed;
     }
 
-    /// No answer to `C`: silence or bytes that are no answer.
+    /// No answer to `C`: silence, bytes that are no answer, or a port that takes no bytes.
     int no_answer() {
+        if (port_->write_stalled()) {
+            log_.verdict(false,
+                         "no answer: the receiver takes no bytes (a write to " + path_ +
+                             " was still blocked after " + std::to_string(kReplyTimeout.count()) +
+                             " ms)");
+            log_.line(
+                "  Its USB endpoint is stuck or flow control holds the output: re-plug it and "
+                "retry.");
+            return kProbeNoAnswer;
+        }
         const Bytes noise = port_->read(0, milliseconds(1000));
-        if (port_->hung_up()) {
-            return hung_up();
+        if (port_->gone()) {
+            return lost();
         }
         if (noise.empty()) {
             log_.verdict(false,
@@ -583,41 +716,45 @@ private:
     }
 
     int talk() {
+        namespace command = driver::command;
         log_.step("2/6 Talk");
-        port_->write({'x'});
+        static_cast<void>(port_->write(command::stop_burst().wire()));
         static_cast<void>(port_->read(0, kDrain));
-        Bytes c = port_->ask({'C'}, 1);
-        if (c != Bytes{'c'}) {
+        const driver::Command hello = command::hello();
+        Bytes c = port_->ask(hello);
+        if (!answers(hello, c) && !port_->gone()) {
             const bool lines = port_->raise_modem_lines();
             log_.line(std::string("  no reply to C; ") +
                       (lines ? "asserted DTR and RTS, trying again"
                              : "DTR/RTS cannot be set on this port"));
-            c = lines ? port_->ask({'C'}, 1) : Bytes{};
-            if (c == Bytes{'c'}) {
+            c = lines ? port_->ask(hello) : Bytes{};
+            if (answers(hello, c)) {
                 log_.line(
                     "  it answers only with DTR/RTS asserted (the kernel asserts them on open of a "
                     "ttyACM)");
             }
         }
-        if (port_->hung_up()) {
-            return hung_up();
+        if (port_->gone()) {
+            return lost();
         }
-        if (c != Bytes{'c'}) {
+        if (!answers(hello, c)) {
             return no_answer();
         }
         log_.line("  C -> c (hello)");
-        const Bytes r8 = port_->ask({'R'}, 1);
-        log_.line(r8 == Bytes{'N'} ? "  R -> N (8-bit mode)" : "  R: no N (" + hex(r8) + ")");
-        const Bytes n = port_->ask({'n'}, 3);
-        if (n.size() != 3) {
-            if (port_->hung_up()) {
-                return hung_up();
+        const driver::Command mode8 = select_mode(false);
+        const Bytes r8 = port_->ask(mode8);
+        log_.line(answers(mode8, r8) ? "  R -> N (8-bit mode)" : "  R: no N (" + hex(r8) + ")");
+        const driver::Command connected = command::read_connected();
+        const Bytes n = port_->ask(connected);
+        if (!answers(connected, n)) {
+            if (port_->gone()) {
+                return lost();
             }
             log_.verdict(false, "n (connected sensors) got no 3-byte reply: " + hex(n));
             return kProbeNoAnswer;
         }
-        const auto msb = static_cast<std::uint16_t>((n[1] << 8U) | n[2]);
-        const auto lsb = static_cast<std::uint16_t>((n[2] << 8U) | n[1]);
+        const std::uint16_t msb = driver::decode_mask(n[1], n[2], true);
+        const std::uint16_t lsb = driver::decode_mask(n[1], n[2], false);
         log_.line("  n -> " + hex(n) + ": sensors " + sensors_text(msb) + " (mask MSB first) or " +
                   sensors_text(lsb) + " (LSB first)");
         if (msb == 0) {
@@ -626,24 +763,25 @@ private:
         }
         // Index encoding: raw first (the default; a raw stick masks ASCII digits, an ASCII stick
         // ignores raw bytes), then ASCII.
-        const unsigned first = static_cast<unsigned>(std::countr_zero(msb));
-        Bytes raw_n = port_->ask({'N', index_byte(first, false)}, 2);
-        if (raw_n.size() == 2 && raw_n[0] == 'n') {
+        const auto first = static_cast<std::uint8_t>(std::countr_zero(msb));
+        const driver::Command raw_focus = command::focus(first, driver::IndexEncoding::Raw);
+        if (answers(raw_focus, port_->ask(raw_focus))) {
             log_.line("  N " + std::to_string(first) + " (raw index) -> answered");
         } else {
-            const Bytes ascii_n = port_->ask({'N', index_byte(first, true)}, 2);
-            if (ascii_n.size() == 2 && ascii_n[0] == 'n') {
+            const driver::Command ascii_focus = command::focus(first, driver::IndexEncoding::Ascii);
+            const std::string digit(1, static_cast<char>(ascii_focus.bytes[1]));
+            if (answers(ascii_focus, port_->ask(ascii_focus))) {
                 dialect_.ascii_index = true;
                 findings_.ascii_index = true;
-                findings_.index_why = "N with a raw index got no reply; N '" +
-                                      std::string(1, static_cast<char>(index_byte(first, true))) +
-                                      "' (ASCII) was answered";
-                log_.line("  N with a raw index: no reply; with ASCII '" +
-                          std::string(1, static_cast<char>(index_byte(first, true))) +
-                          "' -> answered");
+                findings_.index_why =
+                    "N with a raw index got no reply; N '" + digit + "' (ASCII) was answered";
+                log_.line("  N with a raw index: no reply; with ASCII '" + digit + "' -> answered");
             } else {
                 log_.line("  N: no reply with a raw or an ASCII index; keeping raw");
             }
+        }
+        if (port_->gone()) {
+            return lost();
         }
         // Mask byte order: the order whose X mask makes exactly those sensors burst.
         if (msb == lsb) {
@@ -655,8 +793,8 @@ private:
                 const std::uint16_t mask = order ? msb : lsb;
                 const std::vector<ProbeFrame> frames =
                     burst(*port_, mask, order, milliseconds(500));
-                if (port_->hung_up()) {
-                    return hung_up();
+                if (port_->gone()) {
+                    return lost();
                 }
                 const StreamStats st = analyse_stream(frames, 0.5);
                 log_.line(std::string("  X with the mask ") + (order ? "MSB" : "LSB") +
@@ -681,54 +819,67 @@ private:
         }
         log_.line("  mask byte order: " +
                   std::string(dialect_.mask_msb_first ? "MSB first (default)" : "LSB first"));
-        // Identification and calibration of every sensor
-        for (unsigned s = 0; s < 16; ++s) {
+        // Identification and calibration of every sensor, each `K` read as zstard reads it
+        const driver::Command identify = command::identify();
+        for (unsigned s = 0; s < 16 && !port_->gone(); ++s) {
             if (((mask_ >> s) & 1U) == 0U) {
                 continue;
             }
-            static_cast<void>(port_->ask({'N', index_byte(s, dialect_.ascii_index)}, 2));
-            const Bytes w = port_->ask({'W'}, 5);
-            const Bytes k = port_->ask({'K'}, 9);
+            const auto sensor = static_cast<std::uint8_t>(s);
+            static_cast<void>(port_->ask(command::focus(sensor, dialect_.encoding())));
+            const Bytes w = port_->ask(identify);
+            const Bytes k = port_->ask(command::calibration(false));
             const auto cal = parse_k(k, false);
-            std::string l =
-                "  sensor " + std::to_string(s) + ": W " + (w.size() == 5 ? hex(w) : "no reply");
+            std::string l = "  sensor " + std::to_string(s) + ": W " +
+                            (answers(identify, w) ? hex(w) : "no reply");
             if (cal) {
                 l += ", K 0g/1g " + fixed(cal->zero_g[0], 0) + "/" + fixed(cal->one_g[0], 0) + " " +
                      fixed(cal->zero_g[1], 0) + "/" + fixed(cal->one_g[1], 0) + " " +
                      fixed(cal->zero_g[2], 0) + "/" + fixed(cal->one_g[2], 0) +
                      (cal->plausible() ? "" : " (implausible)");
-                if (!k8_) {
-                    k8_ = *cal;
-                    k_sensor_ = s;
-                }
             } else {
-                l += ", K malformed (" + hex(k) + "): zstard would use 63 counts per g";
+                // zstard falls back to its default calibration; the Still step measures with
+                // that one, as zstard will.
+                l +=
+                    ", K rejected (" + (k.empty() ? std::string("no reply") : hex(k)) +
+                    "): zstard uses " +
+                    std::to_string(driver::default_calibration(driver::ReceiverConfig{}).one_g[0]) +
+                    " counts per g instead";
+            }
+            if (!k8_) {
+                k8_ = cal ? *cal : to_probe(driver::default_calibration(driver::ReceiverConfig{}));
+                k_sensor_ = s;
             }
             log_.line(l);
         }
-        if (port_->hung_up()) {
-            return hung_up();
+        if (port_->gone()) {
+            return lost();
         }
         // 16-bit mode
-        const Bytes r16 = port_->ask({'r'}, 1);
-        if (r16 == Bytes{'z'} || r16 == Bytes{'Z'}) {
+        const driver::Command mode16 = select_mode(true);
+        const Bytes r16 = port_->ask(mode16);
+        if (answers(mode16, r16)) {
             log_.line(std::string("  r -> ") + static_cast<char>(r16[0]) +
                       " (16-bit mode; receiver.r_replies = zZ accepts it)");
-            static_cast<void>(port_->ask({'N', index_byte(k_sensor_, dialect_.ascii_index)}, 2));
-            k16_ = parse_k(port_->ask({'K'}, 15), true);
-            static_cast<void>(port_->ask({'R'}, 1));
+            static_cast<void>(port_->ask(
+                command::focus(static_cast<std::uint8_t>(k_sensor_), dialect_.encoding())));
+            k16_ = parse_k(port_->ask(command::calibration(true)), true);
+            static_cast<void>(port_->ask(mode8));
         } else {
             log_.line("  r: " + (r16.empty() ? std::string("no reply") : hex(r16)) +
                       ": no 16-bit mode (keep receiver.mode16 = false)");
             if (!r16.empty()) {
-                static_cast<void>(port_->ask({'R'}, 1));
+                static_cast<void>(port_->ask(mode8));
             }
+        }
+        if (port_->gone()) {
+            return lost();
         }
         log_.verdict(true,
                      "answers: index " + std::string(dialect_.ascii_index ? "ASCII" : "raw") +
                          ", mask " + (dialect_.mask_msb_first ? "MSB" : "LSB") +
                          " first, sensors " + sensors_text(mask_) + (k16_ ? ", 16-bit mode" : ""));
-        return port_->hung_up() ? hung_up() : kProbeOk;
+        return kProbeOk;
     }
 
     int stream() {
@@ -736,8 +887,8 @@ private:
         const auto duration = milliseconds(static_cast<long>(o_.stream_seconds * 1000));
         const std::vector<ProbeFrame> frames =
             burst(*port_, mask_, dialect_.mask_msb_first, duration);
-        if (port_->hung_up()) {
-            return hung_up();
+        if (port_->gone()) {
+            return lost();
         }
         const StreamStats st = analyse_stream(frames, o_.stream_seconds);
         if (st.frames == 0) {
@@ -766,12 +917,12 @@ private:
         }
         status_ignore_ = st.status_always_set;
         if (k16_) {
-            static_cast<void>(port_->ask({'r'}, 1));
+            static_cast<void>(port_->ask(select_mode(true)));
             const std::vector<ProbeFrame> f16 =
                 burst(*port_, mask_, dialect_.mask_msb_first, milliseconds(1000));
-            static_cast<void>(port_->ask({'R'}, 1));
-            if (port_->hung_up()) {
-                return hung_up();
+            static_cast<void>(port_->ask(select_mode(false)));
+            if (port_->gone()) {
+                return lost();
             }
             const ByteOrderVerdict v = judge_sample_order(f16, *k16_);
             log_.line("  16-bit samples at rest: |a| = " + fixed(v.msb_first_g, 3) +
@@ -790,6 +941,10 @@ private:
         log_.verdict(ok,
                      ok ? "streams at " + fixed(st.frame_rate_hz, 1) + " frames/s per sensor"
                         : "frame rate " + fixed(st.frame_rate_hz, 1) + "/s is far from 30/s");
+        if (!ok) {
+            check_failed("Stream: frame rate " + fixed(st.frame_rate_hz, 1) +
+                         "/s per sensor, far from 30/s");
+        }
         return kProbeOk;
     }
 
@@ -803,16 +958,15 @@ private:
                          std::to_string(findings_.button_bits[2]));
             return kProbeOk;
         }
-        Bytes x{'X'};
-        const Bytes m = mask_bytes(mask_, dialect_.mask_msb_first);
-        x.insert(x.end(), m.begin(), m.end());
-        port_->write(x);
+        static_cast<void>(
+            port_->send(driver::command::start_burst(mask_, dialect_.mask_msb_first)));
         driver::FramerConfig fc;
         fc.strict_manage_byte = false;
         driver::Framer framer(fc);
         ButtonBitFinder finder(status_ignore_);
+        Keyboard keyboard(o_.input_fd);
         std::array<std::optional<unsigned>, 3> found{};
-        for (std::size_t b = 0; b < 3 && !port_->hung_up(); ++b) {
+        for (std::size_t b = 0; b < 3 && !port_->gone(); ++b) {
             log_.line("  press and release button " + std::to_string(b + 1) + " (" +
                       fixed(timeout_s, 0) + " s; Enter skips)");
             if (o_.on_button_prompt) {
@@ -821,8 +975,8 @@ private:
             const Clock::time_point deadline =
                 Clock::now() + std::chrono::duration_cast<Clock::duration>(
                                    std::chrono::duration<double>(timeout_s));
-            while (!found.at(b) && !port_->hung_up() && Clock::now() < deadline &&
-                   !o_.skip_requested() && !io_.stop_requested()) {
+            while (!found.at(b) && !port_->gone() && Clock::now() < deadline &&
+                   !keyboard.line_entered()) {
                 const Bytes got = port_->read(0, milliseconds(50));
                 framer.feed(std::span<const std::uint8_t>(got));
                 while (auto f = framer.next()) {
@@ -841,10 +995,10 @@ private:
                           ": no status bit changed (skipped)");
             }
         }
-        port_->write({'x'});
+        static_cast<void>(port_->write(driver::command::stop_burst().wire()));
         static_cast<void>(port_->read(0, kDrain));
-        if (port_->hung_up()) {
-            return hung_up();
+        if (port_->gone()) {
+            return lost();
         }
         // Buttons not found keep a default bit that no found button took.
         std::array<std::uint8_t, 3> bits{0, 1, 2};
@@ -896,8 +1050,8 @@ private:
                                   mask_,
                                   dialect_.mask_msb_first,
                                   milliseconds(static_cast<long>(o_.still_seconds * 1000)));
-        if (port_->hung_up()) {
-            return hung_up();
+        if (port_->gone()) {
+            return lost();
         }
         const StillStats st = analyse_still(frames, k_sensor_, *k8_);
         if (st.samples == 0) {
@@ -919,10 +1073,13 @@ private:
         if (moving) {
             log_.verdict(
                 false, "the pen moved (noise above 3 counts): lay it down and run the probe again");
+            check_failed("Still: the pen moved; lay it down and run the probe again");
         } else if (error > 0.05 || !k8_->plausible()) {
             log_.verdict(false,
                          "the K calibration is off by more than 5 %: run `zstarctl calibrate` "
                          "once zstard runs");
+            check_failed("Still: |a| at rest is " + fixed(st.mean_g, 3) +
+                         " g; run `zstarctl calibrate` once zstard runs");
         } else {
             log_.verdict(true, "at rest within 5 % of 1 g: the K calibration is plausible");
         }
@@ -945,6 +1102,9 @@ private:
         }
         findings_.notes.insert(findings_.notes.begin(), "probed " + path_);
         const std::string text = probe_config_text(findings_);
+        if (io_.stop_requested()) {
+            return interrupted();  // stopped during the step before: nothing is written
+        }
         if (o_.out.empty()) {
             log_.line("  configuration (stdout; --out FILE writes it):");
             io_.out << '\n' << text << std::flush;
@@ -960,6 +1120,15 @@ private:
             log_.line("  install: sudo install -m 644 " + o_.out +
                       " /etc/zstard/zstard.conf && "
                       "sudo systemctl restart zstard");
+        }
+        log_.config(text);  // the record shows what was written, wherever it went
+        if (!failed_checks_.empty()) {
+            // Written all the same (every key in it was measured), but the receiver does not
+            // work as it should: no exit 0.
+            for (const std::string& what : failed_checks_) {
+                log_.verdict(false, "the configuration is written, but " + what);
+            }
+            return kProbeCheckFailed;
         }
         log_.verdict(true, "the receiver works with this configuration");
         return kProbeOk;
@@ -980,6 +1149,7 @@ private:
     unsigned k_sensor_ = 0;
     std::uint8_t status_ignore_ = 0;
     ProbeFindings findings_;
+    std::vector<std::string> failed_checks_;  ///< steps that failed without stopping the probe
 };
 
 }  // namespace

@@ -26,6 +26,10 @@ inline constexpr int kProbeNoAnswer = 4;    ///< the port opened, nothing usable
 inline constexpr int kProbePermission = 5;  ///< the tty exists but this user may not open it
 inline constexpr int kProbeBusy = 6;        ///< another program (zstard) holds the port
 inline constexpr int kProbeHungUp = 7;      ///< the receiver went away during the probe
+/// The configuration is written, but a step it depends on failed (Stream: the frame rate is far
+/// from 30/s; Still: the pen moved, or |a| at rest is more than 5 % off 1 g).
+inline constexpr int kProbeCheckFailed = 8;
+inline constexpr int kProbeInterrupted = 130;  ///< Ctrl-C (SIGINT) or SIGTERM: nothing written
 
 struct ProbeOptions {
     std::string device = "auto";  ///< a tty path, or auto: the Find step's best candidate
@@ -40,12 +44,14 @@ struct ProbeOptions {
     std::string dev_root = "/dev";    ///< Find step: /dev/serial/by-id and the tty nodes
     /// Called when the Buttons step asks for button 1, 2, 3 (tests arm a scheduled press here).
     std::function<void(int button)> on_button_prompt;
-    /// Polled while waiting for a button; true skips that button (main.cpp: a line on stdin).
-    std::function<bool()> skip_requested = [] {
-        return false;
-    };
+    /// The keyboard (main.cpp: standard input), -1 none: each line typed on it (Enter) skips the
+    /// button asked for. Read only when poll() says there are bytes, and only those bytes.
+    int input_fd = -1;
 };
 
+/// Runs the six steps, printing each as it goes to `io.out`, and returns an exit code above.
+/// `io.stop_requested` (Ctrl-C) is polled at least every 100 ms in every wait and between the
+/// steps: it stops the probe with kProbeInterrupted, and no configuration is written.
 int run_probe(const ProbeOptions& options, Io& io);
 
 // --- the measurements (probe_analysis.cpp), sans-I/O -----------------------------------------

@@ -5,6 +5,8 @@
 #include <map>
 #include <sstream>
 
+#include "zstar/driver/framer.hpp"
+
 #include "probe.hpp"
 
 namespace zstar::ctl {
@@ -30,13 +32,6 @@ double magnitude_g(const std::array<std::int16_t, 3>& c, const ProbeCalibration&
     return std::sqrt(sum);
 }
 
-/// The rate bits (7-6) and the 16-bit bit (5) of the manage byte, against the frame's layout.
-bool manage_agrees(const ProbeFrame& f) noexcept {
-    const unsigned rate = (f.manage >> 6U) & 3U;
-    const unsigned expected_rate = f.samples == 4 ? 2U : (f.samples == 2 ? 1U : 0U);
-    return rate == expected_rate && (((f.manage >> 5U) & 1U) != 0U) == f.mode16;
-}
-
 }  // namespace
 
 StreamStats analyse_stream(const std::vector<ProbeFrame>& frames, double seconds) {
@@ -56,7 +51,7 @@ StreamStats analyse_stream(const std::vector<ProbeFrame>& frames, double seconds
             st.samples_per_frame.end()) {
             st.samples_per_frame.push_back(f.samples);
         }
-        if (!manage_agrees(f)) {
+        if (!driver::manage_byte_matches(f.manage, f.mode16, f.samples)) {
             ++st.manage_mismatches;
         }
         const auto it = last_ticks.find(f.sensor);

@@ -6,21 +6,26 @@
 #include "probe.hpp"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
+#include <termios.h>
 #include <unistd.h>
 
 #include <gtest/gtest.h>
@@ -35,6 +40,7 @@
 #include "config.hpp"
 #include "dialect_cases.hpp"
 #include "in_process_daemon.hpp"
+#include "process.hpp"
 #include "service.hpp"
 #include "test_util.hpp"
 
@@ -430,6 +436,149 @@ TEST_F(ProbeTest, HangUpMidProbeIsReportedNotHung) {
     EXPECT_EQ(r.rc, ctl::kProbeHungUp) << r.out;
     EXPECT_NE(r.out.find("went away"), std::string::npos) << r.out;
     EXPECT_LT(r.seconds, 10.0);
+}
+
+TEST_F(ProbeTest, AReceiverThatTakesNoBytesIsNoAnswerNotAHangUp) {
+    RawPty pty(false);
+    // Output suspended on the tty (as a stuck USB endpoint holds it): every write blocks, and
+    // nothing hangs up. The probe opens the port after this; raw mode does not restart output
+    // that tcflow stopped.
+    const int slave = ::open(pty.slave().c_str(), O_RDWR | O_NOCTTY | O_NONBLOCK | O_CLOEXEC);
+    ASSERT_GE(slave, 0);
+    ASSERT_EQ(::tcflow(slave, TCOOFF), 0);
+    ctl::ProbeOptions o;
+    o.device = pty.slave();
+    const ProbeRun r = probe(o, dir_);
+    ::close(slave);
+    EXPECT_EQ(r.rc, ctl::kProbeNoAnswer) << r.out;
+    EXPECT_NE(r.out.find("FAIL no answer: the receiver takes no bytes"), std::string::npos)
+        << r.out;
+    EXPECT_EQ(r.out.find("went away"), std::string::npos) << r.out;
+    EXPECT_LT(r.seconds, 5.0);
+}
+
+TEST_F(ProbeTest, AKReplyZstardRejectsIsSaidAndStillMeasuresWithZstardsDefault) {
+    fake::PtyStickOptions options;
+    options.link = dir_.file("zstar3");
+    options.stick.calibration = {0, 0x3F, 0, 0x3F, 0x3F, 0x3F};  // z: 0 g and 1 g the same
+    fake::PtyStick stick(options, fake::constant_source());
+    stick.start();
+    ctl::ProbeOptions o;
+    o.device = options.link;
+    const ProbeRun r = probe(o, dir_);
+    EXPECT_EQ(r.rc, ctl::kProbeOk) << r.out;
+    // driver::parse_calibration rejects it, so zstard scales with its default 63 counts per g
+    // (constant_source lies level at 63 counts: 1 g).
+    EXPECT_NE(r.out.find("K rejected (58 00 3f 59 00 3f 5a 3f 3f): zstard uses 63 counts per g"),
+              std::string::npos)
+        << r.out;
+    EXPECT_NE(r.out.find("|a| at rest 1.000 g"), std::string::npos) << r.out;
+}
+
+TEST_F(ProbeTest, AStreamFarFrom30FramesASecondIsExit8WithTheConfigWritten) {
+    fake::PtyStickOptions options;
+    options.link = dir_.file("zstar3");
+    options.pacing = fake::Pacing::Fast;  // frames as fast as the pty takes them
+    fake::PtyStick stick(options, fake::constant_source());
+    stick.start();
+    ctl::ProbeOptions o;
+    o.device = options.link;
+    o.out = dir_.file("zstard.conf");
+    const ProbeRun r = probe(o, dir_);
+    EXPECT_EQ(r.rc, ctl::kProbeCheckFailed) << r.out;
+    EXPECT_NE(r.out.find("FAIL the configuration is written, but Stream: frame rate"),
+              std::string::npos)
+        << r.out;
+    EXPECT_EQ(r.out.find("OK   the receiver works"), std::string::npos) << r.out;
+    EXPECT_TRUE(std::filesystem::exists(o.out));
+}
+
+TEST_F(ProbeTest, APenAtRestOffOneGIsExit8AndTheConfigOnStdoutIsInTheRecord) {
+    fake::PtyStickOptions options;
+    options.link = dir_.file("zstar3");
+    fake::PtyStick stick(options, fake::constant_source(fake::SensorSample{{0, 0, 70}, 0}));
+    stick.start();
+    ctl::ProbeOptions o;
+    o.device = options.link;
+    o.record = dir_.file("probe.log");
+    const ProbeRun r = probe(o, dir_);  // no --out: the configuration goes to stdout
+    EXPECT_EQ(r.rc, ctl::kProbeCheckFailed) << r.out;
+    EXPECT_NE(r.out.find("FAIL the configuration is written, but Still: |a| at rest is 1.111 g"),
+              std::string::npos)
+        << r.out;
+    // Every line of the configuration printed is in the record, marked "|".
+    const std::string record = slurp(o.record);
+    const std::size_t start = r.out.find("# zstard configuration written by");
+    ASSERT_NE(start, std::string::npos) << r.out;
+    std::istringstream printed(r.out.substr(start));
+    unsigned lines = 0;
+    for (std::string line; std::getline(printed, line) && !line.empty(); ++lines) {
+        EXPECT_NE(record.find(" | " + line + "\n"), std::string::npos) << line << "\n" << record;
+    }
+    EXPECT_GE(lines, 3U) << r.out;
+}
+
+/// zstarctl itself, for what only the program has: the Ctrl-C handler and standard input.
+class ProbeProgramTest : public ProbeTest {
+protected:
+    test::Process start_probe(std::vector<std::string> args, int stdin_fd = -1) {
+        args.insert(args.begin(), {ZSTARCTL_EXE, "probe", "--device", link_});
+        return test::Process(std::move(args), output_, {}, stdin_fd);
+    }
+    void start_stick() {
+        fake::PtyStickOptions options;
+        options.link = link_;
+        stick_ = std::make_unique<fake::PtyStick>(options, fake::constant_source());
+        stick_->start();
+    }
+    std::string link_ = dir_.file("zstar3");
+    std::string output_ = dir_.file("output.txt");
+    std::string conf_ = dir_.file("zstard.conf");
+    std::unique_ptr<fake::PtyStick> stick_;
+};
+
+TEST_F(ProbeProgramTest, CtrlCInsideAStepStopsAtOnceWritesNothingAndExits130) {
+    start_stick();
+    test::Process p = start_probe({"--yes", "--out", conf_});
+    ASSERT_TRUE(p.started());
+    // The Talk step bursts to learn the mask byte order: Ctrl-C comes inside that read.
+    ASSERT_TRUE(stick_->wait_bursting(10s)) << test::slurp(output_);
+    const auto t0 = Clock::now();
+    p.signal(SIGINT);
+    const std::optional<int> rc = p.wait(5s);
+    const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    ASSERT_TRUE(rc.has_value()) << test::slurp(output_);
+    EXPECT_EQ(*rc, ctl::kProbeInterrupted) << test::slurp(output_);
+    EXPECT_LT(seconds, 1.0) << test::slurp(output_);
+    EXPECT_FALSE(std::filesystem::exists(conf_)) << test::slurp(output_);
+    EXPECT_NE(test::slurp(output_).find("FAIL interrupted (Ctrl-C)"), std::string::npos)
+        << test::slurp(output_);
+}
+
+TEST_F(ProbeProgramTest, APartialLineTypedDoesNotHoldUpTheButtonStep) {
+    start_stick();
+    std::array<int, 2> keyboard{};
+    ASSERT_EQ(::pipe2(keyboard.data(), O_CLOEXEC), 0);
+    ASSERT_EQ(::write(keyboard[1], "ab", 2), 2);  // typed, and no Enter (the pipe stays open)
+    test::Process p = start_probe({"--yes",
+                                   "--button-timeout",
+                                   "0.5",
+                                   "--stream-seconds",
+                                   "0.5",
+                                   "--still-seconds",
+                                   "0.5",
+                                   "--out",
+                                   conf_},
+                                  keyboard[0]);
+    ::close(keyboard[0]);
+    const std::optional<int> rc = p.wait(20s);
+    ::close(keyboard[1]);
+    ASSERT_TRUE(rc.has_value()) << "the probe waited for the rest of the line\n"
+                                << test::slurp(output_);
+    EXPECT_EQ(*rc, ctl::kProbeOk) << test::slurp(output_);
+    EXPECT_NE(test::slurp(output_).find("button 3: no status bit changed (skipped)"),
+              std::string::npos)
+        << test::slurp(output_);
 }
 
 TEST_F(ProbeTest, PortHeldByZstardIsRefusedWithHowToStopIt) {

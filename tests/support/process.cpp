@@ -17,9 +17,13 @@ namespace zstar::test {
 
 Process::Process(std::vector<std::string> argv,
                  const std::string& output,
-                 std::vector<std::string> extra_env) {
+                 std::vector<std::string> extra_env,
+                 int stdin_fd) {
     posix_spawn_file_actions_t actions;
     posix_spawn_file_actions_init(&actions);
+    if (stdin_fd >= 0) {
+        posix_spawn_file_actions_adddup2(&actions, stdin_fd, 0);
+    }
     posix_spawn_file_actions_addopen(
         &actions, 1, output.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     posix_spawn_file_actions_adddup2(&actions, 1, 2);

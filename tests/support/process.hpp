@@ -15,9 +15,11 @@ namespace zstar::test {
 class Process {
 public:
     /// `extra_env` ("NAME=value") is added to this process's environment for the child.
+    /// `stdin_fd` >= 0 becomes the child's standard input (else it inherits this process's).
     explicit Process(std::vector<std::string> argv,
                      const std::string& output = "/dev/null",
-                     std::vector<std::string> extra_env = {});
+                     std::vector<std::string> extra_env = {},
+                     int stdin_fd = -1);
     ~Process();
     Process(const Process&) = delete;
     Process& operator=(const Process&) = delete;
