@@ -237,7 +237,17 @@ if(ZSTAR_WITH_LIBUSB)
     # libusb's hot-plug thread runs beside the locator.
     set_tests_properties(zstar_usb_tests PROPERTIES LABELS unit_threads TIMEOUT 120)
     list(APPEND ZSTAR_THREADED_SUITES zstar_usb_tests)
-    foreach(umockdev_test zstar_usb_tests)
+    # zstarctl probe's Find step in the same kind of test bed (support/umockdev_devices.hpp).
+    add_executable(zstar_probe_usb_tests integration/probe_usb_test.cpp)
+    set_property(GLOBAL APPEND PROPERTY ZSTAR_TEST_SUITES zstar_probe_usb_tests)
+    target_link_libraries(zstar_probe_usb_tests PRIVATE zstar_test_support zstar::ctl_lib
+                          GTest::gtest_main PkgConfig::umockdev)
+    target_compile_options(zstar_probe_usb_tests PRIVATE ${ZSTAR_TEST_COMPILE_OPTIONS})
+    zstar_target_warnings(zstar_probe_usb_tests)
+    add_test(NAME zstar_probe_usb_tests
+             COMMAND ${ZSTAR_UMOCKDEV_WRAPPER} $<TARGET_FILE:zstar_probe_usb_tests>)
+    set_tests_properties(zstar_probe_usb_tests PROPERTIES LABELS integration TIMEOUT 120)
+    foreach(umockdev_test zstar_usb_tests zstar_probe_usb_tests)
       if(ZSTAR_SANITIZE MATCHES "address")
         # umockdev's LD_PRELOAD library comes before the ASan runtime; that order is harmless here.
         set_tests_properties(${umockdev_test} PROPERTIES ENVIRONMENT "ASAN_OPTIONS=verify_asan_link_order=0:halt_on_error=1")

@@ -355,8 +355,19 @@ std::vector<Candidate> find_candidates(const ProbeOptions& o) {
         }
         Candidate c;
         c.tty = o.dev_root + "/" + name;
-        // device -> the interface (1-2:1.0); its parent is the USB device (1-2)
-        const fs::path iface = fs::canonical(entry.path() / "device", ec);
+        // device -> the interface (1-2:1.0); its parent is the USB device (1-2). Without a
+        // `device` link (umockdev's test beds make none) the class entry itself leads into the
+        // interface, as it does in the kernel's sysfs: .../1-2/1-2:1.0/tty/ttyACM0.
+        fs::path iface = fs::canonical(entry.path() / "device", ec);
+        if (ec) {
+            ec.clear();
+            const fs::path node = fs::canonical(entry.path(), ec);
+            if (!ec && node.parent_path().filename() == "tty") {
+                iface = node.parent_path().parent_path();
+            } else if (!ec) {
+                ec = std::make_error_code(std::errc::no_such_device);
+            }
+        }
         if (!ec) {
             const fs::path usb = iface.parent_path();
             c.vid = hex_attr(usb / "idVendor");
