@@ -81,8 +81,10 @@ ProbeRun probe(ctl::ProbeOptions o, const test::TempDir& dir) {
         o.dev_root = dir.file("dev");
     }
     o.yes = true;
+    // 1 s, not the command line's shortest 0.5 s: on a loaded machine the fake's first frames
+    // come late, and half a second of them then reads as a rate far from 30/s (exit 8).
     o.stream_seconds = 1.0;
-    o.still_seconds = 1.0;
+    o.still_seconds = 0.5;
     std::istringstream in;
     std::ostringstream out;
     std::ostringstream err;
@@ -564,7 +566,7 @@ TEST_F(ProbeProgramTest, APartialLineTypedDoesNotHoldUpTheButtonStep) {
                                    "--button-timeout",
                                    "0.5",
                                    "--stream-seconds",
-                                   "0.5",
+                                   "1",
                                    "--still-seconds",
                                    "0.5",
                                    "--out",
