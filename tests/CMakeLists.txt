@@ -170,11 +170,14 @@ target_compile_definitions(zstar_integration_tests PRIVATE
 add_dependencies(zstar_integration_tests zstar-fake zstar-dump)
 
 # zstarctl probe against the fake receiver on real ptys in every dialect; the config it writes is
-# read by zstard's loader and drives the driver on the same fake.
+# read by zstard's loader and drives the driver, and the in-process daemon, on the same fake.
 zstar_add_test_suite(zstar_probe_tests integration
   integration/probe_test.cpp
 )
 target_link_libraries(zstar_probe_tests PRIVATE zstar::ctl_lib zstar::daemon_lib zstar::fake zstar::sim)
+# Ctrl-C and the keyboard are the program's own (signal handler, standard input): run zstarctl.
+target_compile_definitions(zstar_probe_tests PRIVATE ZSTARCTL_EXE="$<TARGET_FILE:zstarctl>")
+add_dependencies(zstar_probe_tests zstarctl)
 
 # The client server on real Unix sockets (no socket mocks).
 zstar_add_test_suite(zstar_daemon_integration_tests integration
@@ -243,13 +246,25 @@ if(ZSTAR_WITH_LIBUSB)
     # libusb's hot-plug thread runs beside the locator.
     set_tests_properties(zstar_usb_tests PROPERTIES LABELS unit_threads TIMEOUT 120)
     list(APPEND ZSTAR_THREADED_SUITES zstar_usb_tests)
-    if(ZSTAR_SANITIZE MATCHES "address")
-      # umockdev's LD_PRELOAD library comes before the ASan runtime; that order is harmless here.
-      set_tests_properties(zstar_usb_tests PROPERTIES ENVIRONMENT "ASAN_OPTIONS=verify_asan_link_order=0:halt_on_error=1")
-    elseif(ZSTAR_SANITIZE MATCHES "thread")
-      set_tests_properties(zstar_usb_tests PROPERTIES ENVIRONMENT
-        "TSAN_OPTIONS=halt_on_error=1:suppressions=${CMAKE_CURRENT_SOURCE_DIR}/tsan-umockdev.supp")
-    endif()
+    # zstarctl probe's Find step in the same kind of test bed (support/umockdev_devices.hpp).
+    add_executable(zstar_probe_usb_tests integration/probe_usb_test.cpp)
+    set_property(GLOBAL APPEND PROPERTY ZSTAR_TEST_SUITES zstar_probe_usb_tests)
+    target_link_libraries(zstar_probe_usb_tests PRIVATE zstar_test_support zstar::ctl_lib
+                          GTest::gtest_main PkgConfig::umockdev)
+    target_compile_options(zstar_probe_usb_tests PRIVATE ${ZSTAR_TEST_COMPILE_OPTIONS})
+    zstar_target_warnings(zstar_probe_usb_tests)
+    add_test(NAME zstar_probe_usb_tests
+             COMMAND ${ZSTAR_UMOCKDEV_WRAPPER} $<TARGET_FILE:zstar_probe_usb_tests>)
+    set_tests_properties(zstar_probe_usb_tests PROPERTIES LABELS integration TIMEOUT 120)
+    foreach(umockdev_test zstar_usb_tests zstar_probe_usb_tests)
+      if(ZSTAR_SANITIZE MATCHES "address")
+        # umockdev's LD_PRELOAD library comes before the ASan runtime; that order is harmless here.
+        set_tests_properties(${umockdev_test} PROPERTIES ENVIRONMENT "ASAN_OPTIONS=verify_asan_link_order=0:halt_on_error=1")
+      elseif(ZSTAR_SANITIZE MATCHES "thread")
+        set_tests_properties(${umockdev_test} PROPERTIES ENVIRONMENT
+          "TSAN_OPTIONS=halt_on_error=1:suppressions=${CMAKE_CURRENT_SOURCE_DIR}/tsan-umockdev.supp")
+      endif()
+    endforeach()
   else()
     message(WARNING "umockdev not found: USB discovery tests are not built (apt-get install umockdev libumockdev-dev)")
   endif()
