@@ -26,7 +26,7 @@ PACKAGES=(
     libgtest-dev libgmock-dev nlohmann-json3-dev libcli11-dev
     libopenigtlink-dev openigtlink-examples # OpenIGTLink server; Debian's example client (tests)
     umockdev libumockdev-dev            # USB discovery tests (emulated sysfs/usbfs)
-    clang libclang-rt-14-dev            # the sanitizer builds and the libFuzzer targets
+    clang libclang-rt-14-dev            # the ASan build and the libFuzzer targets
     clang-format                        # the formatting check (tools/dev/check-format.sh)
     clang-tidy                          # the lint job (./run.sh tidy, tools/dev/check-tidy.sh)
     python3 python3-numpy python3-scipy # cross-check against ../shared/sim (skipped if absent)

@@ -9,9 +9,9 @@ set(ZSTAR_TEST_COMPILE_OPTIONS "" CACHE STRING "Extra compile options for test c
 # Each suite is compiled as unity batches (CMake UNITY_BUILD): its test files share one parse of
 # the headers they all include (gtest, Asio, JSON, the project's), which is most of a test
 # file's compile time: the suites' objects take about half the CPU (dev preset, measured: 238 s
-# in 17 batches against 456 s in 62 files). The price:
-# names local to a test file must be unique within its suite; a file whose helpers would clash
-# puts them in a namespace named after the file (zstar::core::integrator_test).
+# in 17 batches against 456 s in 62 files). The price: names local to a test file must be
+# unique within its suite; a file whose helpers would clash puts them in a namespace named after
+# the file (zstar::core::integrator_test).
 option(ZSTAR_UNITY_TESTS "Compile each test suite as unity batches" ON)
 
 # Where the optional cross-checks find ../shared (datasets, zfake.py). Tests skip when absent.
