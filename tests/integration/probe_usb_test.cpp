@@ -89,7 +89,10 @@ TEST_F(ProbeUsbTest, AStickWithTheDefaultProductIdNeedsNoRule) {
 
 TEST_F(ProbeUsbTest, ATtyThisUserMayNotOpenIsExplained) {
     test::add_mock_usb(testbed_, MockUsb{.pid = 0x0777});
-    const std::string root = umockdev_testbed_get_root_dir(testbed_);
+    // The test bed's root directory is ours to free (g_free), as every gchar* umockdev returns.
+    gchar* root_dir = umockdev_testbed_get_root_dir(testbed_);
+    const std::string root = root_dir;
+    g_free(root_dir);
     const std::string node = root + "/dev/ttyACM0";
     ASSERT_TRUE(std::filesystem::exists(node)) << node;
     ::chmod(node.c_str(), 0000);
