@@ -27,20 +27,8 @@ namespace {
 
 using test::MockUsb;
 
-class ProbeUsbTest : public ::testing::Test {
+class ProbeUsbTest : public test::UmockdevTest {
 protected:
-    void SetUp() override {
-        if (!test::under_umockdev()) {
-            GTEST_SKIP() << "needs umockdev: run through ctest (umockdev-wrapper)";
-        }
-        testbed_ = umockdev_testbed_new();
-        ASSERT_NE(testbed_, nullptr);
-    }
-    void TearDown() override {
-        if (testbed_ != nullptr) {
-            g_object_unref(testbed_);
-        }
-    }
     /// The probe as `zstarctl probe --yes` runs it: /sys and /dev are the test bed's.
     static int probe(ctl::ProbeOptions o, std::string& out) {
         o.yes = true;
@@ -53,8 +41,6 @@ protected:
         out = text.str();
         return rc;
     }
-
-    UMockdevTestbed* testbed_ = nullptr;
 };
 
 TEST_F(ProbeUsbTest, AFreescaleStickWithAnUnknownProductIdIsListedWithTheUdevRuleToAdd) {

@@ -129,4 +129,24 @@ inline std::string add_mock_usb(UMockdevTestbed* testbed, const MockUsb& d) {
     return "/sys" + device_syspath(d);
 }
 
+/// A test whose /sys and /dev are a fresh umockdev test bed (skipped outside umockdev-wrapper,
+/// which ctest runs these suites under).
+class UmockdevTest : public ::testing::Test {
+protected:
+    void SetUp() override {
+        if (!under_umockdev()) {
+            GTEST_SKIP() << "needs umockdev: run through ctest (umockdev-wrapper)";
+        }
+        testbed_ = umockdev_testbed_new();
+        ASSERT_NE(testbed_, nullptr);
+    }
+    void TearDown() override {
+        if (testbed_ != nullptr) {
+            g_object_unref(testbed_);
+        }
+    }
+
+    UMockdevTestbed* testbed_ = nullptr;
+};
+
 }  // namespace zstar::test

@@ -43,23 +43,9 @@ bool wait_until(const std::function<bool()>& predicate, std::chrono::millisecond
 }
 
 using test::MockUsb;
-using test::under_umockdev;
 
-class UsbLocatorTest : public ::testing::Test {
+class UsbLocatorTest : public test::UmockdevTest {
 protected:
-    void SetUp() override {
-        if (!under_umockdev()) {
-            GTEST_SKIP() << "needs umockdev: run through ctest (umockdev-wrapper)";
-        }
-        testbed_ = umockdev_testbed_new();
-        ASSERT_NE(testbed_, nullptr);
-    }
-    void TearDown() override {
-        if (testbed_ != nullptr) {
-            g_object_unref(testbed_);
-        }
-    }
-
     /// Adds the device (and, if it has one, its interface and tty); returns its syspath.
     std::string add(const MockUsb& d) { return test::add_mock_usb(testbed_, d); }
 
@@ -77,8 +63,6 @@ protected:
         hub.tty.clear();
         add(hub);
     }
-
-    UMockdevTestbed* testbed_ = nullptr;
 };
 
 TEST_F(UsbLocatorTest, EnumerateFindsTheReceiverWithItsTty) {
