@@ -230,6 +230,12 @@ public:
         out_.append(buffer.data(), static_cast<std::size_t>(result.ptr - buffer.data()));
     }
     void boolean(bool b) { out_.append(b ? "true" : "false"); }
+    /// `,"name":value` for a number.
+    template <typename Number>
+    void field(std::string_view name, Number value) {
+        key(name);
+        number(value);
+    }
     void array3(const std::array<double, 3>& v) {
         out_.push_back('[');
         number(v[0]);
@@ -259,14 +265,11 @@ private:
 
 bool write_fields(LineWriter& w, const Sample& m) {
     w.raw("{\"class\":\"SAMPLE\"");
-    w.key("sensor");
-    w.number(std::uint64_t{m.sensor});
-    w.key("t");
-    w.number(m.t);
+    w.field("sensor", std::uint64_t{m.sensor});
+    w.field("t", m.t);
     w.key("acc");
     w.array3(m.acc);
-    w.key("buttons");
-    w.number(std::uint64_t{m.buttons});
+    w.field("buttons", std::uint64_t{m.buttons});
     if (m.interpolated) {
         w.key("interpolated");
         w.boolean(true);
@@ -276,23 +279,17 @@ bool write_fields(LineWriter& w, const Sample& m) {
 
 bool write_fields(LineWriter& w, const StrokeStart& m) {
     w.raw("{\"class\":\"STROKE_START\"");
-    w.key("sensor");
-    w.number(std::uint64_t{m.sensor});
-    w.key("stroke");
-    w.number(std::uint64_t{m.stroke});
-    w.key("t");
-    w.number(m.t);
+    w.field("sensor", std::uint64_t{m.sensor});
+    w.field("stroke", std::uint64_t{m.stroke});
+    w.field("t", m.t);
     return true;
 }
 
 bool write_fields(LineWriter& w, const Position& m) {
     w.raw("{\"class\":\"POSITION\"");
-    w.key("sensor");
-    w.number(std::uint64_t{m.sensor});
-    w.key("stroke");
-    w.number(std::uint64_t{m.stroke});
-    w.key("t");
-    w.number(m.t);
+    w.field("sensor", std::uint64_t{m.sensor});
+    w.field("stroke", std::uint64_t{m.stroke});
+    w.field("t", m.t);
     w.key("position");
     w.array3(m.position);
     w.key("provisional");
@@ -302,24 +299,16 @@ bool write_fields(LineWriter& w, const Position& m) {
 
 bool write_fields(LineWriter& w, const Stroke& m) {
     w.raw("{\"class\":\"STROKE\"");
-    w.key("sensor");
-    w.number(std::uint64_t{m.sensor});
-    w.key("stroke");
-    w.number(std::uint64_t{m.stroke});
-    w.key("t_start");
-    w.number(m.t_start);
-    w.key("t_end");
-    w.number(m.t_end);
-    w.key("press");
-    w.number(m.press);
-    w.key("release");
-    w.number(m.release);
+    w.field("sensor", std::uint64_t{m.sensor});
+    w.field("stroke", std::uint64_t{m.stroke});
+    w.field("t_start", m.t_start);
+    w.field("t_end", m.t_end);
+    w.field("press", m.press);
+    w.field("release", m.release);
     w.key("displacement");
     w.array3(m.displacement);
-    w.key("distance");
-    w.number(m.distance);
-    w.key("confidence");
-    w.number(m.confidence);
+    w.field("distance", m.distance);
+    w.field("confidence", m.confidence);
     w.key("reasons");
     w.raw("[");
     for (std::size_t i = 0; i < m.reasons.size(); ++i) {
@@ -332,8 +321,7 @@ bool write_fields(LineWriter& w, const Stroke& m) {
     }
     w.raw("]");
     if (m.uncertainty) {
-        w.key("uncertainty");
-        w.number(*m.uncertainty);
+        w.field("uncertainty", *m.uncertainty);
     }
     if (m.time) {
         w.key("time");
@@ -363,12 +351,9 @@ bool write_fields(LineWriter& w, const Stroke& m) {
 
 bool write_fields(LineWriter& w, const Gap& m) {
     w.raw("{\"class\":\"GAP\"");
-    w.key("sensor");
-    w.number(std::uint64_t{m.sensor});
-    w.key("first_seq");
-    w.number(m.first_seq);
-    w.key("samples");
-    w.number(m.samples);
+    w.field("sensor", std::uint64_t{m.sensor});
+    w.field("first_seq", m.first_seq);
+    w.field("samples", m.samples);
     if (!m.filled) {
         w.key("filled");
         w.boolean(false);
