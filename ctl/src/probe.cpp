@@ -51,7 +51,13 @@ using Clock = std::chrono::steady_clock;
 using Bytes = std::vector<std::uint8_t>;
 using std::chrono::milliseconds;
 
-constexpr milliseconds kReplyTimeout{250};
+/// A reply's time-out, as the driver's (ReceiverConfig::reply_timeout).
+constexpr milliseconds kReplyTimeout{300};
+/// After a time-out: the line is read on until it has been quiet this long (at most kLateBound),
+/// so that a late reply (a loaded host, a slow stick) is taken as the answer it is instead of
+/// being read as the next command's.
+constexpr milliseconds kQuiet{150};
+constexpr milliseconds kLateBound{600};
 constexpr milliseconds kDrain{250};
 /// The longest a wait goes without looking at the stop request (Ctrl-C).
 constexpr milliseconds kStopPollInterval{100};
@@ -125,6 +131,13 @@ private:
     Clock::time_point t0_;
     std::ostringstream record_;
 };
+
+/// Whether `reply` is the whole answer to `command`: its length, and a first byte that the
+/// driver's encoder allows.
+bool answers(const driver::Command& command, const Bytes& reply) {
+    return !reply.empty() && reply.size() == command.reply.length &&
+           (command.reply.first_bytes.none() || command.reply.first_bytes.test(reply[0]));
+}
 
 /// The tty, opened as the driver opens it; blocking reads with deadlines on its descriptor.
 ///
@@ -208,12 +221,73 @@ public:
     }
 
     /// A command and its reply, of the length the driver's encoder gives (fewer on time-out).
-    Bytes ask(const driver::Command& command, milliseconds timeout = kReplyTimeout) {
-        if (!send(command)) {
-            return {};
+    ///
+    /// Late replies (a loaded host, a slow stick) must not be read as another command's:
+    /// - a reply cut short by the time-out is waited for until the line is quiet (kQuiet, at most
+    ///   kLateBound), so nothing of it is left for the next command;
+    /// - a command that got no answer (nothing, or bytes that are not its reply: perhaps a late
+    ///   reply to the command before) is sent once more, after the line went quiet;
+    /// - if that second try is answered, the answer may be the first try's, the second's still
+    ///   on its way: the line is read on until it has been quiet for as long as the two tries
+    ///   were apart.
+    Bytes ask(const driver::Command& command) {
+        Bytes reply;
+        Clock::time_point first_sent{};
+        for (int attempt = 0; attempt < 2; ++attempt) {
+            const Clock::time_point sent = Clock::now();
+            if (!send(command)) {
+                return {};
+            }
+            reply = read(command.reply.length, kReplyTimeout);
+            if (gone()) {
+                return reply;
+            }
+            if (reply.size() < command.reply.length) {
+                const Bytes late = read_until_quiet(kQuiet);
+                late_replies_ += late.empty() ? 0U : 1U;
+                reply.insert(reply.end(), late.begin(), late.end());
+            } else if (!answers(command, reply)) {
+                static_cast<void>(read_until_quiet(kQuiet));
+            }
+            if (attempt == 0) {
+                first_sent = sent;
+            }
+            // (a line that never went quiet babbles: trying again would not help)
+            if (answers(command, reply) || gone() || !quiet_) {
+                if (attempt == 1) {
+                    static_cast<void>(read_until_quiet(
+                        std::chrono::duration_cast<milliseconds>(sent - first_sent)));
+                }
+                break;
+            }
         }
-        return read(command.reply.length, timeout);
+        return reply;
     }
+
+    /// After a `x` (stop burst): the frames in flight and the `X` reply, however late.
+    void drain() {
+        static_cast<void>(read(0, kDrain));
+        static_cast<void>(read_until_quiet(kQuiet));
+    }
+
+    /// Reads until nothing came for `quiet` (or kLateBound passed: then quiet_ is false).
+    Bytes read_until_quiet(milliseconds quiet) {
+        Bytes out;
+        const Clock::time_point bound = Clock::now() + kLateBound;
+        quiet_ = false;
+        while (!gone() && Clock::now() < bound) {
+            const Bytes got = read(0, quiet);
+            if (got.empty()) {
+                quiet_ = true;
+                break;
+            }
+            out.insert(out.end(), got.begin(), got.end());
+        }
+        return out;
+    }
+
+    /// Replies that came after their time-out (said in the Talk step's verdict).
+    [[nodiscard]] unsigned late_replies() const { return late_replies_; }
 
     /// Asserts DTR and RTS (a real ttyACM has them up after open already; a pty has no lines).
     bool raise_modem_lines() {
@@ -261,15 +335,10 @@ private:
     bool hung_up_ = false;
     bool interrupted_ = false;
     bool write_stalled_ = false;
+    unsigned late_replies_ = 0;
+    bool quiet_ = true;  ///< the last read_until_quiet found the line quiet
     std::error_code error_;
 };
-
-/// Whether `reply` is the whole answer to `command`: its length, and a first byte that the
-/// driver's encoder allows.
-bool answers(const driver::Command& command, const Bytes& reply) {
-    return !reply.empty() && reply.size() == command.reply.length &&
-           (command.reply.first_bytes.none() || command.reply.first_bytes.test(reply[0]));
-}
 
 /// A reply as the driver's parsers take it.
 driver::Reply to_reply(const Bytes& bytes) {
@@ -467,12 +536,14 @@ std::vector<ProbeFrame> burst(Port& port,
     fc.strict_manage_byte = false;  // the probe counts the frames whose manage byte disagrees
     driver::Framer framer(fc);
     std::vector<ProbeFrame> frames;
-    const Clock::time_point deadline = Clock::now() + duration;
+    const Clock::time_point start = Clock::now();
+    const Clock::time_point deadline = start + duration;
     while (!port.gone() && Clock::now() < deadline) {
         const Bytes got =
             port.read(0,
                       std::min(milliseconds(100),
                                std::chrono::duration_cast<milliseconds>(deadline - Clock::now())));
+        const double arrival = std::chrono::duration<double>(Clock::now() - start).count();
         framer.feed(std::span<const std::uint8_t>(got));
         while (auto f = framer.next()) {
             if (const auto* b = std::get_if<driver::BurstFrame>(&*f)) {
@@ -483,6 +554,7 @@ std::vector<ProbeFrame> burst(Port& port,
                 p.mode16 = b->mode16;
                 p.samples = b->sample_count;
                 p.status = b->frame_status;
+                p.arrival_s = arrival;
                 for (unsigned i = 0; i < b->sample_count; ++i) {
                     p.counts.push_back(b->samples.at(i).counts);
                 }
@@ -491,7 +563,7 @@ std::vector<ProbeFrame> burst(Port& port,
         }
     }
     static_cast<void>(port.write(driver::command::stop_burst().wire()));
-    static_cast<void>(port.read(0, kDrain));  // what was in flight after the stop
+    port.drain();  // what was in flight after the stop, and the X reply
     return frames;
 }
 
@@ -635,7 +707,15 @@ private:
                 }
             }
             std::error_code ec;
-            if (!fs::exists(path_, ec)) {
+            const bool exists = fs::exists(path_, ec);
+            if (ec == std::errc::permission_denied) {
+                // a folder on the way that this user may not search: the tty may well be there
+                explain_permission(log_, path_);
+                log_.line("  (here a folder on the way to it is closed to you: ls -ld " +
+                          fs::path(path_).parent_path().string() + ")");
+                return kProbePermission;
+            }
+            if (!exists) {
                 log_.verdict(false, path_ + " does not exist (is the receiver plugged in?)");
                 return kProbeNoDevice;
             }
@@ -730,7 +810,7 @@ private:
         namespace command = driver::command;
         log_.step("2/6 Talk");
         static_cast<void>(port_->write(command::stop_burst().wire()));
-        static_cast<void>(port_->read(0, kDrain));
+        port_->drain();
         const driver::Command hello = command::hello();
         Bytes c = port_->ask(hello);
         if (!answers(hello, c) && !port_->gone()) {
@@ -807,7 +887,7 @@ private:
                 if (port_->gone()) {
                     return lost();
                 }
-                const StreamStats st = analyse_stream(frames, 0.5);
+                const StreamStats st = analyse_stream(frames);
                 log_.line(std::string("  X with the mask ") + (order ? "MSB" : "LSB") +
                           " first: sensors " + sensors_text(st.sensors_seen) + " burst");
                 if (st.frames > 0 && st.sensors_seen == mask) {
@@ -886,6 +966,12 @@ private:
         if (port_->gone()) {
             return lost();
         }
+        if (port_->late_replies() > 0) {
+            log_.line("  " + std::to_string(port_->late_replies()) +
+                      " replies came after the driver's " + std::to_string(kReplyTimeout.count()) +
+                      " ms time-out: zstard would count them as time-outs (a loaded host or a "
+                      "slow receiver; raise receiver.reply_timeout_ms if it lasts)");
+        }
         log_.verdict(true,
                      "answers: index " + std::string(dialect_.ascii_index ? "ASCII" : "raw") +
                          ", mask " + (dialect_.mask_msb_first ? "MSB" : "LSB") +
@@ -901,7 +987,7 @@ private:
         if (port_->gone()) {
             return lost();
         }
-        const StreamStats st = analyse_stream(frames, o_.stream_seconds);
+        const StreamStats st = analyse_stream(frames);
         if (st.frames == 0) {
             log_.verdict(false,
                          "X was sent but no burst frame came in " + fixed(o_.stream_seconds, 1) +
@@ -913,7 +999,8 @@ private:
             spf += (spf.empty() ? "" : "/") + std::to_string(v);
         }
         log_.line("  " + std::to_string(st.frames) + " frames, " + fixed(st.frame_rate_hz, 1) +
-                  " per second and sensor (30 expected), " + spf + " samples per frame");
+                  " per second and sensor by the stick's timestamps (30 expected), " +
+                  fixed(st.host_rate_hz, 1) + " as they arrived, " + spf + " samples per frame");
         log_.line("  timestamp step " + fixed(st.step_mean_us, 0) +
                   " us (33333 expected), jitter " + fixed(st.step_jitter_us, 0) + " us, " +
                   std::to_string(st.lost_frames) + " frames lost");
@@ -948,13 +1035,15 @@ private:
                 }
             }
         }
-        const bool ok = st.frame_rate_hz > 20 && st.frame_rate_hz < 40;
+        const bool ok = plausible_rate(st);
+        const std::string rate = "frame rate " + fixed(st.frame_rate_hz, 1) +
+                                 "/s per sensor by the timestamps, " + fixed(st.host_rate_hz, 1) +
+                                 "/s as read";
         log_.verdict(ok,
                      ok ? "streams at " + fixed(st.frame_rate_hz, 1) + " frames/s per sensor"
-                        : "frame rate " + fixed(st.frame_rate_hz, 1) + "/s is far from 30/s");
+                        : rate + ": not a stick streaming at 30/s");
         if (!ok) {
-            check_failed("Stream: frame rate " + fixed(st.frame_rate_hz, 1) +
-                         "/s per sensor, far from 30/s");
+            check_failed("Stream: " + rate + ", not 30/s on both clocks");
         }
         return kProbeOk;
     }
@@ -1007,7 +1096,7 @@ private:
             }
         }
         static_cast<void>(port_->write(driver::command::stop_burst().wire()));
-        static_cast<void>(port_->read(0, kDrain));
+        port_->drain();
         if (port_->gone()) {
             return lost();
         }

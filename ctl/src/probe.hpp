@@ -65,11 +65,17 @@ struct ProbeFrame {
     unsigned samples = 0;
     std::uint8_t status = 0;
     std::vector<std::array<std::int16_t, 3>> counts;  ///< as read most significant byte first
+    double arrival_s = 0;  ///< host time it was read, from the start of the burst
 };
 
+/// The frame rate is measured twice. By the stick's own clock (the timestamps), which a loaded
+/// host cannot disturb: the frames received per second of radio time, so lost frames lower it.
+/// And by the host's clock, between the first and the last frame read: a stick that sends
+/// frames faster than their timestamps say (a buffer played out, a wrong clock) shows there.
 struct StreamStats {
     std::uint64_t frames = 0;
-    double frame_rate_hz = 0;   ///< per sensor, averaged
+    double frame_rate_hz = 0;   ///< per sensor, averaged, by the timestamps
+    double host_rate_hz = 0;    ///< per sensor, averaged, by the arrival times
     double step_mean_us = 0;    ///< timestamp step between consecutive frames of one sensor
     double step_jitter_us = 0;  ///< standard deviation of that step
     std::uint64_t lost_frames = 0;
@@ -78,7 +84,11 @@ struct StreamStats {
     std::uint16_t sensors_seen = 0;
     std::uint8_t status_always_set = 0;  ///< status bits set in every frame
 };
-StreamStats analyse_stream(const std::vector<ProbeFrame>& frames, double seconds);
+StreamStats analyse_stream(const std::vector<ProbeFrame>& frames);
+/// Whether the rates are those of a working stick: 20-40 frames/s by the timestamps, and the
+/// host's figure within a factor of 2 of that (frames neither played out from a buffer nor
+/// held back).
+[[nodiscard]] bool plausible_rate(const StreamStats& st);
 
 /// A sensor's `K` calibration in counts.
 struct ProbeCalibration {

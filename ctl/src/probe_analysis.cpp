@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <map>
 #include <sstream>
 
@@ -34,18 +35,29 @@ double magnitude_g(const std::array<std::int16_t, 3>& c, const ProbeCalibration&
 
 }  // namespace
 
-StreamStats analyse_stream(const std::vector<ProbeFrame>& frames, double seconds) {
+StreamStats analyse_stream(const std::vector<ProbeFrame>& frames) {
     StreamStats st;
     st.frames = frames.size();
     std::map<unsigned, std::uint32_t> last_ticks;
-    std::map<unsigned, std::uint64_t> per_sensor;
+    /// Per sensor: frames, and the spans they cover in ticks (unwrapped) and in host seconds.
+    struct Span {
+        std::uint64_t frames = 0;
+        double ticks = 0;
+        double first_arrival = 0;
+        double last_arrival = 0;
+    };
+    std::map<unsigned, Span> per_sensor;
     double sum = 0;
     double sum_sq = 0;
     std::uint64_t steps = 0;
     std::uint8_t always = 0xFF;
     for (const ProbeFrame& f : frames) {
         st.sensors_seen = static_cast<std::uint16_t>(st.sensors_seen | (1U << (f.sensor & 15U)));
-        ++per_sensor[f.sensor];
+        Span& span = per_sensor[f.sensor];
+        if (span.frames++ == 0) {
+            span.first_arrival = f.arrival_s;
+        }
+        span.last_arrival = f.arrival_s;
         always &= f.status;
         if (std::find(st.samples_per_frame.begin(), st.samples_per_frame.end(), f.samples) ==
             st.samples_per_frame.end()) {
@@ -57,6 +69,7 @@ StreamStats analyse_stream(const std::vector<ProbeFrame>& frames, double seconds
         const auto it = last_ticks.find(f.sensor);
         if (it != last_ticks.end()) {
             const double step = static_cast<double>((f.ticks - it->second) & 0xFFFFFFU);
+            span.ticks += step;
             const auto periods = static_cast<std::uint64_t>(std::llround(step / kPeriodTicks));
             if (periods > 1) {
                 st.lost_frames += periods - 1;
@@ -77,11 +90,31 @@ StreamStats analyse_stream(const std::vector<ProbeFrame>& frames, double seconds
         st.step_jitter_us =
             std::sqrt(std::max(0.0, sum_sq / static_cast<double>(steps) - mean * mean)) * kTickUs;
     }
-    if (seconds > 0 && !per_sensor.empty()) {
-        st.frame_rate_hz =
-            static_cast<double>(st.frames) / static_cast<double>(per_sensor.size()) / seconds;
+    // (frames - 1) intervals over each sensor's span; a sensor seen once has no rate
+    double device_sum = 0;
+    double host_sum = 0;
+    for (const auto& [sensor, span] : per_sensor) {
+        const auto intervals = static_cast<double>(span.frames - 1);
+        if (span.ticks > 0) {
+            device_sum += intervals / (span.ticks * kTickUs * 1e-6);
+        }
+        const double host_span = span.last_arrival - span.first_arrival;
+        if (host_span > 0) {
+            host_sum += intervals / host_span;
+        } else if (span.frames > 1) {
+            host_sum += std::numeric_limits<double>::infinity();  // all in one read
+        }
+    }
+    if (!per_sensor.empty()) {
+        st.frame_rate_hz = device_sum / static_cast<double>(per_sensor.size());
+        st.host_rate_hz = host_sum / static_cast<double>(per_sensor.size());
     }
     return st;
+}
+
+bool plausible_rate(const StreamStats& st) {
+    return st.frame_rate_hz > 20 && st.frame_rate_hz < 40 &&
+           st.host_rate_hz > st.frame_rate_hz / 2 && st.host_rate_hz < st.frame_rate_hz * 2;
 }
 
 bool ProbeCalibration::plausible() const {

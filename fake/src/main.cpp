@@ -63,6 +63,7 @@ struct Options {
     bool sample_lsb_first = false;
     std::vector<unsigned> button_bits{0, 1, 2};
     bool press_buttons = false;
+    unsigned reply_delay_ms = 0;
 };
 
 Clock::duration seconds(double s) {
@@ -88,6 +89,7 @@ int run(const Options& opt) {
         pty_options.stick.dialect.button_bits.at(i) =
             static_cast<std::uint8_t>(opt.button_bits.at(i));
     }
+    pty_options.reply_delay = std::chrono::milliseconds(opt.reply_delay_ms);
     pty_options.faults.lost_frames = opt.lost_frames;
     pty_options.faults.garbage = opt.garbage;
     pty_options.faults.truncated = opt.truncate;
@@ -258,6 +260,12 @@ int main(int argc, char** argv) {
                  "Exit once the replay/--samples are exhausted and read by the host");
     app.add_option("--r-reply", opt.r_reply, "Reply to the 16-bit handshake r")
         ->check(CLI::IsMember({"z", "Z"}))
+        ->capture_default_str();
+    app.add_option("--reply-delay",
+                   opt.reply_delay_ms,
+                   "Answer every command MS milliseconds late (a slow receiver or a loaded host; "
+                   "zstarctl probe waits for late replies)")
+        ->check(CLI::Range(0U, 10000U))
         ->capture_default_str();
     app.add_flag("--no-burst", opt.no_burst, "Answer X but never send frames (silent sensors)");
     // The dialect: the choices the ZSTAR3 documentation leaves open (driver/PROTOCOL-NOTES.md),

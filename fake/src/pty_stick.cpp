@@ -126,6 +126,9 @@ struct PtyStick::Impl {
         std::vector<std::uint8_t> bytes;
         std::size_t offset = 0;
         bool frame = false;  ///< counts in frames_sent once fully written
+        /// Not written before this (a reply held back by PtyStickOptions::reply_delay); the
+        /// chunks behind it wait too, as bytes on a serial line keep their order.
+        Clock::time_point due{};
     };
 
     Impl(PtyStickOptions opts, SampleSource source)
@@ -201,12 +204,12 @@ struct PtyStick::Impl {
         return emulator.has_pending_async() || (emulator.bursting() && !emulator.exhausted());
     }
 
-    void enqueue(std::vector<std::uint8_t> bytes, bool frame) {
+    void enqueue(std::vector<std::uint8_t> bytes, bool frame, Clock::time_point due = {}) {
         if (bytes.empty()) {
             return;
         }
         queued += bytes.size();
-        queue.push_back(Chunk{std::move(bytes), 0, frame});
+        queue.push_back(Chunk{std::move(bytes), 0, frame, due});
     }
 
     /// One radio period through the fault injector into the queue. False if nothing came out.
@@ -279,7 +282,7 @@ struct PtyStick::Impl {
                 std::vector<std::uint8_t> reply = emulator.on_host_bytes(
                     std::span<const std::uint8_t>(buf, static_cast<std::size_t>(n)));
                 if (!stalled) {
-                    enqueue(std::move(reply), false);
+                    enqueue(std::move(reply), false, now + options.reply_delay);
                 }
                 if (static_cast<std::size_t>(n) < sizeof buf) {
                     break;
@@ -299,7 +302,7 @@ struct PtyStick::Impl {
     }
 
     void write_out(Clock::time_point now) {
-        while (!queue.empty()) {
+        while (!queue.empty() && queue.front().due <= now) {
             Chunk& chunk = queue.front();
             const std::size_t len =
                 injector.faults().slow_drip ? 1 : chunk.bytes.size() - chunk.offset;
@@ -386,6 +389,10 @@ struct PtyStick::Impl {
                     if (want_write && injector.faults().slow_drip && now < next_drip) {
                         want_write = false;
                         at_most(next_drip);
+                    }
+                    if (want_write && queue.front().due > now) {
+                        want_write = false;  // a reply held back (reply_delay)
+                        at_most(queue.front().due);
                     }
                     if (want_write) {
                         events |= POLLOUT;

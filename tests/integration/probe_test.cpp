@@ -97,6 +97,43 @@ ProbeRun probe(ctl::ProbeOptions o, const test::TempDir& dir) {
     return r;
 }
 
+/// run_probe as the user nobody, in a child process (root may open and search anything).
+/// nullopt: the child could not drop to uid 65534.
+std::optional<ProbeRun> probe_as_nobody(ctl::ProbeOptions o, const test::TempDir& dir) {
+    ::chmod(dir.path().c_str(), 0755);
+    std::filesystem::create_directories(dir.path() / "sys");
+    std::filesystem::create_directories(dir.path() / "dev");
+    const std::string report = dir.file("report.txt");
+    std::ofstream(report) << "";
+    ::chmod(report.c_str(), 0666);
+    const pid_t child = ::fork();
+    if (child < 0) {
+        return ProbeRun{-1, "fork failed", 0};
+    }
+    if (child == 0) {
+        if (::setgid(65534) != 0 || ::setuid(65534) != 0) {
+            ::_exit(99);
+        }
+        std::istringstream in;
+        std::ostringstream out;
+        ctl::Io io{in, out, out};
+        o.yes = true;
+        o.sysfs_root = dir.file("sys");
+        o.dev_root = dir.file("dev");
+        const int rc = ctl::run_probe(o, io);
+        std::ofstream(report) << out.str();
+        ::_exit(rc);
+    }
+    int status = 0;
+    if (::waitpid(child, &status, 0) != child || !WIFEXITED(status)) {
+        return ProbeRun{-1, "the child did not exit", 0};
+    }
+    if (WEXITSTATUS(status) == 99) {
+        return std::nullopt;
+    }
+    return ProbeRun{WEXITSTATUS(status), slurp(report), 0};
+}
+
 struct Seen {
     std::uint64_t seq = 0;
     std::array<double, 3> g{};
@@ -600,6 +637,33 @@ TEST_F(ProbeTest, PortHeldByZstardIsRefusedWithHowToStopIt) {
     EXPECT_TRUE(stick.host_bytes().empty()) << "nothing was sent to a port someone else holds";
 }
 
+TEST_F(ProbeTest, LateRepliesAreWaitedForAndNotReadAsTheNextCommands) {
+    // Every reply 350 ms after its command, past the 300 ms time-out: each comes during the wait
+    // for a quiet line. Read as the next command's reply instead, the `N` reply would pass for
+    // the `W` reply, and the ASCII index or the mask order would be missed.
+    fake::PtyStickOptions options;
+    options.link = dir_.file("zstar3");
+    options.reply_delay = 350ms;
+    options.stick.dialect.ascii_index = true;
+    options.stick.dialect.mask_lsb_first = true;  // n answers 01 00: sensor 0, or 8 MSB first
+    fake::PtyStick stick(options, fake::constant_source());
+    stick.start();
+    ctl::ProbeOptions o;
+    o.device = options.link;
+    o.out = dir_.file("zstard.conf");
+    const ProbeRun r = probe(o, dir_);
+    ASSERT_EQ(r.rc, ctl::kProbeOk) << r.out;
+    EXPECT_NE(r.out.find("replies came after the driver's 300 ms time-out"), std::string::npos)
+        << r.out;
+    EXPECT_NE(r.out.find("answers: index ASCII, mask LSB first, sensors 0,"), std::string::npos)
+        << r.out;
+    const std::string config = slurp(o.out);
+    EXPECT_NE(config.find("\nindex_encoding = ascii\n"), std::string::npos) << config;
+    EXPECT_NE(config.find("\nmask_msb_first = false\n"), std::string::npos) << config;
+    EXPECT_NE(r.out.find("K 0g/1g"), std::string::npos) << r.out;
+    EXPECT_EQ(r.out.find("K rejected"), std::string::npos) << r.out;
+}
+
 TEST_F(ProbeTest, MissingDeviceIsNoDevice) {
     ctl::ProbeOptions o;
     o.device = dir_.file("no-such-tty");
@@ -624,37 +688,33 @@ TEST_F(ProbeTest, PermissionDeniedIsExplained) {
         EXPECT_NE(r.out.find("usermod -aG"), std::string::npos) << r.out;
         return;
     }
-    // root may open anything: the probe runs as nobody in a child process
-    const std::string report = dir_.file("report.txt");
-    ::chmod(dir_.path().c_str(), 0755);
-    std::filesystem::create_directories(dir_.path() / "sys");
-    std::filesystem::create_directories(dir_.path() / "dev");
-    std::ofstream(report) << "";
-    ::chmod(report.c_str(), 0666);
-    const pid_t child = ::fork();
-    ASSERT_GE(child, 0);
-    if (child == 0) {
-        if (::setgid(65534) != 0 || ::setuid(65534) != 0) {
-            ::_exit(99);
-        }
-        std::istringstream in;
-        std::ostringstream out;
-        ctl::Io io{in, out, out};
-        o.yes = true;
-        o.sysfs_root = dir_.file("sys");
-        o.dev_root = dir_.file("dev");
-        const int rc = ctl::run_probe(o, io);
-        std::ofstream(report) << out.str();
-        ::_exit(rc);
-    }
-    int status = 0;
-    ASSERT_EQ(::waitpid(child, &status, 0), child);
-    ASSERT_TRUE(WIFEXITED(status));
-    if (WEXITSTATUS(status) == 99) {
+    // root may open anything: the probe runs as nobody
+    const std::optional<ProbeRun> r = probe_as_nobody(o, dir_);
+    if (!r) {
         GTEST_SKIP() << "cannot drop to uid 65534";
     }
-    EXPECT_EQ(WEXITSTATUS(status), ctl::kProbePermission) << slurp(report);
-    EXPECT_NE(slurp(report).find("usermod -aG"), std::string::npos) << slurp(report);
+    EXPECT_EQ(r->rc, ctl::kProbePermission) << r->out;
+    EXPECT_NE(r->out.find("usermod -aG"), std::string::npos) << r->out;
+}
+
+TEST_F(ProbeTest, AFolderClosedToTheUserOnTheWayIsAPermissionNotAMissingDevice) {
+    // /closed/ttyACM9 exists, but nobody may look into /closed.
+    if (::geteuid() != 0) {
+        GTEST_SKIP() << "needs root to run the probe as another user";
+    }
+    const std::filesystem::path closed = dir_.path() / "closed";
+    std::filesystem::create_directories(closed);
+    std::ofstream(closed / "ttyACM9") << "";
+    ::chmod(closed.c_str(), 0700);
+    ctl::ProbeOptions o;
+    o.device = (closed / "ttyACM9").string();
+    const std::optional<ProbeRun> r = probe_as_nobody(o, dir_);
+    if (!r) {
+        GTEST_SKIP() << "cannot drop to uid 65534";
+    }
+    EXPECT_EQ(r->rc, ctl::kProbePermission) << r->out;
+    EXPECT_NE(r->out.find("usermod -aG"), std::string::npos) << r->out;
+    EXPECT_EQ(r->out.find("does not exist"), std::string::npos) << r->out;
 }
 
 /// A sysfs tree with one CDC-ACM tty on a Freescale device of product `pid`.

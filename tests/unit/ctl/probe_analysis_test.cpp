@@ -29,10 +29,14 @@ TEST(ProbeAnalysisTest, StreamStatsCountRateStepJitterAndLosses) {
     for (std::uint32_t s : steps) {
         t = (t + s) & 0xFFFFFFU;
         frames.push_back(frame(t));
+        frames.back().arrival_s = 0.05 * static_cast<double>(frames.size() - 1);
     }
-    const StreamStats st = analyse_stream(frames, 0.5);
+    const StreamStats st = analyse_stream(frames);
     EXPECT_EQ(st.frames, 8U);
-    EXPECT_DOUBLE_EQ(st.frame_rate_hz, 16.0);
+    // 7 intervals in 74999 ticks of 4 us: two frames lost of 10 lower the rate to 23.3/s
+    EXPECT_NEAR(st.frame_rate_hz, 7.0 / (74999 * 4e-6), 1e-9);
+    EXPECT_NEAR(st.host_rate_hz, 7.0 / 0.35, 1e-9);  // read 50 ms apart
+    EXPECT_TRUE(plausible_rate(st));
     EXPECT_EQ(st.lost_frames, 2U);
     EXPECT_NEAR(st.step_mean_us, 33333.0, 2.0);
     EXPECT_LT(st.step_jitter_us, 3.0);
@@ -41,7 +45,37 @@ TEST(ProbeAnalysisTest, StreamStatsCountRateStepJitterAndLosses) {
     EXPECT_EQ(st.sensors_seen, 1U);
 
     frames[3].manage = 0x20;  // says 16-bit, one sample: contradicts the 8-bit 4-sample length
-    EXPECT_EQ(analyse_stream(frames, 0.5).manage_mismatches, 1U);
+    EXPECT_EQ(analyse_stream(frames).manage_mismatches, 1U);
+}
+
+TEST(ProbeAnalysisTest, TheRateNeedsBothClocks) {
+    // Timestamps 33.3 ms apart: 30/s by the stick's clock, whatever the host saw.
+    std::vector<ProbeFrame> frames;
+    for (std::uint32_t i = 0; i < 31; ++i) {
+        frames.push_back(frame(i * 25000 / 3));
+        frames.back().arrival_s = i / 30.0;
+    }
+    EXPECT_NEAR(analyse_stream(frames).frame_rate_hz, 30.0, 0.01);
+    EXPECT_TRUE(plausible_rate(analyse_stream(frames)));
+    // A loaded host read them in bunches, late: still a stick at 30/s.
+    for (std::size_t i = 0; i < frames.size(); ++i) {
+        frames[i].arrival_s = 0.3 + 0.2 * static_cast<double>(i / 6);
+    }
+    EXPECT_TRUE(plausible_rate(analyse_stream(frames)));
+    // All in a tenth of a second: played out of a buffer, not streamed.
+    for (std::size_t i = 0; i < frames.size(); ++i) {
+        frames[i].arrival_s = 0.1 * static_cast<double>(i) / 30.0;
+    }
+    EXPECT_GT(analyse_stream(frames).host_rate_hz, 200.0);
+    EXPECT_FALSE(plausible_rate(analyse_stream(frames)));
+    // Timestamps 66.7 ms apart (every other period lost) read at 15/s.
+    for (std::uint32_t i = 0; i < frames.size(); ++i) {
+        frames[i].ticks = i * 50000 / 3;
+        frames[i].arrival_s = i / 15.0;
+    }
+    EXPECT_NEAR(analyse_stream(frames).frame_rate_hz, 15.0, 0.01);
+    EXPECT_EQ(analyse_stream(frames).lost_frames, 30U);
+    EXPECT_FALSE(plausible_rate(analyse_stream(frames)));
 }
 
 TEST(ProbeAnalysisTest, SampleOrderIsTheOneCloserToOneG) {

@@ -30,6 +30,9 @@ struct PtyStickOptions {
     /// queued. RealTime: frames of a period that finds the queue fuller than this are dropped
     /// (counted in frames_dropped), as a real stick's FIFO overflows when the host stops reading.
     std::size_t max_queue_bytes = 16384;
+    /// Every reply is written this long after its command was read (the frames behind it wait
+    /// too): a receiver, or a host, slow to answer. 0: at once.
+    std::chrono::milliseconds reply_delay{0};
 };
 
 /// Runs a StickEmulator on its own thread behind a pty master. The slave end is what a driver
