@@ -152,10 +152,12 @@ public:
          const std::string& path,
          std::error_code& ec,
          Log& log,
-         std::function<bool()> stop)
+         std::function<bool()> stop,
+         std::function<bool(int fd)> assert_modem_lines)
         : stream_(driver::SerialByteStream::open(io.get_executor(), path, {}, ec))
         , log_(log)
-        , stop_(std::move(stop)) {}
+        , stop_(std::move(stop))
+        , assert_modem_lines_(std::move(assert_modem_lines)) {}
     [[nodiscard]] bool hung_up() const { return hung_up_; }
     [[nodiscard]] bool interrupted() const { return interrupted_; }
     [[nodiscard]] const std::error_code& error() const { return error_; }
@@ -291,6 +293,9 @@ public:
 
     /// Asserts DTR and RTS (a real ttyACM has them up after open already; a pty has no lines).
     bool raise_modem_lines() {
+        if (assert_modem_lines_) {
+            return assert_modem_lines_(fd());
+        }
         int lines = TIOCM_DTR | TIOCM_RTS;
         return ::ioctl(fd(), TIOCMBIS, &lines) == 0;
     }
@@ -332,6 +337,7 @@ private:
     std::unique_ptr<driver::SerialByteStream> stream_;
     Log& log_;
     std::function<bool()> stop_;
+    std::function<bool(int fd)> assert_modem_lines_;
     bool hung_up_ = false;
     bool interrupted_ = false;
     bool write_stalled_ = false;
@@ -628,7 +634,8 @@ private:
             return rc;
         }
         std::error_code ec;
-        port_ = std::make_unique<Port>(io_context_, path_, ec, log_, io_.stop_requested);
+        port_ = std::make_unique<Port>(
+            io_context_, path_, ec, log_, io_.stop_requested, o_.assert_modem_lines);
         if (ec) {
             return open_failed(ec);
         }

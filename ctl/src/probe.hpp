@@ -47,6 +47,9 @@ struct ProbeOptions {
     /// The keyboard (main.cpp: standard input), -1 none: each line typed on it (Enter) skips the
     /// button asked for. Read only when poll() says there are bytes, and only those bytes.
     int input_fd = -1;
+    /// Asserts DTR and RTS on the open port's descriptor; false if the port has no modem lines.
+    /// Empty: TIOCMBIS. (Tests: a pty has no modem lines, so the fake's DTR is set from here.)
+    std::function<bool(int fd)> assert_modem_lines;
 };
 
 /// Runs the six steps, printing each as it goes to `io.out`, and returns an exit code above.

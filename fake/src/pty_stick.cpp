@@ -550,6 +550,12 @@ void PtyStick::replug() {
     impl_->cv.notify_all();
 }
 
+void PtyStick::set_dtr(bool asserted) {
+    std::lock_guard<std::mutex> lock(impl_->mutex);
+    impl_->emulator.set_dtr(asserted);
+    impl_->wake();
+}
+
 void PtyStick::set_stalled(bool stalled) {
     std::lock_guard<std::mutex> lock(impl_->mutex);
     if (impl_->stalled && !stalled) {

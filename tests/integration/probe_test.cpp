@@ -664,6 +664,46 @@ TEST_F(ProbeTest, LateRepliesAreWaitedForAndNotReadAsTheNextCommands) {
     EXPECT_EQ(r.out.find("K rejected"), std::string::npos) << r.out;
 }
 
+TEST_F(ProbeTest, AStickThatAnswersOnlyWithDtrIsFoundAfterAssertingIt) {
+    // A pty has no modem lines: the probe's TIOCMBIS is replaced by a hook that raises the
+    // fake's DTR. Everything else (the silence before, the retry, the steps after) is the pty.
+    fake::PtyStickOptions options;
+    options.link = dir_.file("zstar3");
+    options.stick.dialect.needs_dtr = true;
+    fake::PtyStick stick(options, fake::constant_source());
+    stick.start();
+    ctl::ProbeOptions o;
+    o.device = options.link;
+    o.out = dir_.file("zstard.conf");
+    int raised = 0;
+    o.assert_modem_lines = [&stick, &raised](int) {
+        ++raised;
+        stick.set_dtr(true);
+        return true;
+    };
+    const ProbeRun r = probe(o, dir_);
+    ASSERT_EQ(r.rc, ctl::kProbeOk) << r.out;
+    EXPECT_EQ(raised, 1);
+    EXPECT_NE(r.out.find("no reply to C; asserted DTR and RTS, trying again"), std::string::npos)
+        << r.out;
+    EXPECT_NE(r.out.find("it answers only with DTR/RTS asserted"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("OK   the receiver works with this configuration"), std::string::npos)
+        << r.out;
+
+    // Without the lines (a port that has none), the same stick stays silent: no answer.
+    fake::PtyStickOptions silent_options = options;
+    silent_options.link = dir_.file("zstar3-silent");
+    fake::PtyStick silent(silent_options, fake::constant_source());
+    silent.start();
+    o.device = silent_options.link;
+    o.assert_modem_lines = [](int) {
+        return false;
+    };
+    const ProbeRun s = probe(o, dir_);
+    EXPECT_EQ(s.rc, ctl::kProbeNoAnswer) << s.out;
+    EXPECT_NE(s.out.find("DTR/RTS cannot be set on this port"), std::string::npos) << s.out;
+}
+
 TEST_F(ProbeTest, MissingDeviceIsNoDevice) {
     ctl::ProbeOptions o;
     o.device = dir_.file("no-such-tty");

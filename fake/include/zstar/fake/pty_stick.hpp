@@ -64,6 +64,9 @@ public:
     /// Simulated replug: a new pty (new slave path), the link moved to it, a fresh emulator state
     /// (a real stick restarts on power-up).
     void replug();
+    /// The host's DTR line (Dialect::needs_dtr), set by the test: a pty carries no modem lines,
+    /// so a host's TIOCMBIS cannot reach the fake; a test hooks it here instead.
+    void set_dtr(bool asserted);
     /// Stops sending anything (frames and replies) until resumed.
     void set_stalled(bool stalled);
     /// Writes raw bytes into the stream at the next opportunity.

@@ -43,7 +43,7 @@ struct Dialect {
     bool sample_lsb_first = false;
     std::array<std::uint8_t, 3> button_bits{0, 1, 2};  ///< bit of `ss` for buttons 1..3
     /// Answers nothing (commands are consumed and ignored, no frames) until the host asserts DTR
-    /// (set_dtr). A pty carries no modem lines, so only the sans-I/O emulator can model this.
+    /// (set_dtr). A pty carries no modem lines: on a PtyStick the test sets DTR (set_dtr).
     bool needs_dtr = false;
     /// The USB product ID it would enumerate with (0x0120 is ZSTAR's). A pty has none: test beds
     /// that describe the fake as a USB device (a sysfs tree, umockdev) take it from here.
