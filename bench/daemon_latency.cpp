@@ -193,6 +193,10 @@ public:
     [[nodiscard]] const std::vector<std::vector<double>>& received(std::size_t c) const {
         return conns_[c].received;
     }
+    /// When each STROKE line arrived at client `c`.
+    [[nodiscard]] const std::vector<double>& strokes(std::size_t c) const {
+        return conns_[c].strokes;
+    }
 
 private:
     struct Conn {
@@ -200,6 +204,7 @@ private:
         std::string buffer;
         std::vector<std::vector<double>> received;
         std::vector<std::size_t> counts;
+        std::vector<double> strokes;
     };
     void run() {
         // epoll, not poll: a wake-up costs the ready sockets only, not a scan of all of them.
@@ -244,6 +249,10 @@ private:
         ::close(ep);
     }
     static void on_line(Conn& c, std::string_view line, double t) {
+        if (line.find("\"class\":\"STROKE\"") != std::string_view::npos) {
+            c.strokes.push_back(t);
+            return;
+        }
         if (line.find("\"class\":\"SAMPLE\"") == std::string_view::npos) {
             return;
         }
@@ -279,6 +288,20 @@ fake::SampleSource held_button_source() {
     return [counts](unsigned sensor) -> std::optional<fake::SensorSample> {
         const std::size_t n = (*counts)[sensor % zstar::kMaxSensors]++;
         return fake::SensorSample{{0, 0, 63}, static_cast<std::uint8_t>(held(n) ? 1 : 0)};
+    };
+}
+
+/// Short strokes for the STROKE latency: per cycle of kStrokeCycle samples (3 s) the button is
+/// held from kStrokePress to kStrokeRelease (1 s), the board at rest throughout.
+constexpr std::size_t kStrokeCycle = 360;
+constexpr std::size_t kStrokePress = 60;
+constexpr std::size_t kStrokeRelease = 180;
+fake::SampleSource stroke_cycle_source() {
+    auto count = std::make_shared<std::size_t>(0);
+    return [count](unsigned) -> std::optional<fake::SensorSample> {
+        const std::size_t i = (*count)++ % kStrokeCycle;
+        const bool down = i >= kStrokePress && i < kStrokeRelease;
+        return fake::SensorSample{{0, 0, 63}, static_cast<std::uint8_t>(down ? 1 : 0)};
     };
 }
 
@@ -420,6 +443,11 @@ int main(int argc, char** argv) {
     app.add_option("--clients", client_counts, "Client counts to measure latency with")
         ->check(CLI::Range(1, 256));  // zstard's default client limit
     app.add_flag("--no-cpu", skip_cpu, "Skip the CPU and memory scenario");
+    bool skip_strokes = false;
+    std::size_t stroke_count = 10;
+    app.add_flag("--no-strokes", skip_strokes, "Skip the STROKE latency scenario");
+    app.add_option("--strokes", stroke_count, "Strokes in the STROKE latency scenario (3 s each)")
+        ->check(CLI::Range(1, 1000));
     CLI11_PARSE(app, argc, argv);
     if (::access(zstard.c_str(), X_OK) != 0) {
         std::fprintf(
@@ -536,6 +564,63 @@ int main(int argc, char** argv) {
                         percentile(r.latencies_ms, 1.0),
                         r.missing);
         }
+    }
+    // STROKE: the frame that completes the post-rest window after a release (post_rest_s,
+    // 0.6 s = 72 samples at 120 Hz) written -> the STROKE line at a client. zstard solves the
+    // stroke when that window is full, so this is its own delay (the target: 5 ms).
+    if (!skip_strokes) {
+        const double stroke_seconds =
+            std::max(seconds, 3.0 * static_cast<double>(stroke_count) + 1.0);
+        const auto stroke_periods = static_cast<std::size_t>(stroke_seconds * 30) + 60;
+        BenchStick stick(1, stroke_periods, stroke_cycle_source());
+        const pid_t pid = spawn_daemon(zstard, stick.path(), socket);
+        auto clients = std::make_unique<ClientGroup>(socket, 10, 1, stroke_periods);
+        stick.start();
+        std::this_thread::sleep_for(std::chrono::duration<double>(stroke_seconds + 1.0));
+        stick.stop();
+        std::this_thread::sleep_for(200ms);
+        constexpr std::size_t kPostRestSamples = 72;
+        Result r;
+        const std::size_t used = stick.periods();
+        for (std::size_t c = 0; c < clients->size(); ++c) {
+            const auto& arrivals = clients->strokes(c);
+            for (std::size_t k = 0;; ++k) {
+                const std::size_t last = k * kStrokeCycle + kStrokeRelease + kPostRestSamples - 1;
+                const std::size_t frame = last / 4;
+                if (frame + 3 >= used) {
+                    break;
+                }
+                const double w = stick.written()[0][frame];
+                if (k < arrivals.size() && w > 0) {
+                    r.latencies_ms.push_back((arrivals[k] - w) * 1e3);
+                } else {
+                    ++r.missing;
+                }
+            }
+        }
+        clients.reset();
+        ::kill(pid, SIGTERM);
+        int status = 0;
+        ::waitpid(pid, &status, 0);
+        std::printf(
+            "\nlatency: the frame completing the 0.6 s post-rest window written -> the STROKE at "
+            "a client\n");
+        std::printf("%8s %8s %8s %10s %10s %10s %8s\n",
+                    "sensors",
+                    "clients",
+                    "strokes",
+                    "p50 ms",
+                    "p99 ms",
+                    "max ms",
+                    "missing");
+        std::printf("%8u %8u %8zu %10.3f %10.3f %10.3f %8zu\n",
+                    1U,
+                    10U,
+                    r.latencies_ms.size() / 10,
+                    percentile(r.latencies_ms, 0.5),
+                    percentile(r.latencies_ms, 0.99),
+                    percentile(r.latencies_ms, 1.0),
+                    r.missing);
     }
     // CPU and memory at 1 sensor, 10 clients, over `seconds` of real-time streaming with the
     // button held most of the time (live positions computed); then the same run with 10
