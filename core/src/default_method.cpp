@@ -557,6 +557,7 @@ PassInfo integrate_window(std::span<const Eigen::Vector3d> f,
         }
         double run_max = 0;
         for (std::size_t i = 0; i < m; ++i) {
+            u_store[i].y() = u_store[i].x();  // the kept pass's profile, should this one fail
             const double p = std::clamp(pos[i].head<2>().dot(chord) / c2, 0.0, 1.0);
             run_max = std::max(run_max, p);
             u_store[i].x() = run_max;
@@ -565,6 +566,9 @@ PassInfo integrate_window(std::span<const Eigen::Vector3d> f,
         const Eigen::Vector3d dv = pass(acc_next, pos_next);
         const double move = (pos_next[m - 1] - end_prev).norm();
         if (k >= 2 && !(move <= config.pass_contraction * last_move)) {
+            for (std::size_t i = 0; i < m; ++i) {
+                u_store[i].x() = u_store[i].y();
+            }
             break;
         }
         std::swap(acc_nav, acc_next);
@@ -572,6 +576,64 @@ PassInfo integrate_window(std::span<const Eigen::Vector3d> f,
         info.drift_dv = dv;
         last_move = move;
         end_prev = pos[m - 1];
+    }
+    // Tilt timing: with the profile u off by e(t) = u_true - u, the rest-to-rest gravity change
+    // leaks h e(t) into the navigation-frame acceleration, h = g R (g2 - g1) (horizontal), and so
+    // h * integral(e dt) into the velocity change that the de-drift removes. The motion itself
+    // adds nothing to it (it starts and ends at rest), so its part along h measures
+    // integral(e dt); shifting the profile earlier by s seconds adds s to integral(u dt). The
+    // shifted pass is kept if it leaves less velocity to remove.
+    const double tilt = std::acos(std::clamp(g.g1.dot(g.g2), -1.0, 1.0));
+    if (config.timing_max_shift > 0 && config.timing_steps > 0 && m > 2 &&
+        tilt >= config.timing_min_tilt_deg * std::numbers::pi / 180.0) {
+        const Eigen::Vector3d mid = SphericalInterpolator(g.g1, g.g2).at(0.5);
+        const Eigen::Vector2d h = (nav_from_gravity(mid) * (g.g2 - g.g1)).head<2>() * kGravityMps2;
+        // Only a residual mostly along h is a timing error: what is across it (noise, a cut
+        // boundary, a filled gap) is as large along it, and says the rest is no leak either.
+        const Eigen::Vector2d dv_h = info.drift_dv.head<2>();
+        const double along = dv_h.dot(h) / h.norm();
+        const double across = std::sqrt(std::max(0.0, dv_h.squaredNorm() - along * along));
+        if (across <= config.timing_max_across * std::abs(along)) {
+            const double window_s = static_cast<double>(m - 1) * dt;
+            for (std::size_t i = 0; i < m; ++i) {
+                u_store[i].y() = u_store[i].x();  // the profile before: shifted as a whole below
+            }
+            // A step or two of Newton on the residual: the leak is only linear in the shift while
+            // the tilt is small and the profile near the true one. A shift beyond timing_max_shift
+            // of the window is no timing error (a filled gap, a cut boundary): the pass before
+            // stands.
+            double total_shift_s = 0;
+            for (unsigned step = 0; step < config.timing_steps; ++step) {
+                const double step_s = info.drift_dv.head<2>().dot(h) / h.squaredNorm();
+                total_shift_s += step_s;
+                // (less than half a sample changes nothing worth a pass)
+                if (!(std::abs(step_s) >= 0.5 * dt) ||
+                    !(std::abs(total_shift_s) <= config.timing_max_shift * window_s)) {
+                    break;
+                }
+                const double shift = total_shift_s / dt;  // in samples
+                for (std::size_t i = 0; i < m; ++i) {
+                    const double at = static_cast<double>(i) + shift;
+                    double u = 0;
+                    if (at >= static_cast<double>(m - 1)) {
+                        u = 1.0;
+                    } else if (at > 0) {
+                        const auto k = static_cast<std::size_t>(at);
+                        const double frac = at - static_cast<double>(k);
+                        u = (1 - frac) * u_store[k].y() + frac * u_store[k + 1].y();
+                    }
+                    u_store[i].x() = u;
+                }
+                u_store[m - 1].x() = 1.0;
+                const Eigen::Vector3d dv = pass(acc_next, pos_next);
+                if (!(dv.head<2>().norm() < info.drift_dv.head<2>().norm())) {
+                    break;
+                }
+                std::swap(acc_nav, acc_next);
+                std::swap(pos, pos_next);
+                info.drift_dv = dv;
+            }
+        }
     }
     info.acc_nav = acc_nav;
     info.pos = pos;

@@ -53,8 +53,9 @@ struct StrokeSpec {
     double pitch_rad = -20.0 * kDeg;
     double d_roll_rad = 0.0;  ///< rotation during the stroke, in step with the motion
     double d_pitch_rad = 0.0;
-    double press_lag_s = 0.0;    ///< button press minus motion onset
-    double release_lag_s = 0.0;  ///< button release minus motion end
+    double rotation_lag_s = 0.0;  ///< the rotation's profile runs this much after the motion's
+    double press_lag_s = 0.0;     ///< button press minus motion onset
+    double release_lag_s = 0.0;   ///< button release minus motion end
     bool quantise = false;
 };
 
@@ -77,7 +78,7 @@ Synth synthesise(const StrokeSpec& spec) {
         const double tau = (t - spec.pre_s) / spec.duration_s;
         const Eigen::Vector3d a_nav =
             dir * (spec.distance_m * min_jerk_dd(tau) / (spec.duration_s * spec.duration_s));
-        const double s = min_jerk(tau);
+        const double s = min_jerk(tau - spec.rotation_lag_s / spec.duration_s);
         const Eigen::Matrix3d r = nav_from_body_rp(spec.roll_rad + spec.d_roll_rad * s,
                                                    spec.pitch_rad + spec.d_pitch_rad * s);
         Eigen::Vector3d f =
@@ -224,6 +225,41 @@ TEST(DefaultMethodTest, ProgressInterpolationBeatsLinearForInStepRotation) {
     EXPECT_GT(e_linear, 3e-3);  // B.3: ~0.024 g delta Tw^2
     EXPECT_LT(e_progress, e_linear / 4.0);
     EXPECT_LT(e_progress, 1e-4);  // converged by the third pass
+}
+
+TEST(DefaultMethodTest, TiltTimingCorrectsARotationThatLagsOrLeadsTheMotion) {
+    // The wrist turns 5 degrees 0.15 s after (or before) the hand moves: the progress profile is
+    // off in time, and the gravity it leaks shows in the velocity that the de-drift removes.
+    for (const double lag : {0.15, -0.15}) {
+        StrokeSpec spec;
+        spec.distance_m = 0.05;
+        spec.duration_s = 0.9;
+        spec.d_roll_rad = 4.0 * kDeg;
+        spec.d_pitch_rad = -3.0 * kDeg;
+        spec.rotation_lag_s = lag;
+        const Synth synth = synthesise(spec);
+        DefaultMethodConfig off;
+        off.timing_steps = 0;
+        const double e_off = horizontal_error(solve(synth, off), synth);
+        const double e_on = horizontal_error(solve(synth), synth);
+        EXPECT_GT(e_off, 2e-3) << "lag " << lag;
+        EXPECT_LT(e_on, e_off / 3.0) << "lag " << lag;
+    }
+}
+
+TEST(DefaultMethodTest, TiltTimingLeavesAnInStepRotationAlone) {
+    StrokeSpec spec;
+    spec.distance_m = 0.06;
+    spec.duration_s = 1.0;
+    spec.d_roll_rad = 4.0 * kDeg;
+    spec.d_pitch_rad = -3.0 * kDeg;
+    const Synth synth = synthesise(spec);
+    DefaultMethodConfig off;
+    off.timing_steps = 0;
+    const StrokeResult a = solve(synth, off);
+    const StrokeResult b = solve(synth);
+    EXPECT_LT((a.displacement_m - b.displacement_m).norm(), 2e-5);
+    EXPECT_LT(horizontal_error(b, synth), 1e-4);
 }
 
 TEST(DefaultMethodTest, PathEndsAtTheDisplacement) {

@@ -96,8 +96,22 @@ struct DefaultMethodConfig {
     /// previous pass did (a contracting iteration); otherwise the previous pass stands.
     double pass_contraction = 0.5;
     double progress_min_chord_m = 0.003;  ///< below this horizontal chord, keep linear in time
-    bool scale_trim = false;  ///< B.4: divide by |mean rest reading| (interpolated), so the
-                              ///< rest reads exactly 1 g on both sides
+    /// Tilt timing from the velocity residual (METHODS.md "Tilt timing"): a tilt profile that is
+    /// early or late leaks gravity, and the leak's velocity along the tilt direction says by how
+    /// much; the kept profile is shifted in time to cancel it. A shift of more than this fraction
+    /// of the window is taken for no timing error (a filled gap, a cut boundary) and not made;
+    /// 0 turns the step off.
+    double timing_max_shift = 0.5;
+    /// Only when the rests' gravity directions differ by at least this (degrees): below, the
+    /// leak is too small against noise to time anything.
+    double timing_min_tilt_deg = 0.5;
+    /// Only when the residual across the tilt direction is at most this times the part along it:
+    /// what is across (noise, a cut boundary, a filled gap) is as large along it, and then the
+    /// along part is no leak either.
+    double timing_max_across = 1.0;
+    unsigned timing_steps = 2;  ///< Newton steps on the residual, one integration pass each
+    bool scale_trim = false;    ///< B.4: divide by |mean rest reading| (interpolated), so the
+                                ///< rest reads exactly 1 g on both sides
     // Uncertainty and confidence.
     double low_signal_lsb = 1.5;  ///< peak horizontal motion acceleration below this many
                                   ///< counts sets LowSignal
