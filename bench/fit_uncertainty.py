@@ -3,7 +3,8 @@
 thesis_error_model()) on recordings with ground truth.
 
 usage: bench/fit_uncertainty.py [--build DIR] [--shared DIR] [--method default|thesis]
-                                [--fit DIR ...] [--check DIR ...]
+                                [--fit DIR ...] [--check DIR ...] [--zero TERM,...]
+                                [--fix TERM=VALUE ...] [--nu DOF]
 
 Runs `zstar-replay --no-path --error-terms` (every term in its physical unit, every constant 1)
 over the *.raw of each folder, matches the STROKE lines with the truth (shared/sim/score.py's
@@ -25,7 +26,7 @@ from scipy.optimize import minimize
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 TERMS = ["noise", "quantisation", "rest_pin", "tilt", "interp", "drift", "scale", "weak",
-         "boundary", "edge", "lost", "faults", "floor"]
+         "boundary", "edge", "lost", "gaps", "faults", "floor"]
 
 
 def load_score(shared):
@@ -72,12 +73,17 @@ def figures(u, e, c):
                 spearman=rho, med_over_rms=np.median(s) / rms)
 
 
-def fit(u, e, fixed_zero, nu=0.0):
+def fit(u, e, fixed_zero, nu=0.0, fixed=None):
     """nu > 0: a Student-t likelihood with nu degrees of freedom (sigma its scale), which lets a
-    few gross failures (a window cut into the motion) weigh less than the bulk."""
+    few gross failures (a window cut into the motion) weigh less than the bulk. `fixed`: term
+    index -> value held (a prior)."""
+    fixed = fixed or {}
+
     def nll(x):
         c = np.exp(x)
         c[fixed_zero] = 0
+        for k, v in fixed.items():
+            c[k] = v
         s2 = (u ** 2) @ (c ** 2) + 1e-12
         if nu > 0:
             return np.sum(0.5 * np.log(s2) + 0.5 * (nu + 1) * np.log1p(e ** 2 / (nu * s2)))
@@ -89,6 +95,8 @@ def fit(u, e, fixed_zero, nu=0.0):
     best = minimize(nll, best.x, method="L-BFGS-B")
     c = np.exp(best.x)
     c[fixed_zero] = 0
+    for k, v in fixed.items():
+        c[k] = v
     return c
 
 
@@ -101,6 +109,8 @@ def main():
     ap.add_argument("--check", action="append", default=[])
     ap.add_argument("--zero", default="", help="terms held at 0, comma-separated")
     ap.add_argument("--nu", type=float, default=0.0, help="Student-t degrees of freedom (0: Gaussian)")
+    ap.add_argument("--fix", action="append", default=[], metavar="TERM=VALUE",
+                    help="hold a term's constant at a prior value")
     a = ap.parse_args()
     exe = os.path.join(a.build, "daemon", "zstar-replay")
     score = load_score(a.shared)
@@ -111,7 +121,8 @@ def main():
     zero = np.array([t in a.zero.split(",") for t in TERMS])
     # Terms that are zero on every fitted stroke cannot be fitted: keep them at 0 here.
     zero |= ~np.any(u > 0, axis=0)
-    c = fit(u, e, zero, a.nu)
+    fixed = {TERMS.index(t): float(v) for t, v in (f.split("=") for f in a.fix)}
+    c = fit(u, e, zero, a.nu, fixed)
     print("constants (%s):" % a.method)
     for t, v in zip(TERMS, c):
         print("  %-12s %.4g" % (t, v))

@@ -40,7 +40,7 @@ constexpr double kTooShortM = 0.02;
 double ErrorTerms::total() const noexcept {
     const double s = sq(noise) + sq(quantisation) + sq(rest_pin) + sq(tilt) + sq(interp) +
                      sq(drift) + sq(scale) + sq(weak) + sq(boundary) + sq(edge) + sq(lost) +
-                     sq(faults) + sq(floor);
+                     sq(gaps) + sq(faults) + sq(floor);
     // A sum that overflowed says nothing was measured, not that nothing is wrong.
     return std::isfinite(s) ? std::sqrt(s) : kNoMeasurementUncertaintyM;
 }
@@ -103,6 +103,9 @@ ErrorTerms error_terms(const ErrorInputs& in, const ErrorModel& m) noexcept {
     // Lost samples filled linearly: the acceleration's curvature over a run of L samples is
     // missed, a velocity error ~ a (L dt)^3 / T^2 per run, carried over the window.
     e.lost = m.lost * peak * pos(in.lost_cubed_s3) / (t * t) * t;
+    // A filled gap also hides acceleration from the boundary search and adds velocity to the
+    // residual that the tilt timing takes for gravity leak: a share of the distance.
+    e.gaps = in.lost_samples > 0 ? m.gaps * dist : 0.0;
     double faults = 0;
     if (in.motion_in_rest) {
         faults += sq(m.motion_in_rest * (dist + pos(in.drift_velocity_mps) * t));
@@ -132,20 +135,22 @@ double confidence_from_uncertainty(double uncertainty_m) noexcept {
 }
 
 ErrorModel default_error_model() noexcept {
-    // bench/fit_uncertainty.py on the shared replica, full and faults sets (core/METHODS.md);
-    // lost, saturation, time limit and short rests are priors (see there), not fitted.
+    // bench/fit_uncertainty.py on the shared replica, full and faults sets and four held-out
+    // sets, rest_pin and weak held at their earlier fitted values (core/METHODS.md); saturation,
+    // time limit and short rests are priors (see there).
     ErrorModel m;
-    m.noise = 0.94;
-    m.quantisation = 0.0;
+    m.noise = 0.675;
+    m.quantisation = 0.675;
     m.rest_pin = 0.185;
     m.tilt = 0.0;
-    m.interp = 0.0;
-    m.drift = 0.0707;
-    m.scale = 0.0173;
+    m.interp = 0.141;
+    m.drift = 0.1365;
+    m.scale = 0.0175;
     m.weak = 0.248;
     m.boundary = 0.0;
     m.edge = 0.383;
-    m.lost = 1.0;
+    m.lost = 0.0;
+    m.gaps = 0.0379;
     m.motion_in_rest = 0.0;
     m.floor_m = 0.0;
     return m;

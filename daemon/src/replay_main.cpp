@@ -52,7 +52,7 @@ private:
     static std::string unit_terms(const core::ErrorInputs& in) {
         core::ErrorModel unit;
         unit.noise = unit.quantisation = unit.rest_pin = unit.tilt = unit.interp = unit.drift =
-            unit.scale = unit.weak = unit.boundary = unit.edge = unit.lost = 1.0;
+            unit.scale = unit.weak = unit.boundary = unit.edge = unit.lost = unit.gaps = 1.0;
         unit.motion_in_rest = unit.short_rest = unit.saturation = unit.time_limit = 1.0;
         unit.floor_m = 0.0;
         const core::ErrorTerms e = core::error_terms(in, unit);
@@ -62,8 +62,8 @@ private:
           << ",\"rest_pin\":" << e.rest_pin << ",\"tilt\":" << e.tilt << ",\"interp\":" << e.interp
           << ",\"drift\":" << e.drift << ",\"scale\":" << e.scale << ",\"weak\":" << e.weak
           << ",\"boundary\":" << e.boundary << ",\"edge\":" << e.edge << ",\"lost\":" << e.lost
-          << ",\"faults\":" << e.faults << ",\"peak_lsb\":" << in.peak_accel_mps2 / in.lsb_mps2
-          << "}";
+          << ",\"gaps\":" << e.gaps << ",\"faults\":" << e.faults
+          << ",\"peak_lsb\":" << in.peak_accel_mps2 / in.lsb_mps2 << "}";
         return o.str();
     }
 

@@ -149,7 +149,10 @@ TEST(DefaultMethodTest, RecoversNoiseFreeStrokeAtAnyFixedTilt) {
             SCOPED_TRACE(testing::Message() << "roll " << roll << " pitch " << pitch);
             EXPECT_LT((r.displacement_m - synth.displacement).norm(), 1e-4);
             EXPECT_NEAR(r.distance_m, spec.distance_m, 1e-4);
-            EXPECT_GT(r.confidence, 0.9);
+            // The error model cannot tell these readings from 8-bit ones: its one-count
+            // quantisation term alone is some 1.7 mm on this stroke.
+            EXPECT_GT(r.confidence, 0.8);
+            EXPECT_LT(r.uncertainty_m, 2e-3);
             EXPECT_TRUE(r.reasons.empty());
         }
     }
@@ -426,14 +429,15 @@ TEST(DefaultMethodTest, UncertaintyIsMeasuredOnTheStroke) {
     EXPECT_NEAR(clean.error_inputs.distance_m, clean.distance_m, 1e-15);
     EXPECT_GT(clean.error_inputs.window_s, 0.6);
 
-    // Noise on every reading (a fixed pseudo-random sequence): the rests measure it, and the
-    // uncertainty grows.
+    // Noise on every reading (a fixed pseudo-random sequence, about one count RMS): the rests
+    // measure it, and the uncertainty grows. (Less noise can lower it: noise under a count
+    // dithers the quantisation, whose term then shrinks more than the noise term grows.)
     Synth noisy = synthesise(StrokeSpec{});
     unsigned state = 12345;
     for (BufferedSample& s : noisy.samples) {
         for (int a = 0; a < 3; ++a) {
             state = state * 1103515245U + 12345U;
-            s.accel_g[a] += 0.01 * (static_cast<double>((state >> 8) % 2001) / 1000.0 - 1.0);
+            s.accel_g[a] += 0.03 * (static_cast<double>((state >> 8) % 2001) / 1000.0 - 1.0);
         }
     }
     const StrokeResult n = solve(noisy);

@@ -120,15 +120,21 @@ TEST(UncertaintyTest, NothingMeasuredIsNotZeroUncertainty) {
 TEST(UncertaintyTest, LostSamplesIncreaseIt) {
     ErrorInputs in = ordinary();
     const ErrorTerms clean = error_terms(in, default_error_model());
-    EXPECT_EQ(clean.lost, 0.0);
+    EXPECT_EQ(clean.gaps, 0.0);
     in.lost_samples = 8;
     in.lost_cubed_s3 = std::pow(8 * in.dt_s, 3);  // one run of 8 samples
-    const ErrorTerms one_run = error_terms(in, default_error_model());
+    const ErrorTerms filled = error_terms(in, default_error_model());
+    EXPECT_NEAR(filled.gaps, default_error_model().gaps * in.distance_m, 1e-15);
+    EXPECT_GT(filled.total(), clean.total());
+    // The curvature term (its constant fitted to 0 on the simulated sets: runs of 4 samples are
+    // harmless there) with the textbook constant: the same samples lost in two runs of 4 miss
+    // less curvature than in one run of 8.
+    ErrorModel textbook = default_error_model();
+    textbook.lost = 1.0;
+    const ErrorTerms one_run = error_terms(in, textbook);
     EXPECT_GT(one_run.lost, 0.0);
-    EXPECT_GT(one_run.total(), clean.total());
-    // The same samples lost in two runs of 4 miss less curvature than in one run of 8.
     in.lost_cubed_s3 = 2 * std::pow(4 * in.dt_s, 3);
-    EXPECT_LT(error_terms(in, default_error_model()).lost, one_run.lost);
+    EXPECT_LT(error_terms(in, textbook).lost, one_run.lost);
 }
 
 TEST(UncertaintyTest, FaultsAndTimeLimitRaiseIt) {

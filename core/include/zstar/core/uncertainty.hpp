@@ -50,6 +50,7 @@ struct ErrorTerms {
     double boundary = 0;      ///< motion under the threshold outside the window
     double edge = 0;          ///< motion still present at the window's ends
     double lost = 0;          ///< lost samples filled by linear interpolation
+    double gaps = 0;          ///< what a filled gap does to the boundaries and the tilt timing
     double faults = 0;        ///< moving or short rests, saturation, time limit, too short
     double floor = 0;         ///< the smallest error the model admits
 
@@ -71,6 +72,10 @@ struct ErrorModel {
     double boundary = 0.0;
     double edge = 0.0;
     double lost = 1.0;
+    /// Fraction of the distance when samples inside the window were filled in: the gap hides
+    /// acceleration from the boundary search and puts velocity into the residual that the tilt
+    /// timing reads as leak.
+    double gaps = 0.0;
     double motion_in_rest = 0.0;  ///< fraction of the distance (plus drift) a moving rest adds
     double short_rest = 0.15;     ///< fraction of the distance: a short rest may still be motion
     double saturation = 0.3;      ///< fraction of the distance
