@@ -16,9 +16,11 @@
 #include <vector>
 
 #include <fcntl.h>
+#include <signal.h>
 #include <spawn.h>
 #include <sys/socket.h>
 #include <sys/un.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <arpa/inet.h>
@@ -194,6 +196,13 @@ inline pid_t spawn_daemon(const std::string& exe,
     d.socket = socket;
     d.igtl_port = igtl_port;
     return spawn_daemon(d);
+}
+
+/// Stops a daemon started by spawn_daemon (SIGTERM) and reaps it.
+inline void stop_daemon(pid_t pid) {
+    ::kill(pid, SIGTERM);
+    int status = 0;
+    ::waitpid(pid, &status, 0);
 }
 
 }  // namespace zstar::bench

@@ -46,6 +46,7 @@ using zstar::bench::now_s;
 using zstar::bench::proc_stats;
 using zstar::bench::ProcStats;
 using zstar::bench::spawn_daemon;
+using zstar::bench::stop_daemon;
 
 using Clock = std::chrono::steady_clock;
 using namespace std::chrono_literals;
@@ -494,9 +495,7 @@ int main(int argc, char** argv) {
                 }
             }
             clients.reset();
-            ::kill(pid, SIGTERM);
-            int status = 0;
-            ::waitpid(pid, &status, 0);
+            stop_daemon(pid);
             std::printf("%8u %8u %10.3f %10.3f %10.3f %8zu\n",
                         sensors,
                         nclients,
@@ -553,9 +552,7 @@ int main(int argc, char** argv) {
                 }
             }
             clients.reset();
-            ::kill(pid, SIGTERM);
-            int status = 0;
-            ::waitpid(pid, &status, 0);
+            stop_daemon(pid);
             std::printf("%8u %8u %10.3f %10.3f %10.3f %8zu\n",
                         1U,
                         nclients,
@@ -599,9 +596,7 @@ int main(int argc, char** argv) {
             }
         }
         clients.reset();
-        ::kill(pid, SIGTERM);
-        int status = 0;
-        ::waitpid(pid, &status, 0);
+        stop_daemon(pid);
         std::printf(
             "\nlatency: the frame completing the 0.6 s post-rest window written -> the STROKE at "
             "a client\n");
@@ -652,9 +647,7 @@ int main(int argc, char** argv) {
             stick.stop();
             igtl.reset();
             clients.reset();
-            ::kill(pid, SIGTERM);
-            int status = 0;
-            ::waitpid(pid, &status, 0);
+            stop_daemon(pid);
             return 100.0 * (b.cpu_s - a.cpu_s) / wall;
         };
         std::printf("\n");

@@ -214,13 +214,18 @@ TEST(DefaultMethodTest, WindowNeverNarrowsBelowTheButton) {
     EXPECT_LT(horizontal_error(r, synth), 1e-4);
 }
 
-TEST(DefaultMethodTest, ProgressInterpolationBeatsLinearForInStepRotation) {
+/// A 6 cm, 1 s stroke during which the wrist turns 5 degrees, in step with the motion.
+StrokeSpec rotating_stroke() {
     StrokeSpec spec;
     spec.distance_m = 0.06;
     spec.duration_s = 1.0;
     spec.d_roll_rad = 4.0 * kDeg;
     spec.d_pitch_rad = -3.0 * kDeg;
-    const Synth synth = synthesise(spec);
+    return spec;
+}
+
+TEST(DefaultMethodTest, ProgressInterpolationBeatsLinearForInStepRotation) {
+    const Synth synth = synthesise(rotating_stroke());
     DefaultMethodConfig linear;
     linear.passes = 1;
     const double e_linear = horizontal_error(solve(synth, linear), synth);
@@ -231,14 +236,10 @@ TEST(DefaultMethodTest, ProgressInterpolationBeatsLinearForInStepRotation) {
 }
 
 TEST(DefaultMethodTest, TiltTimingCorrectsARotationThatLagsOrLeadsTheMotion) {
-    // The wrist turns 5 degrees 0.15 s after (or before) the hand moves: the progress profile is
+    // The wrist turns 0.15 s after (or before) the hand moves: the progress profile is
     // off in time, and the gravity it leaks shows in the velocity that the de-drift removes.
     for (const double lag : {0.15, -0.15}) {
-        StrokeSpec spec;
-        spec.distance_m = 0.05;
-        spec.duration_s = 0.9;
-        spec.d_roll_rad = 4.0 * kDeg;
-        spec.d_pitch_rad = -3.0 * kDeg;
+        StrokeSpec spec = rotating_stroke();
         spec.rotation_lag_s = lag;
         const Synth synth = synthesise(spec);
         DefaultMethodConfig off;
@@ -251,12 +252,7 @@ TEST(DefaultMethodTest, TiltTimingCorrectsARotationThatLagsOrLeadsTheMotion) {
 }
 
 TEST(DefaultMethodTest, TiltTimingLeavesAnInStepRotationAlone) {
-    StrokeSpec spec;
-    spec.distance_m = 0.06;
-    spec.duration_s = 1.0;
-    spec.d_roll_rad = 4.0 * kDeg;
-    spec.d_pitch_rad = -3.0 * kDeg;
-    const Synth synth = synthesise(spec);
+    const Synth synth = synthesise(rotating_stroke());
     DefaultMethodConfig off;
     off.timing_steps = 0;
     const StrokeResult a = solve(synth, off);
