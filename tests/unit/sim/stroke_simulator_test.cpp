@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <numbers>
 #include <stdexcept>
 #include <string>
@@ -152,6 +153,78 @@ TEST(StrokeSimulatorTest, SameSeedGivesIdenticalSamples) {
 }
 
 // A bounded truth list keeps the newest strokes and changes nothing in the samples.
+/// FNV-1a over the samples and the truth of a run: a fingerprint of the whole stream.
+std::uint64_t fingerprint(const SimConfig& config, std::size_t n) {
+    std::uint64_t h = 0xCBF29CE484222325ULL;
+    const auto mix = [&h](std::uint64_t word) {
+        for (int i = 0; i < 8; ++i) {
+            h = (h ^ ((word >> (8 * i)) & 0xFFU)) * 0x100000001B3ULL;
+        }
+    };
+    const auto mix_double = [&mix](double x) {
+        std::uint64_t bits = 0;
+        std::memcpy(&bits, &x, sizeof bits);
+        mix(bits);
+    };
+    StrokeSimulator sim(config);
+    for (std::size_t i = 0; i < n; ++i) {
+        const SimSample s = sim.next();
+        mix(static_cast<std::uint16_t>(s.counts[0]) |
+            (static_cast<std::uint64_t>(static_cast<std::uint16_t>(s.counts[1])) << 16U) |
+            (static_cast<std::uint64_t>(static_cast<std::uint16_t>(s.counts[2])) << 32U) |
+            (static_cast<std::uint64_t>(s.buttons) << 48U));
+    }
+    for (const TruthStroke& t : sim.strokes()) {
+        for (const double x : {t.motion_start_s,
+                               t.motion_end_s,
+                               t.press_s,
+                               t.release_s,
+                               t.displacement_m[0],
+                               t.displacement_m[1],
+                               t.displacement_m[2],
+                               t.distance_m,
+                               t.peak_lsb}) {
+            mix_double(x);
+        }
+    }
+    return h;
+}
+
+// The default motion (all minimum jerk, half the rotations shifted) gives the samples and truth
+// it gave before stroke shapes existed: fingerprints recorded on that code (commit a8729b8), so
+// that recordings and goldens made from the simulator stay valid. The bits are those of x86-64
+// (SSE2 doubles, no fused multiply-add) with glibc's libm.
+TEST(StrokeSimulatorTest, DefaultShapesReproduceTheSamplesOfBeforeShapes) {
+#if !defined(__x86_64__)
+    GTEST_SKIP() << "fingerprints recorded on x86-64";
+#endif
+    struct Case {
+        Preset preset;
+        std::uint64_t seed;
+        bool bounce;
+        std::uint64_t expected;
+    };
+    const std::vector<Case> cases{
+        {Preset::Replica, 1, false, 0x7401f7f1de8eb0fcULL},
+        {Preset::Replica, 42, true, 0x3a19153c32aaa86fULL},
+        {Preset::Full, 1, false, 0x6d645f7dccaf7054ULL},
+        {Preset::Full, 9100, false, 0xee589eef58a841caULL},
+        {Preset::Full, 3, true, 0x09a2fa34c15f02b2ULL},
+    };
+    for (const Case& c : cases) {
+        SimConfig config;
+        config.preset = c.preset;
+        config.seed = c.seed;
+        config.button_bounce = c.bounce;
+        const std::uint64_t got = fingerprint(config, 30000);
+        EXPECT_EQ(got, c.expected) << std::hex << "0x" << got << "ULL preset "
+                                   << static_cast<int>(c.preset) << std::dec << " seed " << c.seed;
+        // The explicit default mix is the same as leaving it alone.
+        config.motion = preset_motion(c.preset);
+        EXPECT_EQ(fingerprint(config, 30000), got);
+    }
+}
+
 TEST(StrokeSimulatorTest, TruthKeptBoundsTheListNotTheSamples) {
     SimConfig all;
     all.seed = 7;
