@@ -1,4 +1,4 @@
-// The pointer's motion model (minimum-jerk strokes, rotation, tremor) and the MMA7456L-like
+// The pointer's motion model (stroke shapes, rotation profiles, tremor) and the MMA7456L-like
 // sensor model (errors, low-pass, 125 Hz hold, 120 Hz host poll, 8-bit counts),
 // docs/algorithm.md 6.
 #include "zstar/sim/stroke_simulator.hpp"
@@ -115,6 +115,21 @@ constexpr std::uint64_t kStreamMotion = 1;
 constexpr std::uint64_t kStreamButton = 2;
 constexpr std::uint64_t kStreamSensor = 3;
 constexpr std::uint64_t kStreamNoise = 4;
+/// Stroke shapes and rotation profiles: a stream of their own, added with them, so that the
+/// default mix leaves every other stream (and so every default sample) as it was.
+constexpr std::uint64_t kStreamShape = 5;
+
+// Shape parameters (docs/algorithm.md 6.2; MotionParams' enums say what each one means).
+constexpr Range kWarpRange{0.2, 0.7};             ///< FastStart/SlowStart: |c| of the time warp
+constexpr Range kFirstShareRange{0.4, 0.7};       ///< TwoSubmovements: share of D in the first
+constexpr Range kSubmovementGapRange{0.05, 0.3};  ///< TwoSubmovements: pause or overlap, s
+constexpr double kMaxOverlapShare = 1.0 / 3.0;    ///< of the shorter sub-movement
+constexpr Range kBowRange{0.05, 0.25};            ///< Bowed: |h| / D
+constexpr Range kEarlyOffsetRange{-0.1, 0.05};    ///< Early: start of the rotation, in tau
+constexpr Range kProfileSpanRange{0.35, 0.55};    ///< Early/Late: length of the rotation, in tau
+constexpr Range kLateEndRange{0.95, 1.1};         ///< Late: end of the rotation, in tau
+/// Grid of the peak-acceleration search for the shapes without a closed form, then refined.
+constexpr int kPeakGridSteps = 1000;
 
 // --- Motion. -----------------------------------------------------------------------------------
 
@@ -123,6 +138,15 @@ double min_jerk_accel(double tau) noexcept {
         return 0.0;
     }
     return tau * (60.0 + tau * (-180.0 + tau * 120.0));
+}
+
+/// s'(tau) of the minimum-jerk profile, 30 tau^2 (1 - tau)^2, zero outside (0, 1).
+double min_jerk_speed(double tau) noexcept {
+    if (tau <= 0.0 || tau >= 1.0) {
+        return 0.0;
+    }
+    const double u = tau * (1.0 - tau);
+    return 30.0 * u * u;
 }
 
 /// One stroke with the rest before and after it: [start_s, end_s) tiles the time line.
@@ -145,16 +169,101 @@ struct Cycle {
     Vec3 rotation_rad{};        ///< Delta, applied along the profile r
     double profile_offset = 0;  ///< r = s((tau - offset) / span)
     double profile_span = 1;
+    RotationProfile rotation_profile = RotationProfile::InStep;
+    StrokeShape shape = StrokeShape::MinimumJerk;
+    double warp = 0;          ///< FastStart (> 0), SlowStart (< 0): w = tau + c tau (1 - tau)
+    double first_share = 1;   ///< TwoSubmovements: share of D in the first sub-movement
+    double first_span = 1;    ///< ... its end, in tau
+    double second_start = 0;  ///< ... the second's start, in tau (it ends at tau = 1)
+    Vec3 bow_nav_m{};         ///< Bowed: h times the horizontal unit normal to the chord
     TruthStroke truth;
 };
+
+/// Progress along the chord s(tau) and its second derivative d2s/dtau2, and the lateral
+/// (bow) factor and its second derivative, of a shape other than MinimumJerk.
+struct ShapePoint {
+    double along = 0;
+    double along_dd = 0;
+    double lateral = 0;
+    double lateral_dd = 0;
+};
+
+/// The shape's profile at tau, clipped to [0, 1]: along is exactly 0 before and 1 after, and
+/// lateral exactly 0 at both ends, so the end point is the start plus D u.
+ShapePoint shape_point(const Cycle& cycle, double tau) noexcept {
+    ShapePoint p;
+    if (tau <= 0.0) {
+        return p;
+    }
+    if (tau >= 1.0) {
+        p.along = 1.0;
+        return p;
+    }
+    switch (cycle.shape) {
+        case StrokeShape::MinimumJerk:
+        case StrokeShape::Bowed: {
+            p.along = detail::min_jerk(tau);
+            p.along_dd = min_jerk_accel(tau);
+            if (cycle.shape == StrokeShape::Bowed) {
+                // l = sin(pi s): l'' = pi (cos(pi s) s'' - pi sin(pi s) s'^2), 0 at both ends.
+                const double speed = min_jerk_speed(tau);
+                p.lateral = std::sin(kPi * std::min(p.along, 1.0 - p.along));
+                p.lateral_dd = kPi * (std::cos(kPi * p.along) * p.along_dd -
+                                      kPi * std::sin(kPi * p.along) * speed * speed);
+            }
+            break;
+        }
+        case StrokeShape::FastStart:
+        case StrokeShape::SlowStart: {
+            // s = s_mj(w), s'' = s_mj''(w) w'^2 + s_mj'(w) w'' with w' = 1 + c (1 - 2 tau),
+            // w'' = -2 c; s_mj' and s_mj'' vanish at w = 0 and 1, so the ends stay at rest.
+            const double c = cycle.warp;
+            const double w = tau * (1.0 + c * (1.0 - tau));
+            const double dw = 1.0 + c * (1.0 - 2.0 * tau);
+            p.along = detail::min_jerk(w);
+            p.along_dd = min_jerk_accel(w) * dw * dw - 2.0 * c * min_jerk_speed(w);
+            break;
+        }
+        case StrokeShape::TwoSubmovements: {
+            const double f1 = cycle.first_share;
+            const double a1 = cycle.first_span;
+            const double b2 = cycle.second_start;
+            const double a2 = 1.0 - b2;
+            const double x1 = tau / a1;
+            const double x2 = (tau - b2) / a2;
+            p.along = f1 * detail::min_jerk(x1) + (1.0 - f1) * detail::min_jerk(x2);
+            p.along_dd =
+                f1 * min_jerk_accel(x1) / (a1 * a1) + (1.0 - f1) * min_jerk_accel(x2) / (a2 * a2);
+            break;
+        }
+    }
+    return p;
+}
+
+/// The share of the rotation Delta done at tau (RotationProfile).
+double rotation_share(const Cycle& cycle, double tau) noexcept {
+    switch (cycle.rotation_profile) {
+        case RotationProfile::InStep:
+            if (cycle.shape != StrokeShape::MinimumJerk) {
+                return shape_point(cycle, tau).along;
+            }
+            break;  // s_mj(tau) = s_mj((tau - 0) / 1), below: the same bits as before shapes
+        case RotationProfile::Linear:
+            return std::clamp((tau - cycle.profile_offset) / cycle.profile_span, 0.0, 1.0);
+        case RotationProfile::Shifted:
+        case RotationProfile::Early:
+        case RotationProfile::Late:
+            break;
+    }
+    return detail::min_jerk((tau - cycle.profile_offset) / cycle.profile_span);
+}
 
 double progress(const Cycle& cycle, double t) noexcept {
     return (t - cycle.onset_s) / cycle.duration_s;
 }
 
 Vec3 attitude_at(const Cycle& cycle, double t) noexcept {
-    const double r =
-        detail::min_jerk((progress(cycle, t) - cycle.profile_offset) / cycle.profile_span);
+    const double r = rotation_share(cycle, progress(cycle, t));
     const double since_start = t - cycle.start_s;
     Vec3 angles{};
     for (std::size_t i = 0; i < 3; ++i) {
@@ -169,11 +278,19 @@ Vec3 position_at(const Cycle& cycle, double t) noexcept {
         return cycle.start_nav_m;
     }
     const double tau = std::clamp(progress(cycle, t), 0.0, 1.0);
-    const double s = detail::min_jerk(tau);
     const double bump = std::sin(kPi * tau);
     Vec3 p{};
-    for (std::size_t i = 0; i < 3; ++i) {
-        p[i] = cycle.start_nav_m[i] + cycle.step_nav_m[i] * s;
+    if (cycle.shape == StrokeShape::MinimumJerk) {
+        const double s = detail::min_jerk(tau);
+        for (std::size_t i = 0; i < 3; ++i) {
+            p[i] = cycle.start_nav_m[i] + cycle.step_nav_m[i] * s;
+        }
+    } else {
+        const ShapePoint sp = shape_point(cycle, tau);
+        for (std::size_t i = 0; i < 3; ++i) {
+            p[i] = cycle.start_nav_m[i] + cycle.step_nav_m[i] * sp.along +
+                   cycle.bow_nav_m[i] * sp.lateral;
+        }
     }
     p[2] += cycle.lift_m * bump * bump;
     return p;
@@ -190,16 +307,70 @@ Vec3 motion_accel_at(const Cycle& cycle, double t) noexcept {
         return a;
     }
     const double inv_t2 = 1.0 / (cycle.duration_s * cycle.duration_s);
-    const double sdd = min_jerk_accel(tau) * inv_t2;
-    for (std::size_t i = 0; i < 3; ++i) {
-        a[i] = cycle.step_nav_m[i] * sdd;
+    if (cycle.shape == StrokeShape::MinimumJerk) {
+        const double sdd = min_jerk_accel(tau) * inv_t2;
+        for (std::size_t i = 0; i < 3; ++i) {
+            a[i] = cycle.step_nav_m[i] * sdd;
+        }
+    } else {
+        const ShapePoint sp = shape_point(cycle, tau);
+        for (std::size_t i = 0; i < 3; ++i) {
+            a[i] =
+                (cycle.step_nav_m[i] * sp.along_dd + cycle.bow_nav_m[i] * sp.lateral_dd) * inv_t2;
+        }
     }
     // z = h sin^2(pi tau) = h (1 - cos(2 pi tau)) / 2  =>  z'' = 2 pi^2 h cos(2 pi tau) / T^2.
     a[2] += 2.0 * kPi * kPi * cycle.lift_m * std::cos(2.0 * kPi * tau) * inv_t2;
     return a;
 }
 
+double accel_norm_at(const Cycle& cycle, double t) noexcept {
+    const Vec3 a = motion_accel_at(cycle, t);
+    return std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+}
+
+/// Peak |a_N| of a shape without a closed form: the largest of a fine grid, refined by a
+/// golden-section search between the grid points around it (relative error far below 1e-6).
+double searched_peak_accel_mps2(const Cycle& cycle) noexcept {
+    const double dt = cycle.duration_s / kPeakGridSteps;
+    int best = 0;
+    double peak = 0;
+    for (int i = 0; i <= kPeakGridSteps; ++i) {
+        const double a = accel_norm_at(cycle, cycle.onset_s + dt * i);
+        if (a > peak) {
+            peak = a;
+            best = i;
+        }
+    }
+    constexpr double kInvPhi = 0.6180339887498949;
+    double lo = cycle.onset_s + dt * std::max(0, best - 1);
+    double hi = cycle.onset_s + dt * std::min(kPeakGridSteps, best + 1);
+    double x1 = hi - kInvPhi * (hi - lo);
+    double x2 = lo + kInvPhi * (hi - lo);
+    double f1 = accel_norm_at(cycle, x1);
+    double f2 = accel_norm_at(cycle, x2);
+    for (int k = 0; k < 40; ++k) {
+        if (f1 > f2) {
+            hi = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = hi - kInvPhi * (hi - lo);
+            f1 = accel_norm_at(cycle, x1);
+        } else {
+            lo = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = lo + kInvPhi * (hi - lo);
+            f2 = accel_norm_at(cycle, x2);
+        }
+    }
+    return std::max({peak, f1, f2});
+}
+
 double peak_accel_mps2(const Cycle& cycle) noexcept {
+    if (cycle.shape != StrokeShape::MinimumJerk) {
+        return searched_peak_accel_mps2(cycle);
+    }
     const double horizontal = std::hypot(cycle.step_nav_m[0], cycle.step_nav_m[1]) /
                               (cycle.duration_s * cycle.duration_s);
     if (cycle.lift_m == 0.0) {
@@ -252,6 +423,7 @@ struct Converter {
 struct Engine {
     MotionParams motion;
     Rng motion_rng;
+    Rng shape_rng;
     Rng button_rng;
     Rng sensor_rng;
     Rng noise_rng;
@@ -282,6 +454,38 @@ MotionParams preset_motion(Preset preset) noexcept {
         m.lift_sigma_m = 0.0;
     }
     return m;
+}
+
+std::string_view name(StrokeShape shape) noexcept {
+    switch (shape) {
+        case StrokeShape::MinimumJerk:
+            return "minimum_jerk";
+        case StrokeShape::FastStart:
+            return "fast_start";
+        case StrokeShape::SlowStart:
+            return "slow_start";
+        case StrokeShape::TwoSubmovements:
+            return "two_submovements";
+        case StrokeShape::Bowed:
+            return "bowed";
+    }
+    return "unknown";
+}
+
+std::string_view name(RotationProfile profile) noexcept {
+    switch (profile) {
+        case RotationProfile::InStep:
+            return "in_step";
+        case RotationProfile::Shifted:
+            return "shifted";
+        case RotationProfile::Linear:
+            return "linear";
+        case RotationProfile::Early:
+            return "early";
+        case RotationProfile::Late:
+            return "late";
+    }
+    return "unknown";
 }
 
 namespace detail {
@@ -317,6 +521,14 @@ double min_jerk(double tau) noexcept {
 struct StrokeSimulator::State : Engine {};
 
 namespace {
+
+double shape_weight_sum(const ShapeMix& w) noexcept {
+    return w.minimum_jerk + w.fast_start + w.slow_start + w.two_submovements + w.bowed;
+}
+
+double rotation_weight_sum(const RotationMix& w) noexcept {
+    return w.in_step + w.shifted + w.linear + w.early + w.late;
+}
 
 void require(bool condition, const char* what) {
     if (!condition) {
@@ -369,6 +581,59 @@ void validate(const SimConfig& c, const MotionParams& m) {
             "motion.drift_sigma_deg_s must be in [0, 10]");
     require(m.lift_sigma_m >= 0 && m.lift_sigma_m <= 0.1,
             "motion.lift_sigma_m must be in [0, 0.1]");
+    const ShapeMix& w = m.shapes;
+    const bool shapes_ok = std::isfinite(shape_weight_sum(w)) && w.minimum_jerk >= 0 &&
+                           w.fast_start >= 0 && w.slow_start >= 0 && w.two_submovements >= 0 &&
+                           w.bowed >= 0 && shape_weight_sum(w) > 0;
+    require(shapes_ok, "motion.shapes weights must be finite and >= 0, with a sum > 0");
+    if (m.rotation_mix) {
+        const RotationMix& r = *m.rotation_mix;
+        const bool rotation_ok = std::isfinite(rotation_weight_sum(r)) && r.in_step >= 0 &&
+                                 r.shifted >= 0 && r.linear >= 0 && r.early >= 0 && r.late >= 0 &&
+                                 rotation_weight_sum(r) > 0;
+        require(rotation_ok, "motion.rotation_mix weights must be finite and >= 0, with a sum > 0");
+    }
+}
+
+/// The entry of `weights` that u in [0, 1) falls on, in proportion to the weights (all >= 0,
+/// sum > 0); a zero weight is never picked.
+template <typename Enum, std::size_t N>
+Enum pick(const std::array<std::pair<double, Enum>, N>& weights, double sum, double u) noexcept {
+    double edge = u * sum;
+    Enum last = weights.front().second;
+    for (const auto& [weight, value] : weights) {
+        if (weight <= 0.0) {
+            continue;
+        }
+        last = value;
+        if (edge < weight) {
+            return value;
+        }
+        edge -= weight;
+    }
+    return last;  // rounding at the top end
+}
+
+StrokeShape pick_shape(const ShapeMix& w, double u) noexcept {
+    const std::array<std::pair<double, StrokeShape>, 5> weights{{
+        {w.minimum_jerk, StrokeShape::MinimumJerk},
+        {w.fast_start, StrokeShape::FastStart},
+        {w.slow_start, StrokeShape::SlowStart},
+        {w.two_submovements, StrokeShape::TwoSubmovements},
+        {w.bowed, StrokeShape::Bowed},
+    }};
+    return pick(weights, shape_weight_sum(w), u);
+}
+
+RotationProfile pick_rotation(const RotationMix& w, double u) noexcept {
+    const std::array<std::pair<double, RotationProfile>, 5> weights{{
+        {w.in_step, RotationProfile::InStep},
+        {w.shifted, RotationProfile::Shifted},
+        {w.linear, RotationProfile::Linear},
+        {w.early, RotationProfile::Early},
+        {w.late, RotationProfile::Late},
+    }};
+    return pick(weights, rotation_weight_sum(w), u);
 }
 
 /// Draws the cycle that follows `prev` (or the first one when prev is null).
@@ -409,20 +674,73 @@ Cycle make_cycle(Engine& st, const SimConfig& config, const Cycle* prev) {
     }
     const double lift = rng.normal() * m.lift_sigma_m;
 
+    // Shapes and rotation profiles draw from their own stream, all of it for every stroke and in
+    // a fixed order whatever the mix, so that a mix changes only what it selects.
+    Rng& shape_rng = st.shape_rng;
+    const double shape_pick = shape_rng.uniform();
+    const double rotation_pick = shape_rng.uniform();
+    const double warp = shape_rng.uniform(kWarpRange);
+    const double first_share = shape_rng.uniform(kFirstShareRange);
+    const bool pause = shape_rng.uniform() < 0.5;
+    const double gap = shape_rng.uniform(kSubmovementGapRange);
+    const double bow_share = shape_rng.uniform(kBowRange);
+    const bool bow_left = shape_rng.uniform() < 0.5;
+    const double early_offset = shape_rng.uniform(kEarlyOffsetRange);
+    const double early_span = shape_rng.uniform(kProfileSpanRange);
+    const double late_end = shape_rng.uniform(kLateEndRange);
+    const double late_span = shape_rng.uniform(kProfileSpanRange);
+
+    c.shape = pick_shape(m.shapes, shape_pick);
     c.duration_s = duration;
+    if (c.shape == StrokeShape::FastStart || c.shape == StrokeShape::SlowStart) {
+        c.warp = c.shape == StrokeShape::FastStart ? warp : -warp;
+    } else if (c.shape == StrokeShape::TwoSubmovements) {
+        // Durations in proportion to sqrt(share): both sub-movements peak at the same |a|.
+        const double root1 = std::sqrt(first_share);
+        const double root2 = std::sqrt(1.0 - first_share);
+        const double first_s = duration * root1 / (root1 + root2);
+        const double second_s = duration - first_s;
+        const double shift_s =
+            pause ? gap : -std::min(gap, kMaxOverlapShare * std::min(first_s, second_s));
+        c.duration_s = first_s + shift_s + second_s;
+        c.first_share = first_share;
+        c.first_span = first_s / c.duration_s;
+        c.second_start = (first_s + shift_s) / c.duration_s;
+    }
     c.lift_m = lift;
-    c.profile_offset = shifted ? offset : 0.0;
-    c.profile_span = shifted ? span : 1.0;
+    c.rotation_profile = shifted ? RotationProfile::Shifted : RotationProfile::InStep;
+    if (m.rotation_mix) {
+        c.rotation_profile = pick_rotation(*m.rotation_mix, rotation_pick);
+    }
+    switch (c.rotation_profile) {
+        case RotationProfile::InStep:
+        case RotationProfile::Linear:
+            c.profile_offset = 0.0;
+            c.profile_span = 1.0;
+            break;
+        case RotationProfile::Shifted:
+            c.profile_offset = offset;
+            c.profile_span = span;
+            break;
+        case RotationProfile::Early:
+            c.profile_offset = early_offset;
+            c.profile_span = early_span;
+            break;
+        case RotationProfile::Late:
+            c.profile_offset = late_end - late_span;
+            c.profile_span = late_span;
+            break;
+    }
     // A shifted rotation may begin before the onset or end after the motion: make the rests
     // long enough that it completes inside this cycle, followed by some true rest.
     rest_before =
-        std::max(rest_before, std::max(0.0, -c.profile_offset) * duration + kRotationSettleS);
+        std::max(rest_before, std::max(0.0, -c.profile_offset) * c.duration_s + kRotationSettleS);
     rest_after = std::max(
         rest_after,
-        std::max(0.0, c.profile_offset + c.profile_span - 1.0) * duration + kRotationSettleS);
+        std::max(0.0, c.profile_offset + c.profile_span - 1.0) * c.duration_s + kRotationSettleS);
     const double rest_start = std::max(c.start_s, 0.0);
     c.onset_s = rest_start + rest_before;
-    const double motion_end = c.onset_s + duration;
+    const double motion_end = c.onset_s + c.duration_s;
     c.end_s = motion_end + rest_after;
 
     if (!config.fixed_attitude_deg) {
@@ -439,6 +757,11 @@ Cycle make_cycle(Engine& st, const SimConfig& config, const Cycle* prev) {
     const double yaw_on = attitude_at(c, c.onset_s)[2];
     const double heading = m.along_body_y ? yaw_on + 0.5 * kPi : heading_nav;
     c.step_nav_m = {distance * std::cos(heading), distance * std::sin(heading), 0.0};
+    if (c.shape == StrokeShape::Bowed) {
+        // h [-sin a, cos a, 0] with h = +-bow_share D: the unit normal to the chord, scaled.
+        const double h = bow_left ? bow_share : -bow_share;
+        c.bow_nav_m = {-h * c.step_nav_m[1], h * c.step_nav_m[0], 0.0};
+    }
 
     // Button: per-subject mean lag plus scatter, clipped so that the press and release stay in
     // the rest around this stroke and the button is held at mid-stroke.
@@ -453,10 +776,12 @@ Cycle make_cycle(Engine& st, const SimConfig& config, const Cycle* prev) {
     }
     const double margin = std::min(kButtonMarginSamples / config.sample_rate_hz,
                                    0.25 * std::min(rest_before, rest_after));
-    c.press_s = c.onset_s +
-                std::clamp(lag_press, -(rest_before - margin), kButtonMaxInsideShare * duration);
-    c.release_s = motion_end +
-                  std::clamp(lag_release, -kButtonMaxInsideShare * duration, rest_after - margin);
+    c.press_s =
+        c.onset_s +
+        std::clamp(lag_press, -(rest_before - margin), kButtonMaxInsideShare * c.duration_s);
+    c.release_s =
+        motion_end +
+        std::clamp(lag_release, -kButtonMaxInsideShare * c.duration_s, rest_after - margin);
 
     TruthStroke& truth = c.truth;
     truth.motion_start_s = c.onset_s;
@@ -471,6 +796,8 @@ Cycle make_cycle(Engine& st, const SimConfig& config, const Cycle* prev) {
                             0.0};
     truth.distance_m = std::hypot(truth.displacement_m[0], truth.displacement_m[1]);
     truth.peak_lsb = peak_accel_mps2(c) / kG * config.counts_per_g;
+    truth.shape = c.shape;
+    truth.rotation = c.rotation_profile;
     return c;
 }
 
@@ -587,6 +914,7 @@ StrokeSimulator::StrokeSimulator(const SimConfig& config)
     const std::uint64_t seed = config.seed;
     Rng subject_rng(seed, kStreamSubject);
     st.motion_rng = Rng(seed, kStreamMotion);
+    st.shape_rng = Rng(seed, kStreamShape);
     st.button_rng = Rng(seed, kStreamButton);
     st.sensor_rng = Rng(seed, kStreamSensor);
     st.noise_rng = Rng(seed, kStreamNoise);

@@ -2,12 +2,14 @@
 #include "zstar/sim/stroke_simulator.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -446,18 +448,27 @@ enum class Timing {
     Real,
     Locked,    ///< conversions at the host rate, no clock error: constant age
     WideBand,  ///< 7.2 kHz conversions, 3 kHz low-pass: lag ~0.1 ms, so no gravity leak
+    Fine,      ///< WideBand sampled at 7.2 kHz: integration error far below a micrometre
 };
 
-void check_integration(
-    Preset preset, std::uint64_t seed, bool rotate, Timing timing, double tolerance_m) {
+void check_integration(Preset preset,
+                       std::uint64_t seed,
+                       bool rotate,
+                       Timing timing,
+                       double tolerance_m,
+                       const ShapeMix& shapes = ShapeMix{}) {
     SimConfig config = clean_config(preset, seed);
     config.motion = preset_motion(preset);
+    config.motion->shapes = shapes;
     if (timing != Timing::Real) {
         config.conversion_rate_hz = config.sample_rate_hz;
         config.clock_error_max = 0;
     }
-    if (timing == Timing::WideBand) {
-        config.conversion_rate_hz = 60 * config.sample_rate_hz;
+    if (timing == Timing::Fine) {
+        config.sample_rate_hz = 7200;
+    }
+    if (timing == Timing::WideBand || timing == Timing::Fine) {
+        config.conversion_rate_hz = timing == Timing::Fine ? 7200 : 60 * config.sample_rate_hz;
         config.lowpass_hz = 3000;
         config.substeps = 1;
     }
@@ -474,7 +485,8 @@ void check_integration(
         double yaw;
     };
     std::vector<Row> rows;
-    for (int k = 0; k < 120 * 40; ++k) {
+    const auto samples = static_cast<int>(40 * sim.config().sample_rate_hz);
+    for (int k = 0; k < samples; ++k) {
         (void)sim.next();
         const SimProbe p = sim.probe();
         const auto& f = p.sensor_output_mps2;
@@ -545,6 +557,329 @@ TEST(StrokeSimulatorTest, IntegratedSpecificForceReproducesTruthDisplacement) {
     // The real sensor timing: a few millimetres, as an accelerometer-only daemon will see.
     check_integration(Preset::Replica, 5, true, Timing::Real, 0.004);
     check_integration(Preset::Full, 6, true, Timing::Real, 0.008);
+}
+
+ShapeMix only(StrokeShape shape) {
+    ShapeMix mix;
+    mix.minimum_jerk = shape == StrokeShape::MinimumJerk ? 1 : 0;
+    mix.fast_start = shape == StrokeShape::FastStart ? 1 : 0;
+    mix.slow_start = shape == StrokeShape::SlowStart ? 1 : 0;
+    mix.two_submovements = shape == StrokeShape::TwoSubmovements ? 1 : 0;
+    mix.bowed = shape == StrokeShape::Bowed ? 1 : 0;
+    return mix;
+}
+
+RotationMix only(RotationProfile profile) {
+    RotationMix mix;
+    mix.in_step = profile == RotationProfile::InStep ? 1 : 0;
+    mix.shifted = profile == RotationProfile::Shifted ? 1 : 0;
+    mix.linear = profile == RotationProfile::Linear ? 1 : 0;
+    mix.early = profile == RotationProfile::Early ? 1 : 0;
+    mix.late = profile == RotationProfile::Late ? 1 : 0;
+    return mix;
+}
+
+constexpr std::array kAllShapes{StrokeShape::MinimumJerk,
+                                StrokeShape::FastStart,
+                                StrokeShape::SlowStart,
+                                StrokeShape::TwoSubmovements,
+                                StrokeShape::Bowed};
+
+/// The hidden truth of a run sampled finely: the sensor origin and attitude at every sample.
+struct Trace {
+    double dt = 0;
+    std::vector<std::array<double, 3>> position;
+    std::vector<std::array<double, 3>> attitude;
+    std::vector<TruthStroke> strokes;
+
+    [[nodiscard]] std::size_t index(double t) const {
+        return std::min(position.size() - 1, static_cast<std::size_t>(std::lround(t / dt)));
+    }
+    /// Central second difference of the position at sample k (1 <= k < size - 1), in m/s^2.
+    [[nodiscard]] std::array<double, 3> accel(std::size_t k) const {
+        std::array<double, 3> a{};
+        for (std::size_t i = 0; i < 3; ++i) {
+            a[i] = (position[k + 1][i] - 2.0 * position[k][i] + position[k - 1][i]) / (dt * dt);
+        }
+        return a;
+    }
+    [[nodiscard]] double speed(std::size_t k) const {
+        return std::hypot(position[k + 1][0] - position[k - 1][0],
+                          position[k + 1][1] - position[k - 1][1]) /
+               (2.0 * dt);
+    }
+};
+
+/// `strokes` strokes of the Full preset with the given mixes, sampled at 6 kHz, clean, no drift,
+/// until half a second after the last motion ends.
+Trace trace_strokes(const ShapeMix& shapes,
+                    std::optional<RotationMix> rotation,
+                    std::uint64_t seed,
+                    std::size_t strokes) {
+    SimConfig config = clean_config(Preset::Full, seed);
+    config.sample_rate_hz = 6000;
+    config.max_strokes = strokes;
+    config.motion = preset_motion(Preset::Full);
+    config.motion->shapes = shapes;
+    config.motion->rotation_mix = rotation;
+    config.motion->drift_sigma_deg_s = 0;
+    config.motion->rotation_sigma_deg = 3;
+    StrokeSimulator sim(config);
+    Trace trace;
+    trace.dt = 1.0 / config.sample_rate_hz;
+    for (;;) {
+        (void)sim.next();
+        const SimProbe p = sim.probe();
+        trace.position.push_back(p.position_nav_m);
+        trace.attitude.push_back(p.attitude_rad);
+        if (sim.strokes().size() == strokes && p.time_s > sim.strokes().back().motion_end_s + 0.5) {
+            break;
+        }
+    }
+    trace.strokes = sim.strokes();
+    return trace;
+}
+
+// Every shape starts and ends at rest, with a continuous acceleration, and moves the sensor by
+// exactly the truth displacement; peak_lsb is its real peak acceleration.
+TEST(StrokeSimulatorTest, EveryShapeStartsAndEndsAtRestWithTheTruthDisplacement) {
+    for (const StrokeShape shape : kAllShapes) {
+        SCOPED_TRACE(std::string(name(shape)));
+        const Trace trace = trace_strokes(only(shape), std::nullopt, 21, 8);
+        ASSERT_EQ(trace.strokes.size(), 8U);
+        for (const TruthStroke& s : trace.strokes) {
+            EXPECT_EQ(s.shape, shape);
+            const double peak = s.peak_lsb / 63.0 * kG;
+            const std::size_t k0 = trace.index(s.motion_start_s - 0.1);
+            const std::size_t k1 = trace.index(s.motion_end_s + 0.1);
+            const std::size_t on = trace.index(s.motion_start_s);
+            const std::size_t off = trace.index(s.motion_end_s);
+            double max_accel = 0;
+            double max_accel_step = 0;
+            std::array<double, 3> prev = trace.accel(k0);
+            for (std::size_t k = k0; k <= k1; ++k) {
+                const auto a = trace.accel(k);
+                const double norm = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+                max_accel = std::max(max_accel, norm);
+                max_accel_step = std::max(
+                    max_accel_step, std::hypot(a[0] - prev[0], a[1] - prev[1], a[2] - prev[2]));
+                prev = a;
+                if (k + 1 < on || k > off + 1) {
+                    // At rest: the position does not move at all.
+                    ASSERT_EQ(trace.position[k], trace.position[k + 1]) << "sample " << k;
+                }
+            }
+            // Continuous acceleration (no step at the ends or anywhere): at 6 kHz a sample
+            // changes it by a small share of its peak.
+            EXPECT_LT(max_accel_step, 0.02 * peak) << "stroke at " << s.motion_start_s;
+            EXPECT_NEAR(max_accel, peak, 2e-3 * peak) << "stroke at " << s.motion_start_s;
+            // Near each end the acceleration has fallen to (almost) nothing.
+            for (const std::size_t k : {on, off}) {
+                const auto a = trace.accel(k);
+                EXPECT_LT(std::hypot(a[0], a[1], a[2]), 0.05 * peak) << "sample " << k;
+            }
+            const auto& p0 = trace.position[k0];
+            const auto& p1 = trace.position[k1];
+            EXPECT_NEAR(std::hypot(p1[0] - p0[0], p1[1] - p0[1]), s.distance_m, 1e-12);
+            EXPECT_EQ(p1[2], p0[2]);
+        }
+    }
+}
+
+TEST(StrokeSimulatorTest, ShapesHaveTheirCharacter) {
+    for (const StrokeShape shape : kAllShapes) {
+        SCOPED_TRACE(std::string(name(shape)));
+        const Trace trace = trace_strokes(only(shape), std::nullopt, 22, 10);
+        for (const TruthStroke& s : trace.strokes) {
+            const std::size_t on = trace.index(s.motion_start_s);
+            const std::size_t off = trace.index(s.motion_end_s);
+            const double span = s.motion_end_s - s.motion_start_s;
+            std::size_t fastest = on;
+            std::vector<std::size_t> maxima;
+            for (std::size_t k = on + 1; k < off; ++k) {
+                fastest = trace.speed(k) > trace.speed(fastest) ? k : fastest;
+                if (trace.speed(k) > trace.speed(k - 1) && trace.speed(k) >= trace.speed(k + 1)) {
+                    maxima.push_back(k);
+                }
+            }
+            const double peak_share = static_cast<double>(fastest - on) * trace.dt / span;
+            // Largest distance from the chord, over the length.
+            const auto& a = trace.position[on];
+            const auto& b = trace.position[off];
+            const double dx = b[0] - a[0];
+            const double dy = b[1] - a[1];
+            double bow = 0;
+            for (std::size_t k = on; k <= off; ++k) {
+                const auto& p = trace.position[k];
+                bow = std::max(bow,
+                               std::abs((p[0] - a[0]) * dy - (p[1] - a[1]) * dx) /
+                                   (s.distance_m * s.distance_m));
+            }
+            switch (shape) {
+                case StrokeShape::MinimumJerk:
+                    EXPECT_NEAR(peak_share, 0.5, 0.01);
+                    EXPECT_EQ(maxima.size(), 1U);
+                    EXPECT_LT(bow, 1e-9);
+                    break;
+                case StrokeShape::FastStart:
+                    EXPECT_GT(peak_share, 0.29);
+                    EXPECT_LT(peak_share, 0.44);
+                    EXPECT_EQ(maxima.size(), 1U);
+                    break;
+                case StrokeShape::SlowStart:
+                    EXPECT_GT(peak_share, 0.56);
+                    EXPECT_LT(peak_share, 0.71);
+                    EXPECT_EQ(maxima.size(), 1U);
+                    break;
+                case StrokeShape::TwoSubmovements: {
+                    ASSERT_EQ(maxima.size(), 2U) << "stroke at " << s.motion_start_s;
+                    double dip = trace.speed(maxima[0]);
+                    for (std::size_t k = maxima[0]; k <= maxima[1]; ++k) {
+                        dip = std::min(dip, trace.speed(k));
+                    }
+                    EXPECT_LT(dip, 0.9 * std::min(trace.speed(maxima[0]), trace.speed(maxima[1])));
+                    break;
+                }
+                case StrokeShape::Bowed:
+                    // (Its speed may dip at the apex, where the sideways motion stops.)
+                    EXPECT_GE(bow, 0.05 - 1e-6);
+                    EXPECT_LE(bow, 0.25 + 1e-6);
+                    break;
+            }
+            if (shape != StrokeShape::Bowed) {
+                EXPECT_LT(bow, 1e-9);  // straight along the chord
+            }
+        }
+    }
+}
+
+// The rotation's share done, r(tau), on the axis that turns most, for each profile.
+TEST(StrokeSimulatorTest, RotationProfilesUnfoldAsDescribed) {
+    for (const RotationProfile profile : {RotationProfile::InStep,
+                                          RotationProfile::Linear,
+                                          RotationProfile::Early,
+                                          RotationProfile::Late}) {
+        SCOPED_TRACE(std::string(name(profile)));
+        const ShapeMix shapes = only(StrokeShape::TwoSubmovements);
+        const Trace trace = trace_strokes(shapes, only(profile), 23, 10);
+        std::size_t checked = 0;
+        for (const TruthStroke& s : trace.strokes) {
+            EXPECT_EQ(s.rotation, profile);
+            const double span = s.motion_end_s - s.motion_start_s;
+            const auto at = [&](double tau) {
+                return trace.index(s.motion_start_s + tau * span);
+            };
+            // Every profile runs inside tau in [-0.1, 1.1], and the rests are longer than that.
+            const auto& before = trace.attitude[at(-0.11)];
+            const auto& after = trace.attitude[at(1.11)];
+            std::size_t axis = 0;
+            for (std::size_t i = 1; i < 3; ++i) {
+                axis = std::abs(after[i] - before[i]) > std::abs(after[axis] - before[axis]) ? i
+                                                                                             : axis;
+            }
+            const double total = after[axis] - before[axis];
+            if (std::abs(total) < 0.5 * kPi / 180) {
+                continue;
+            }
+            ++checked;
+            const auto share = [&](double tau) {
+                return (trace.attitude[at(tau)][axis] - before[axis]) / total;
+            };
+            const auto along = [&](double tau) {
+                const auto& p0 = trace.position[at(-0.11)];
+                const auto& p = trace.position[at(tau)];
+                return std::hypot(p[0] - p0[0], p[1] - p0[1]) / s.distance_m;
+            };
+            switch (profile) {
+                case RotationProfile::InStep:
+                    for (double tau = 0; tau <= 1.0; tau += 0.05) {
+                        EXPECT_NEAR(share(tau), along(tau), 1e-9) << tau;
+                    }
+                    break;
+                case RotationProfile::Linear:
+                    for (double tau = 0; tau <= 1.0; tau += 0.05) {
+                        const double exact =
+                            (static_cast<double>(at(tau)) * trace.dt - s.motion_start_s) / span;
+                        EXPECT_NEAR(share(tau), std::clamp(exact, 0.0, 1.0), 1e-9) << tau;
+                    }
+                    break;
+                case RotationProfile::Early:
+                    EXPECT_GT(share(0.5), 0.9);
+                    EXPECT_NEAR(share(0.61), 1.0, 1e-12);
+                    break;
+                case RotationProfile::Late:
+                    EXPECT_LT(share(0.5), 0.1);
+                    EXPECT_NEAR(share(0.39), 0.0, 1e-12);
+                    break;
+                case RotationProfile::Shifted:
+                    break;
+            }
+        }
+        EXPECT_GE(checked, 5U);
+    }
+}
+
+// A mix picks every shape and profile about as often as its weight says, and changes nothing
+// else that is drawn: the k-th stroke has the same length whatever the mix.
+TEST(StrokeSimulatorTest, MixesPickByWeightAndKeepTheOtherDraws) {
+    SimConfig config;
+    config.preset = Preset::Full;
+    config.seed = 5;
+    config.max_strokes = 400;
+    StrokeSimulator plain(config);
+    config.motion = preset_motion(Preset::Full);
+    config.motion->shapes = ShapeMix{1, 1, 1, 1, 0};
+    config.motion->rotation_mix = RotationMix{1, 1, 1, 1, 1};
+    StrokeSimulator mixed(config);
+    while (plain.strokes().size() < 400 || mixed.strokes().size() < 400) {
+        (void)plain.next();
+        (void)mixed.next();
+    }
+    std::array<int, 5> shapes{};
+    std::array<int, 5> profiles{};
+    for (std::size_t i = 0; i < 400; ++i) {
+        const TruthStroke& a = plain.strokes()[i];
+        const TruthStroke& b = mixed.strokes()[i];
+        // The same drawn length (its truth passes through the heading frame: a few ulp).
+        EXPECT_NEAR(a.distance_m, b.distance_m, 1e-15) << "stroke " << i;
+        EXPECT_EQ(a.shape, StrokeShape::MinimumJerk);
+        EXPECT_TRUE(a.rotation == RotationProfile::InStep ||
+                    a.rotation == RotationProfile::Shifted);
+        ++shapes[static_cast<std::size_t>(b.shape)];
+        ++profiles[static_cast<std::size_t>(b.rotation)];
+    }
+    for (std::size_t i = 0; i < 4; ++i) {
+        EXPECT_NEAR(shapes[i], 100, 30) << name(kAllShapes[i]);
+    }
+    EXPECT_EQ(shapes[4], 0);  // a zero weight is never drawn
+    for (const int n : profiles) {
+        EXPECT_NEAR(n, 80, 25);
+    }
+}
+
+TEST(StrokeSimulatorTest, IntegratedSpecificForceReproducesTruthForEveryShape) {
+    for (const StrokeShape shape : kAllShapes) {
+        SCOPED_TRACE(std::string(name(shape)));
+        // The sensor's acceleration is the second derivative of the truth path, to the
+        // micrometre; at 120 Hz the trapezoid's own error on the shorter sub-movements is what
+        // takes the translation-only check to 0.3 mm.
+        check_integration(Preset::Full, 7, false, Timing::Fine, 2e-6, only(shape));
+        check_integration(Preset::Full, 7, false, Timing::Locked, 0.0003, only(shape));
+        check_integration(Preset::Full, 7, true, Timing::WideBand, 0.0005, only(shape));
+    }
+}
+
+TEST(StrokeSimulatorTest, ShapeAndProfileNamesAreStable) {
+    EXPECT_EQ(name(StrokeShape::MinimumJerk), "minimum_jerk");
+    EXPECT_EQ(name(StrokeShape::FastStart), "fast_start");
+    EXPECT_EQ(name(StrokeShape::SlowStart), "slow_start");
+    EXPECT_EQ(name(StrokeShape::TwoSubmovements), "two_submovements");
+    EXPECT_EQ(name(StrokeShape::Bowed), "bowed");
+    EXPECT_EQ(name(RotationProfile::InStep), "in_step");
+    EXPECT_EQ(name(RotationProfile::Shifted), "shifted");
+    EXPECT_EQ(name(RotationProfile::Linear), "linear");
+    EXPECT_EQ(name(RotationProfile::Early), "early");
+    EXPECT_EQ(name(RotationProfile::Late), "late");
 }
 
 TEST(StrokeSimulatorTest, CountsStayInRangeAndFinite) {
@@ -625,6 +960,15 @@ TEST(StrokeSimulatorTest, RejectsInvalidConfig) {
     EXPECT_THROW(StrokeSimulator{config}, std::invalid_argument);
     config = SimConfig{};
     config.substeps = 0;
+    EXPECT_THROW(StrokeSimulator{config}, std::invalid_argument);
+    config = SimConfig{};
+    config.motion = preset_motion(Preset::Full);
+    config.motion->shapes = ShapeMix{0, 0, 0, 0, 0};
+    EXPECT_THROW(StrokeSimulator{config}, std::invalid_argument);
+    config.motion->shapes = ShapeMix{1, -1, 0, 0, 0};
+    EXPECT_THROW(StrokeSimulator{config}, std::invalid_argument);
+    config.motion->shapes = ShapeMix{};
+    config.motion->rotation_mix = RotationMix{0, 0, std::nan(""), 0, 0};
     EXPECT_THROW(StrokeSimulator{config}, std::invalid_argument);
 }
 

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <string_view>
 #include <vector>
 
 namespace zstar::sim {
@@ -21,8 +22,79 @@ struct Range {
     double max = 0;
 };
 
+/// How the sensor travels from a stroke's start to its end (docs/algorithm.md 6.2). Every shape
+/// starts and ends at rest (zero velocity and acceleration at both ends, acceleration continuous
+/// in between) and ends exactly at the start plus the drawn displacement D u, so the truth is the
+/// same whatever the shape. tau = (t - t_on) / T runs over the whole motion, 0 to 1.
+enum class StrokeShape : std::uint8_t {
+    /// s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 along the chord (Flash and Hogan): the symmetric
+    /// bell of speed, peak at mid-stroke. The only shape before issue 12.
+    MinimumJerk,
+    /// Minimum jerk in warped time, s(tau) = s_mj(w(tau)), w = tau + c tau (1 - tau) with
+    /// c ~ U(0.2, 0.7): a short hard acceleration and a long soft landing (peak speed at
+    /// tau 0.30-0.43, peak acceleration 1.2-2.2 times minimum jerk's).
+    FastStart,
+    /// The mirror image (c < 0): a slow start and an abrupt stop (peak speed at tau 0.57-0.70).
+    SlowStart,
+    /// A hesitation: two minimum-jerk sub-movements along the chord, the first covering
+    /// U(40 %, 70 %) of D, the second the rest, after a pause of U(0.05, 0.3) s or overlapping
+    /// it by as much (at most a third of the shorter one, so that the speed still dips). Their
+    /// durations split the drawn T so that both reach the same peak acceleration
+    /// (T_i proportional to sqrt of their share); the motion lasts T plus the pause (minus the
+    /// overlap).
+    TwoSubmovements,
+    /// A curved path: minimum jerk along the chord plus h sin(pi s(tau)) perpendicular to it in
+    /// the horizontal plane, h = +-U(5 %, 25 %) of D (a via-point at mid-stroke, to either side).
+    Bowed,
+};
+
+/// How each stroke's wrist rotation Delta unfolds, as the share r(t) of Delta done at time t
+/// (docs/algorithm.md 6.2). tau as for StrokeShape.
+enum class RotationProfile : std::uint8_t {
+    /// r follows the translation's own progress along the chord (s(tau) of the stroke's shape).
+    InStep,
+    /// r = s_mj((tau - o) / d), o ~ U(-0.2, 0.2), d ~ U(0.6, 1.4): leading or lagging the motion,
+    /// faster or slower than it.
+    Shifted,
+    /// r = tau: a constant angular rate from motion start to end, whatever the motion does.
+    Linear,
+    /// r = s_mj((tau - o) / d) with o ~ U(-0.1, 0.05), d ~ U(0.35, 0.55): mostly in the first half.
+    Early,
+    /// The same ending at tau ~ U(0.95, 1.1): mostly in the second half.
+    Late,
+};
+
+/// Stable lower-case names ("minimum_jerk", "fast_start", ...; "in_step", "shifted", ...), as
+/// zstar-simulate's options and truth files spell them.
+[[nodiscard]] std::string_view name(StrokeShape shape) noexcept;
+[[nodiscard]] std::string_view name(RotationProfile profile) noexcept;
+
+/// Weights of the stroke shapes: each stroke draws one with probability weight / sum. Weights
+/// must be finite and >= 0 with a positive sum. The default is minimum jerk only, which draws
+/// exactly the samples of the simulator before shapes existed.
+struct ShapeMix {
+    double minimum_jerk = 1;
+    double fast_start = 0;
+    double slow_start = 0;
+    double two_submovements = 0;
+    double bowed = 0;
+};
+
+/// Weights of the rotation profiles, per stroke, normalised like ShapeMix.
+struct RotationMix {
+    double in_step = 0;
+    double shifted = 0;
+    double linear = 0;
+    double early = 0;
+    double late = 0;
+};
+
 /// What the hand does, per stroke (docs/algorithm.md 6.2). Angles in degrees, lengths in metres,
 /// times in seconds. `preset_motion()` gives the values of each preset.
+///
+/// Shapes and rotation profiles other than the presets' draw their random numbers from a stream
+/// of their own, so the default mix gives the same samples, bit for bit, as before they existed,
+/// and one seed gives the same durations, lengths, headings, rests and rotations under any mix.
 struct MotionParams {
     Range distance_m{0.03, 0.03};  ///< stroke length D, uniform
     /// Stroke duration T: N(mean, sigma) clipped to duration_s when sigma > 0, else U(duration_s).
@@ -39,6 +111,10 @@ struct MotionParams {
     double shifted_profile_fraction = 0.5;  ///< share of strokes whose rotation is time-shifted
     double drift_sigma_deg_s = 0.0;  ///< postural drift rate ~ N(0, sigma), redrawn per stroke
     double lift_sigma_m = 0.0;       ///< vertical bump h ~ N(0, sigma): z = h sin^2(pi tau)
+    ShapeMix shapes;                 ///< the stroke shapes drawn (default: minimum jerk only)
+    /// The rotation profiles drawn. Unset (the presets): Shifted for shifted_profile_fraction of
+    /// the strokes, InStep for the others.
+    std::optional<RotationMix> rotation_mix;
 };
 
 /// The motion parameters of a preset (docs/algorithm.md 6.2 table; Replica: the thesis recordings).
@@ -95,6 +171,8 @@ struct TruthStroke {
     std::array<double, 3> displacement_m{};  ///< in the pen's heading frame at the stroke start
     double distance_m = 0;                   ///< horizontal length of the displacement
     double peak_lsb = 0;                     ///< peak |a_N| of the motion (no tremor), in counts
+    StrokeShape shape = StrokeShape::MinimumJerk;
+    RotationProfile rotation = RotationProfile::InStep;
 };
 
 /// The simulator's hidden state at the last sample, for tests and tools (not what a sensor sees).
