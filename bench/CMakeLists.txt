@@ -18,3 +18,9 @@ add_executable(zstar-soak soak.cpp)
 target_link_libraries(zstar-soak PRIVATE zstar::fake zstar::version CLI11::CLI11
                       nlohmann_json::nlohmann_json Threads::Threads)
 zstar_target_warnings(zstar-soak)
+
+# Held-out recordings from the stroke simulator (raw receiver bytes + truth), for accuracy.py.
+add_executable(zstar-simulate simulate.cpp)
+target_link_libraries(zstar-simulate PRIVATE zstar::fake zstar::version CLI11::CLI11
+                      nlohmann_json::nlohmann_json)
+zstar_target_warnings(zstar-simulate)

@@ -25,8 +25,8 @@
 #include "zstar/core/pipeline.hpp"
 #include "zstar/driver/capture.hpp"
 #include "zstar/driver/capture_decoder.hpp"
+#include "zstar/fake/raw_recording.hpp"
 #include "zstar/fake/sources.hpp"
-#include "zstar/fake/stick_emulator.hpp"
 #include "zstar/version.hpp"
 
 #include "adapters.hpp"
@@ -40,20 +40,13 @@ std::vector<std::byte> make_recording(double seconds, std::uint64_t seed, bool f
     sim::SimConfig sc;
     sc.seed = seed;
     sc.preset = full ? sim::Preset::Full : sim::Preset::Replica;
-    fake::StickEmulator stick(fake::StickConfig{}, fake::simulated_source(sc));
-    static_cast<void>(stick.on_host_bytes(std::vector<std::uint8_t>{'R', 'X', 0x00, 0x01}));
-    std::vector<std::byte> out;
-    const auto periods = static_cast<std::uint64_t>(seconds * 30.0);
-    out.reserve(periods * 44);
-    for (std::uint64_t i = 0; i < periods; ++i) {
-        const auto bytes = stick.next_period();
-        if (!bytes) {
-            break;
-        }
-        for (auto b : *bytes) {
-            out.push_back(static_cast<std::byte>(b));
-        }
-    }
+    fake::RawRecordingOptions options;
+    options.max_periods = static_cast<std::uint64_t>(seconds * 30.0);
+    const fake::RawRecording recording = fake::record_raw(fake::simulated_source(sc), options);
+    std::vector<std::byte> out(recording.bytes.size());
+    std::transform(recording.bytes.begin(), recording.bytes.end(), out.begin(), [](auto b) {
+        return static_cast<std::byte>(b);
+    });
     return out;
 }
 

@@ -3,6 +3,7 @@ add_library(zstar_fake STATIC
   src/stick_emulator.cpp
   src/fault_injector.cpp
   src/pty_stick.cpp
+  src/raw_recording.cpp
   src/sources.cpp
 )
 add_library(zstar::fake ALIAS zstar_fake)

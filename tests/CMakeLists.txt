@@ -140,6 +140,7 @@ zstar_add_test_suite(zstar_sim_fake_tests unit
   unit/fake/stick_emulator_test.cpp
   unit/fake/replay_bytes_test.cpp
   unit/fake/fault_injector_test.cpp
+  unit/fake/raw_recording_test.cpp
 )
 target_link_libraries(zstar_sim_fake_tests PRIVATE zstar::sim zstar::fake)
 
@@ -227,8 +228,12 @@ endif()
 zstar_add_test_suite(zstar_replay_tests replay
   replay/golden_test.cpp
   replay/datasets_test.cpp
+  replay/simulate_test.cpp
 )
 target_link_libraries(zstar_replay_tests PRIVATE zstar::fake zstar::daemon_lib)
+# bench/zstar-simulate's recordings, replayed through the driver and the pipeline.
+target_compile_definitions(zstar_replay_tests PRIVATE ZSTAR_SIMULATE_EXE="$<TARGET_FILE:zstar-simulate>")
+add_dependencies(zstar_replay_tests zstar-simulate)
 
 # USB discovery runs inside a umockdev test bed (an emulated sysfs + usbfs), via its LD_PRELOAD
 # wrapper; it is skipped with a message when umockdev is not installed.
