@@ -136,21 +136,23 @@ double confidence_from_uncertainty(double uncertainty_m) noexcept {
 
 ErrorModel default_error_model() noexcept {
     // bench/fit_uncertainty.py on the shared replica, full and faults sets and four held-out
-    // sets, rest_pin and weak held at their earlier fitted values (core/METHODS.md); saturation,
-    // time limit and short rests are priors (see there).
+    // sets, with three priors held (core/METHODS.md): rest_pin and weak at their earlier fitted
+    // values, interp at 1/2 (the tilt may have followed time as well as progress: two equally
+    // likely answers a distance d apart have a standard deviation of d/2); saturation, time
+    // limit and short rests are priors too.
     ErrorModel m;
-    m.noise = 0.675;
-    m.quantisation = 0.675;
+    m.noise = 0.527;
+    m.quantisation = 0.0;
     m.rest_pin = 0.185;
     m.tilt = 0.0;
-    m.interp = 0.141;
-    m.drift = 0.1365;
-    m.scale = 0.0175;
+    m.interp = 0.5;
+    m.drift = 0.149;
+    m.scale = 0.0144;
     m.weak = 0.248;
     m.boundary = 0.0;
-    m.edge = 0.383;
+    m.edge = 0.359;
     m.lost = 0.0;
-    m.gaps = 0.0379;
+    m.gaps = 0.0172;
     m.motion_in_rest = 0.0;
     m.floor_m = 0.0;
     return m;
