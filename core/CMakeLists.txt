@@ -6,6 +6,8 @@ add_library(zstar_core STATIC
   src/fir_filter.cpp
   src/integrator.cpp
   src/pipeline.cpp
+  src/rest_detector.cpp
+  src/self_calibrator.cpp
   src/solver_scratch.cpp
   src/thesis_method.cpp
   src/uncertainty.cpp

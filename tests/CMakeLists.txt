@@ -95,7 +95,10 @@ zstar_add_test_suite(zstar_core_tests unit SANS_IO
   unit/core/default_method_test.cpp
   unit/core/fir_filter_test.cpp
   unit/core/integrator_test.cpp
+  unit/core/pipeline_self_calibration_test.cpp
   unit/core/pipeline_test.cpp
+  unit/core/rest_detector_test.cpp
+  unit/core/self_calibrator_test.cpp
   unit/core/thesis_method_test.cpp
   unit/core/uncertainty_test.cpp
   unit/core/zvc_test.cpp

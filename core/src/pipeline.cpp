@@ -8,6 +8,7 @@
 #include <stdexcept>
 
 #include "zstar/core/attitude.hpp"
+#include "zstar/core/rest_detector.hpp"
 
 namespace zstar::core {
 namespace {
@@ -73,6 +74,16 @@ struct Pipeline::SensorState {
     }
 };
 
+struct Pipeline::SelfCalibration {
+    SelfCalibration(const PipelineConfig& config, const SensorCalibration& base)
+        : detector(config.self_calibration, config.sample_rate_hz)
+        , calibrator(config.self_calibration, base) {}
+
+    RestDetector detector;
+    SelfCalibrator calibrator;
+    bool pending = false;  ///< a new calibration waits for the stroke in progress to end
+};
+
 Pipeline::Pipeline(const PipelineConfig& config)
     : config_(config) {
     // One rate: both filters are designed at the rate the samples arrive at (a FirConfig left at
@@ -100,6 +111,14 @@ Pipeline::Pipeline(const PipelineConfig& config)
             "pipeline: history_samples must hold pre_rest_max_s + max_stroke_s + post_rest_s");
     }
     static_cast<void>(design_lowpass(config_.fir));  // validates the filter now
+    for (std::size_t i = 0; i < kMaxSensors; ++i) {
+        active_[i] = config_.has_sensor_calibration[i] ? config_.per_sensor_calibration[i]
+                                                       : config_.calibration;
+    }
+    if (config_.self_calibration.mode != SelfCalibrationMode::Off) {
+        // Validates the self-calibration's parameters now (throws std::invalid_argument).
+        static_cast<void>(SelfCalibration(config_, active_[0]));
+    }
     // Converted once here, not at every sample of a stroke.
     max_stroke_samples_ = to_samples(config_.max_stroke_s, config_.sample_rate_hz);
     post_wait_samples_ = to_samples(
@@ -120,7 +139,103 @@ Pipeline::SensorState& Pipeline::state(std::uint8_t sensor) {
 }
 
 void Pipeline::reset_sensor(std::uint8_t sensor) noexcept {
-    sensors_[sensor & 0x0FU].reset();
+    sensor &= 0x0FU;
+    sensors_[sensor].reset();
+    if (SelfCalibration* sc = self_calibration_[sensor].get(); sc != nullptr) {
+        if (const auto rest = sc->detector.interrupt()) {
+            on_rest(sensor, *rest);
+        }
+    }
+}
+
+const SelfCalibrator* Pipeline::self_calibrator(std::uint8_t sensor) const noexcept {
+    const auto& sc = self_calibration_[sensor & 0x0FU];
+    return sc ? &sc->calibrator : nullptr;
+}
+
+const SensorCalibration& Pipeline::active_calibration(std::uint8_t sensor) const noexcept {
+    return active_[sensor & 0x0FU];
+}
+
+const SensorCalibration& Pipeline::base_calibration(std::uint8_t sensor) const noexcept {
+    sensor &= 0x0FU;
+    return config_.has_sensor_calibration[sensor] ? config_.per_sensor_calibration[sensor]
+                                                  : config_.calibration;
+}
+
+Pipeline::SelfCalibration* Pipeline::self_calibration(std::uint8_t sensor) noexcept {
+    auto& slot = self_calibration_[sensor];
+    if (!slot && config_.self_calibration.mode != SelfCalibrationMode::Off) {
+        try {
+            slot = std::make_unique<SelfCalibration>(config_, base_calibration(sensor));
+        } catch (...) {
+            return nullptr;  // out of memory: no self-calibration for this sensor
+        }
+    }
+    return slot.get();
+}
+
+void Pipeline::restore_self_calibration(std::uint8_t sensor,
+                                        std::span<const RestObservation> rests) {
+    sensor &= 0x0FU;
+    if (config_.self_calibration.mode == SelfCalibrationMode::Off) {
+        return;
+    }
+    if (!self_calibration_[sensor]) {
+        self_calibration_[sensor] =
+            std::make_unique<SelfCalibration>(config_, base_calibration(sensor));
+    }
+    ++self_calibration_changes_;
+    if (self_calibration_[sensor]->calibrator.restore(rests) &&
+        config_.self_calibration.mode == SelfCalibrationMode::Apply) {
+        engage(sensor);
+    }
+}
+
+void Pipeline::on_rest(std::uint8_t sensor, const RestObservation& rest) noexcept {
+    SelfCalibration& sc = *self_calibration_[sensor];
+    ++stats_.rests;
+    ++self_calibration_changes_;
+    if (sc.calibrator.add_rest(rest) &&
+        config_.self_calibration.mode == SelfCalibrationMode::Apply) {
+        engage(sensor);
+    }
+}
+
+void Pipeline::engage(std::uint8_t sensor) noexcept {
+    SelfCalibration& sc = *self_calibration_[sensor];
+    SensorState* s = sensors_[sensor].get();
+    if (s != nullptr && s->phase != SensorState::Phase::Idle) {
+        sc.pending = true;  // never inside a stroke: at its end (finish_stroke)
+        return;
+    }
+    sc.pending = false;
+    const SensorCalibration& next = sc.calibrator.calibration();
+    const SensorCalibration& prev = active_[sensor];
+    if (next.bias_g == prev.bias_g && next.matrix == prev.matrix) {
+        return;
+    }
+    if (s != nullptr) {
+        // The samples buffered since the last stroke are the next stroke's rest: re-calibrate
+        // them (an affine map, exact up to rounding) so that its record is in one calibration.
+        const Eigen::Matrix3d a = next.matrix * prev.matrix.inverse();
+        const Eigen::Vector3d t = next.matrix * (prev.bias_g - next.bias_g);
+        const bool thesis = config_.method == Method::Thesis;
+        for (std::uint64_t i = std::max(s->rest_start, s->oldest()); i < s->count; ++i) {
+            BufferedSample& b = s->at(i);
+            b.accel_g = a * b.accel_g + t;
+            if (thesis) {
+                b.causal_g = a * b.causal_g + t;
+            }
+        }
+        s->last.accel_g = a * s->last.accel_g + t;
+        if (thesis) {
+            s->causal.map_history(a, t);
+        }
+    }
+    active_[sensor] = next;
+    ++stats_.calibration_switches;
+    ++self_calibration_changes_;
 }
 
 void Pipeline::gap(const GapEvent& gap, EventSink& sink) noexcept {
@@ -138,9 +253,7 @@ void Pipeline::push(const RawSample& raw, EventSink& sink) noexcept {
         return;  // out of memory at a sensor's first sample: drop it
     }
     SensorState& s = *sp;
-    const SensorCalibration& cal = config_.has_sensor_calibration[sensor]
-                                       ? config_.per_sensor_calibration[sensor]
-                                       : config_.calibration;
+    const SensorCalibration& cal = active_[sensor];
     BufferedSample sample;
     sample.t_s = raw.t_s;
     sample.accel_g = cal.apply(raw.accel_g);
@@ -148,6 +261,7 @@ void Pipeline::push(const RawSample& raw, EventSink& sink) noexcept {
     sample.saturated = raw.accel_g.cwiseAbs().maxCoeff() >= saturation - 1e-9;
     const bool raw_pressed = (raw.buttons & config_.button_mask) != 0;
 
+    bool gap = false;
     if (s.started) {
         if (raw.seq <= s.last_seq) {
             ++stats_.out_of_order;
@@ -165,6 +279,7 @@ void Pipeline::push(const RawSample& raw, EventSink& sink) noexcept {
             push(raw, sink);
             return;
         }
+        gap = missing > 0;
         if (missing > 0) {
             // Linear interpolation on the device-time grid; the button keeps its state.
             const BufferedSample before = s.last;
@@ -183,6 +298,19 @@ void Pipeline::push(const RawSample& raw, EventSink& sink) noexcept {
     }
     s.started = true;
     admit(s, sensor, sample, raw_pressed, raw.seq, sink);
+    // Rests for the self-calibration, on the raw readings: a held button, a saturated count
+    // or a gap ends a rest. After admit: a calibration that engages here re-calibrates this
+    // sample with the rest of the buffer.
+    if (SelfCalibration* sc = self_calibration(sensor); sc != nullptr) {
+        if (gap) {
+            if (const auto rest = sc->detector.interrupt()) {
+                on_rest(sensor, *rest);
+            }
+        }
+        if (const auto rest = sc->detector.push(raw.accel_g, !raw_pressed && !sample.saturated)) {
+            on_rest(sensor, *rest);
+        }
+    }
 }
 
 void Pipeline::admit(SensorState& s,
@@ -365,6 +493,9 @@ void Pipeline::finish_stroke(SensorState& s,
     s.rest_start = s.release;
     s.phase = SensorState::Phase::Idle;
     s.cut = false;
+    if (const auto& sc = self_calibration_[sensor]; sc && sc->pending) {
+        engage(sensor);  // a calibration that engaged during the stroke applies from now on
+    }
 }
 
 void Pipeline::flush_sensor(SensorState& s, std::uint8_t sensor, EventSink& sink) noexcept {
@@ -381,6 +512,11 @@ void Pipeline::flush(EventSink& sink) noexcept {
     for (unsigned i = 0; i < sensors_.size(); ++i) {
         if (sensors_[i]) {
             flush_sensor(*sensors_[i], static_cast<std::uint8_t>(i), sink);
+        }
+        if (const auto& sc = self_calibration_[i]) {
+            if (const auto rest = sc->detector.interrupt()) {
+                on_rest(static_cast<std::uint8_t>(i), *rest);
+            }
         }
     }
 }

@@ -7,10 +7,12 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <string>
 
 #include "zstar/core/calibration.hpp"
 #include "zstar/core/fir_filter.hpp"
+#include "zstar/core/self_calibrator.hpp"
 #include "zstar/core/stroke_solver.hpp"
 #include "zstar/core/types.hpp"
 #include "zstar/sensors.hpp"
@@ -42,15 +44,21 @@ struct PipelineConfig {
     bool emit_path = true;
     ThesisMethodConfig thesis;
     DefaultMethodConfig default_method;
+    /// Self-calibration from the rests between strokes (core/METHODS.md "Self-calibration"):
+    /// per sensor, still rests refine the calibration above; in Apply mode the refined one is
+    /// used for the strokes after it engages, never for one already in progress.
+    SelfCalibrationConfig self_calibration;
 };
 
 struct PipelineStats {
     std::uint64_t samples = 0;
     std::uint64_t interpolated_samples = 0;
     std::uint64_t strokes = 0;
-    std::uint64_t strokes_cut = 0;    ///< finalised by a time or history limit
-    std::uint64_t out_of_order = 0;   ///< samples whose seq did not advance (dropped)
-    std::uint64_t gaps_too_long = 0;  ///< gaps over 2 s: not filled, the sensor restarted
+    std::uint64_t strokes_cut = 0;           ///< finalised by a time or history limit
+    std::uint64_t out_of_order = 0;          ///< samples whose seq did not advance (dropped)
+    std::uint64_t gaps_too_long = 0;         ///< gaps over 2 s: not filled, the sensor restarted
+    std::uint64_t rests = 0;                 ///< still rests handed to the self-calibration
+    std::uint64_t calibration_switches = 0;  ///< times a sensor's applied calibration changed
 };
 
 class Pipeline {
@@ -71,6 +79,25 @@ public:
     /// Forgets a sensor's state (its device clock restarted, e.g. after a reconnect). Its stroke
     /// numbers go on: they are unique per sensor for the pipeline's lifetime.
     void reset_sensor(std::uint8_t sensor) noexcept;
+
+    /// The self-calibration of a sensor: null when it is off, or before the sensor's first
+    /// sample (or restore_self_calibration).
+    [[nodiscard]] const SelfCalibrator* self_calibrator(std::uint8_t sensor) const noexcept;
+    /// The calibration applied to the sensor's samples now: its configured one, or the refined
+    /// one once self-calibration engaged in Apply mode.
+    [[nodiscard]] const SensorCalibration& active_calibration(std::uint8_t sensor) const noexcept;
+    /// The sensor's configured calibration (per_sensor_calibration or calibration).
+    [[nodiscard]] const SensorCalibration& base_calibration(std::uint8_t sensor) const noexcept;
+    /// Counts every change of any sensor's self-calibration (a rest stored, a calibration
+    /// engaged or dropped): the owner persists its state when this moves.
+    [[nodiscard]] std::uint64_t self_calibration_changes() const noexcept {
+        return self_calibration_changes_;
+    }
+    /// Hands the sensor's self-calibration the rests an earlier run persisted (oldest first) and
+    /// fits once; in Apply mode a passing fit is applied at once. No-op when self-calibration is
+    /// off. Allocates (the sensor's calibrator): call it before streaming. Throws
+    /// std::bad_alloc only.
+    void restore_self_calibration(std::uint8_t sensor, std::span<const RestObservation> rests);
 
     [[nodiscard]] const PipelineStats& stats() const noexcept { return stats_; }
     [[nodiscard]] const PipelineConfig& config() const noexcept { return config_; }
@@ -94,6 +121,10 @@ private:
                        std::uint64_t end,
                        EventSink& sink) noexcept;
     void flush_sensor(SensorState& s, std::uint8_t sensor, EventSink& sink) noexcept;
+    struct SelfCalibration;
+    SelfCalibration* self_calibration(std::uint8_t sensor) noexcept;
+    void on_rest(std::uint8_t sensor, const RestObservation& rest) noexcept;
+    void engage(std::uint8_t sensor) noexcept;
 
     PipelineConfig config_;
     std::uint64_t max_stroke_samples_ = 0;  ///< max_stroke_s in samples
@@ -101,6 +132,10 @@ private:
     PipelineStats stats_;
     std::array<std::unique_ptr<SensorState>, kMaxSensors> sensors_;
     std::array<std::uint32_t, kMaxSensors> last_stroke_{};  ///< survives reset_sensor
+    /// Per sensor: rest detector and calibrator (survive reset_sensor), and what push applies.
+    std::array<std::unique_ptr<SelfCalibration>, kMaxSensors> self_calibration_;
+    std::array<SensorCalibration, kMaxSensors> active_{};
+    std::uint64_t self_calibration_changes_ = 0;
 };
 
 std::string_view to_string(Method method) noexcept;
