@@ -235,7 +235,7 @@ void apply_sections(
 
 /// Every section a configuration file may have (CONFIG.md); another name is a mistake.
 constexpr std::string_view kSections[] = {
-    "daemon", "receiver", "igtl", "pipeline", "default", "thesis"};
+    "daemon", "receiver", "igtl", "pipeline", "default", "thesis", "calibration"};
 
 }  // namespace
 
@@ -266,7 +266,8 @@ ConfigFile ConfigFile::parse(const std::string& text, const std::string& path) {
                 std::end(kSections)) {
                 throw ConfigError(path + ":" + std::to_string(number) + ": unknown section [" +
                                   section +
-                                  "] (known: daemon, receiver, igtl, pipeline, default, thesis)");
+                                  "] (known: daemon, receiver, igtl, pipeline, default, thesis, "
+                                  "calibration)");
             }
             continue;
         }
@@ -329,6 +330,11 @@ void check_pipeline_across_keys(const ConfigFile& file, const core::PipelineConf
                     "the history must hold the longest stroke window and its rests: at least " +
                         format_number(need) + " samples");
     }
+    if (c.self_calibration.min_rests > c.self_calibration.capacity) {
+        fail_across(file,
+                    {"calibration.self_min_rests", "calibration.self_rests_kept"},
+                    "the rests a fit needs must not exceed the rests kept");
+    }
     const auto& d = c.default_method;
     if (d.ref_slice_far_s < d.ref_slice_near_s) {
         fail_across(file,
@@ -350,6 +356,7 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
         return bool_setter(file, field);
     };
     auto& d = c.default_method;
+    auto& sc = c.self_calibration;
     const std::map<std::string, Setter> setters = {
         {"pipeline.method",
          choice_setter(file,
@@ -407,6 +414,16 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
         {"default.consecutive", count(d.consecutive, 1, 120)},
         {"default.passes", count(d.passes, 1, 10)},
         {"default.scale_trim", flag(d.scale_trim)},
+        {"calibration.self_calibration",
+         choice_setter(file,
+                       sc.mode,
+                       {{"off", core::SelfCalibrationMode::Off},
+                        {"report", core::SelfCalibrationMode::Report},
+                        {"apply", core::SelfCalibrationMode::Apply}})},
+        {"calibration.self_min_rests", integer_setter(file, sc.min_rests, 3, 128)},
+        {"calibration.self_rests_kept", integer_setter(file, sc.capacity, 3, 128)},
+        {"calibration.self_min_spread_deg", number(sc.min_spread_deg, 0, 180)},
+        {"calibration.self_min_gain", number(sc.min_gain, 0, 0.95)},
     };
     // calibration.sensorN: one key per sensor, handled before the fixed keys.
     auto per_sensor = [&](const std::string& key, const ConfigFile::Entry& entry) {
@@ -428,7 +445,7 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
         c.has_sensor_calibration[static_cast<std::size_t>(i)] = true;
         return true;
     };
-    apply_sections(file, {"pipeline", "default", "thesis"}, setters, per_sensor);
+    apply_sections(file, {"pipeline", "default", "thesis", "calibration"}, setters, per_sensor);
     check_pipeline_across_keys(file, c);
     // Let the pipeline validate what is left (throws std::invalid_argument).
     try {

@@ -12,6 +12,7 @@
 #include "zstar/driver/capture.hpp"
 #include "zstar/driver/capture_decoder.hpp"
 #include "zstar/proto/codec.hpp"
+#include "zstar/sensors.hpp"
 #include "zstar/version.hpp"
 
 #include "adapters.hpp"
@@ -191,6 +192,31 @@ int main(int argc, char** argv) {
                 static_cast<unsigned long long>(d.lost_samples),
                 static_cast<unsigned long long>(f.bytes_discarded),
                 static_cast<unsigned long long>(printer.strokes()));
+            for (std::uint8_t sensor = 0; sensor < kMaxSensors; ++sensor) {
+                const core::SelfCalibrator* sc = pipeline.self_calibrator(sensor);
+                if (sc == nullptr) {
+                    continue;
+                }
+                const core::SelfCalibrationReport& r = sc->report();
+                std::fprintf(
+                    stderr,
+                    "%s: sensor %u self-calibration %s%s: %zu rests (%zu rejected), "
+                    "spread %.1f deg, |a|-1 RMS %.1f mg -> %.1f mg (held out %.1f mg), "
+                    "confidence %.2f, %u of 9 determined, %llu switches\n",
+                    path.c_str(),
+                    static_cast<unsigned>(sensor),
+                    std::string(core::to_string(r.state)).c_str(),
+                    r.applied ? " (applied)" : "",
+                    r.rests,
+                    r.rejected,
+                    r.spread_deg,
+                    1e3 * r.before_g,
+                    1e3 * r.after_g,
+                    1e3 * r.heldout_g,
+                    r.confidence,
+                    r.determined,
+                    static_cast<unsigned long long>(pipeline.stats().calibration_switches));
+            }
         }
     }
     std::fflush(stdout);

@@ -51,6 +51,30 @@ void expect_error(const std::string& text, const std::string& fragment) {
     }
 }
 
+TEST(ConfigTest, AppliesSelfCalibrationKeys) {
+    core::PipelineConfig c;
+    EXPECT_EQ(c.self_calibration.mode, core::SelfCalibrationMode::Apply);  // the default
+    apply_pipeline_config(
+        ConfigFile::parse("[calibration]\nself_calibration = report\nself_min_rests = 20\n"
+                          "self_rests_kept = 100\nself_min_spread_deg = 45\nself_min_gain = 0.5\n",
+                          "s.conf"),
+        c);
+    EXPECT_EQ(c.self_calibration.mode, core::SelfCalibrationMode::Report);
+    EXPECT_EQ(c.self_calibration.min_rests, 20U);
+    EXPECT_EQ(c.self_calibration.capacity, 100U);
+    EXPECT_DOUBLE_EQ(c.self_calibration.min_spread_deg, 45.0);
+    EXPECT_DOUBLE_EQ(c.self_calibration.min_gain, 0.5);
+    apply_pipeline_config(ConfigFile::parse("[calibration]\nself_calibration = off\n", "s.conf"),
+                          c);
+    EXPECT_EQ(c.self_calibration.mode, core::SelfCalibrationMode::Off);
+    expect_error("[calibration]\nself_calibration = always\n", "not one of off, report, apply");
+    expect_error("[calibration]\nself_min_rests = 2\n", "must be between 3 and 128");
+    expect_error("[calibration]\nself_colour = red\n", "calibration.self_colour: unknown key");
+    expect_error("[calibration]\nself_min_rests = 40\nself_rests_kept = 30\n",
+                 "bad.ini:3: calibration.self_min_rests = 40 (line 2), calibration.self_rests_kept "
+                 "= 30 (line 3): the rests a fit needs must not exceed the rests kept");
+}
+
 TEST(ConfigTest, ErrorsNameTheFileLineAndKey) {
     expect_error("[pipeline]\nmethd = x\n", "bad.ini:2: pipeline.methd: unknown key");
     expect_error("[pipeline]\nmethod = best\n", "not default or thesis");
@@ -158,8 +182,9 @@ TEST(ConfigTest, KeysOutsideAKnownSectionAreErrors) {
                        "s.ini:2: 'device' comes before any [section] header");
     expect_parse_error("[daemon]\ndevice = x\n[Daemon]\n",
                        "s.ini:3: unknown section [Daemon] (known: daemon, receiver, igtl, "
-                       "pipeline, default, thesis)");
-    for (const char* section : {"daemon", "receiver", "igtl", "pipeline", "default", "thesis"}) {
+                       "pipeline, default, thesis, calibration)");
+    for (const char* section :
+         {"daemon", "receiver", "igtl", "pipeline", "default", "thesis", "calibration"}) {
         EXPECT_NO_THROW(
             static_cast<void>(ConfigFile::parse(std::string("[") + section + "]\n", "s.ini")));
     }
