@@ -103,12 +103,6 @@ void FirFilter::reset() noexcept {
     head_ = 0;
 }
 
-void FirFilter::map_history(const Eigen::Matrix3d& a, const Eigen::Vector3d& b) noexcept {
-    for (Eigen::Vector3d& x : history_) {
-        x = a * x + b;
-    }
-}
-
 void FirFilter::filter_centered(std::span<const Eigen::Vector3d> in,
                                 std::span<Eigen::Vector3d> out) const noexcept {
     // Not in place: out[k] reads inputs after k. Sizes should match; only the common part is

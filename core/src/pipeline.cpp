@@ -186,18 +186,23 @@ void Pipeline::restore_self_calibration(std::uint8_t sensor,
             std::make_unique<SelfCalibration>(config_, base_calibration(sensor));
     }
     ++self_calibration_changes_;
-    if (self_calibration_[sensor]->calibrator.restore(rests) &&
-        config_.self_calibration.mode == SelfCalibrationMode::Apply) {
+    if (self_calibration_[sensor]->calibrator.restore(rests) && applies_self_calibration()) {
         engage(sensor);
     }
+}
+
+bool Pipeline::applies_self_calibration() const noexcept {
+    // The thesis method is the 2010 thesis as written: it keeps the configured calibration (its
+    // rest is the whole gap between strokes, moves included), self-calibration only reports.
+    return config_.self_calibration.mode == SelfCalibrationMode::Apply &&
+           config_.method == Method::Default;
 }
 
 void Pipeline::on_rest(std::uint8_t sensor, const RestObservation& rest) noexcept {
     SelfCalibration& sc = *self_calibration_[sensor];
     ++stats_.rests;
     ++self_calibration_changes_;
-    if (sc.calibrator.add_rest(rest) &&
-        config_.self_calibration.mode == SelfCalibrationMode::Apply) {
+    if (sc.calibrator.add_rest(rest) && applies_self_calibration()) {
         engage(sensor);
     }
 }
@@ -220,18 +225,11 @@ void Pipeline::engage(std::uint8_t sensor) noexcept {
         // them (an affine map, exact up to rounding) so that its record is in one calibration.
         const Eigen::Matrix3d a = next.matrix * prev.matrix.inverse();
         const Eigen::Vector3d t = next.matrix * (prev.bias_g - next.bias_g);
-        const bool thesis = config_.method == Method::Thesis;
         for (std::uint64_t i = std::max(s->rest_start, s->oldest()); i < s->count; ++i) {
             BufferedSample& b = s->at(i);
             b.accel_g = a * b.accel_g + t;
-            if (thesis) {
-                b.causal_g = a * b.causal_g + t;
-            }
         }
         s->last.accel_g = a * s->last.accel_g + t;
-        if (thesis) {
-            s->causal.map_history(a, t);
-        }
     }
     active_[sensor] = next;
     ++stats_.calibration_switches;

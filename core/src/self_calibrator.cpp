@@ -262,11 +262,11 @@ SelfCalibrator::Params SelfCalibrator::fit(std::size_t skip_fold,
 }
 
 bool SelfCalibrator::refit() noexcept {
-    const bool was_applied = report_.applied;
+    const bool was_applied = report_.engaged;
     const SensorCalibration old = calibration();
     screen();
     SelfCalibrationReport r;
-    r.applied = report_.applied;
+    r.engaged = report_.engaged;
     r.fits = report_.fits;
 
     std::size_t n = 0;
@@ -412,24 +412,24 @@ bool SelfCalibrator::refit() noexcept {
                             .maxCoeff());
                 }
             }
-            if (!r.applied || change > kMinChangeG) {
+            if (!r.engaged || change > kMinChangeG) {
                 refined_ = candidate;
                 refined_.residual_g = r.after_g;
             }
-            r.applied = true;
+            r.engaged = true;
         }
         const Eigen::Matrix3d rel = gain_of(p);
         r.bias_change_g = candidate.bias_g - base_.bias_g;
         r.scale_change = rel.diagonal() - Eigen::Vector3d::Ones();
         r.cross_max = std::max({std::abs(p(6)), std::abs(p(7)), std::abs(p(8))});
     }
-    if (!passes && r.applied) {
+    if (!passes && r.engaged) {
         // No passing fit now: the applied calibration stays while it still beats the base on
         // the rests by the required share, else the base returns.
         const double kept =
             rms([&](std::size_t i) { return refined_.apply(rests_[i].mean_g).norm() - 1.0; });
         if (!(kept <= (1.0 - config_.min_gain) * r.before_g)) {
-            r.applied = false;
+            r.engaged = false;
         } else if (r.state == SelfCalibrationState::Collecting) {
             // No fit ran: report the calibration that stays.
             r.after_g = kept;
@@ -442,7 +442,7 @@ bool SelfCalibrator::refit() noexcept {
     r.rests = n;
     r.rejected = count_ - n;
     report_ = r;
-    if (was_applied != report_.applied) {
+    if (was_applied != report_.engaged) {
         return true;
     }
     const SensorCalibration& now = calibration();

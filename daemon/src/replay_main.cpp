@@ -206,7 +206,9 @@ int main(int argc, char** argv) {
                     path.c_str(),
                     static_cast<unsigned>(sensor),
                     std::string(core::to_string(r.state)).c_str(),
-                    r.applied ? " (applied)" : "",
+                    r.engaged
+                        ? (pipeline.applies_self_calibration() ? " (applied)" : " (not applied)")
+                        : "",
                     r.rests,
                     r.rejected,
                     r.spread_deg,

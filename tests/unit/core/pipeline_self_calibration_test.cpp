@@ -1,6 +1,7 @@
 // The pipeline's self-calibration: rests between strokes in many attitudes engage a refined
 // calibration, used only for strokes after it (never one already begun), which measure closer to
-// the truth; report mode never applies; persisted rests restore it at once; off changes nothing.
+// the truth; report mode and the thesis method never apply; persisted rests restore it at once;
+// off changes nothing.
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -134,7 +135,7 @@ TEST(PipelineSelfCalibrationTest, EngagesBetweenStrokesAndOnlyForLaterOnes) {
     const SelfCalibrator* sc = apply.self_calibrator(0);
     ASSERT_NE(sc, nullptr);
     EXPECT_EQ(sc->report().state, SelfCalibrationState::Ready);
-    EXPECT_TRUE(sc->report().applied);
+    EXPECT_TRUE(sc->report().engaged);
     EXPECT_EQ(apply.stats().calibration_switches, b.switches.size());
     EXPECT_GE(apply.stats().rests, 30U);
 
@@ -199,7 +200,7 @@ TEST(PipelineSelfCalibrationTest, PersistedRestsApplyFromTheStart) {
     EXPECT_TRUE(off.active_calibration(0).is_identity());
 }
 
-TEST(PipelineSelfCalibrationTest, TheThesisMethodSwitchesCleanlyToo) {
+TEST(PipelineSelfCalibrationTest, TheThesisMethodKeepsItsCalibrationAndOnlyReports) {
     PipelineConfig c = with_mode(SelfCalibrationMode::Apply);
     c.method = Method::Thesis;
     PipelineConfig c_off = c;
@@ -208,12 +209,13 @@ TEST(PipelineSelfCalibrationTest, TheThesisMethodSwitchesCleanlyToo) {
     Pipeline apply(c);
     const Outcome a = run(off);
     const Outcome b = run(apply);
-    ASSERT_FALSE(b.switches.empty());
-    ASSERT_EQ(b.events.strokes.size(), 20U);
-    // The strokes after the switch are no worse on the whole than without it.
-    const double error_off = mean_error(a.events.strokes, 12, 20);
-    const double error_apply = mean_error(b.events.strokes, 12, 20);
-    EXPECT_LT(error_apply, error_off);
+    EXPECT_TRUE(b.switches.empty());
+    ASSERT_NE(apply.self_calibrator(0), nullptr);
+    EXPECT_EQ(apply.self_calibrator(0)->report().state, SelfCalibrationState::Ready);
+    ASSERT_EQ(a.events.strokes.size(), b.events.strokes.size());
+    for (std::size_t i = 0; i < a.events.strokes.size(); ++i) {
+        EXPECT_EQ(a.events.strokes[i].displacement_m, b.events.strokes[i].displacement_m) << i;
+    }
 }
 
 }  // namespace

@@ -78,7 +78,7 @@ TEST(SelfCalibratorTest, RecoversBiasAndScaleFromRestsWithSpread) {
     const SelfCalibrator cal = feed(rs, SelfCalibrationConfig{});
     const SelfCalibrationReport& r = cal.report();
     EXPECT_EQ(r.state, SelfCalibrationState::Ready);
-    EXPECT_TRUE(r.applied);
+    EXPECT_TRUE(r.engaged);
     EXPECT_EQ(r.rests, 40U);
     EXPECT_EQ(r.rejected, 0U);
     EXPECT_GT(r.spread_deg, 60.0);
@@ -108,7 +108,7 @@ TEST(SelfCalibratorTest, RefusesWithTooLittleSpread) {
     const Sensor sensor;
     const SelfCalibrator cal = feed(rests(sensor, 40, 3.0, 0.002, 2), SelfCalibrationConfig{});
     EXPECT_EQ(cal.report().state, SelfCalibrationState::Collecting);
-    EXPECT_FALSE(cal.report().applied);
+    EXPECT_FALSE(cal.report().engaged);
     EXPECT_LT(cal.report().spread_deg, 8.0);
     EXPECT_EQ(cal.report().fits, 0U);
     EXPECT_TRUE(cal.calibration().is_identity());
@@ -129,7 +129,7 @@ TEST(SelfCalibratorTest, RefusesWhenThereIsNothingToCorrect) {
     perfect.gain.setIdentity();
     const SelfCalibrator cal = feed(rests(perfect, 40, 50.0, 0.002, 4), SelfCalibrationConfig{});
     EXPECT_EQ(cal.report().state, SelfCalibrationState::Refused);
-    EXPECT_FALSE(cal.report().applied);
+    EXPECT_FALSE(cal.report().engaged);
     EXPECT_LT(cal.report().before_g, 0.004);
     EXPECT_TRUE(cal.calibration().is_identity());
 }
@@ -144,7 +144,7 @@ TEST(SelfCalibratorTest, RejectsAMovingRestAndOneAt1point3g) {
     const SelfCalibrator b = feed(dirty, SelfCalibrationConfig{});
     EXPECT_EQ(b.report().rejected, 2U);
     EXPECT_EQ(b.report().rests, 30U);
-    ASSERT_TRUE(b.report().applied);
+    ASSERT_TRUE(b.report().engaged);
     // The outliers take no part: the same usable rests in the same order, the same fit.
     EXPECT_EQ(a.calibration().matrix, b.calibration().matrix);
     EXPECT_EQ(a.calibration().bias_g, b.calibration().bias_g);
@@ -161,7 +161,7 @@ TEST(SelfCalibratorTest, IsDeterministicAndRestoresFromItsRests) {
     SelfCalibrator c(SelfCalibrationConfig{}, SensorCalibration{});
     EXPECT_TRUE(c.restore(a.rests()));
     EXPECT_EQ(c.report().state, a.report().state);
-    EXPECT_TRUE(c.report().applied);
+    EXPECT_TRUE(c.report().engaged);
     // A restart fits once on all the rests; the running one kept a fit within 0.5 mg of it.
     for (const auto& r : a.rests()) {
         EXPECT_LT((c.calibration().apply(r.mean_g) - a.calibration().apply(r.mean_g)).norm(),

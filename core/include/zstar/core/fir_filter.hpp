@@ -30,9 +30,6 @@ public:
 
     Eigen::Vector3d process(const Eigen::Vector3d& x) noexcept;
     void reset() noexcept;
-    /// Maps the remembered inputs x -> a x + b (a calibration changed between two samples): the
-    /// output then goes on as if the new calibration had always been applied (DC gain 1).
-    void map_history(const Eigen::Matrix3d& a, const Eigen::Vector3d& b) noexcept;
     [[nodiscard]] std::size_t delay_samples() const noexcept { return (taps_.size() - 1) / 2; }
     [[nodiscard]] const std::vector<double>& taps() const noexcept { return taps_; }
     [[nodiscard]] const FirConfig& config() const noexcept { return config_; }

@@ -46,7 +46,8 @@ struct PipelineConfig {
     DefaultMethodConfig default_method;
     /// Self-calibration from the rests between strokes (core/METHODS.md "Self-calibration"):
     /// per sensor, still rests refine the calibration above; in Apply mode the refined one is
-    /// used for the strokes after it engages, never for one already in progress.
+    /// used for the strokes after it engages, never for one already in progress (the default
+    /// method only: the thesis method keeps the configured calibration, as the thesis did).
     SelfCalibrationConfig self_calibration;
 };
 
@@ -88,6 +89,9 @@ public:
     [[nodiscard]] const SensorCalibration& active_calibration(std::uint8_t sensor) const noexcept;
     /// The sensor's configured calibration (per_sensor_calibration or calibration).
     [[nodiscard]] const SensorCalibration& base_calibration(std::uint8_t sensor) const noexcept;
+    /// True when an engaged self-calibration is applied: mode Apply and the default method (the
+    /// thesis method keeps the configured calibration; its self-calibration only reports).
+    [[nodiscard]] bool applies_self_calibration() const noexcept;
     /// Counts every change of any sensor's self-calibration (a rest stored, a calibration
     /// engaged or dropped): the owner persists its state when this moves.
     [[nodiscard]] std::uint64_t self_calibration_changes() const noexcept {

@@ -84,7 +84,8 @@ struct SelfCalibrationReport {
     Eigen::Vector3d bias_change_g{0, 0, 0};
     Eigen::Vector3d scale_change{0, 0, 0};
     double cross_max = 0;
-    bool applied = false;  ///< calibration() is the refined one (not the base)
+    bool engaged =
+        false;  ///< calibration() is the refined one (applied by the pipeline in apply mode)
     std::uint64_t fits = 0;
 };
 
@@ -112,7 +113,7 @@ public:
     /// The refined calibration while the fit passes its gate, else the base. A refit that no
     /// longer passes keeps the refined one while it still beats the base on the rests.
     [[nodiscard]] const SensorCalibration& calibration() const noexcept {
-        return report_.applied ? refined_ : base_;
+        return report_.engaged ? refined_ : base_;
     }
     [[nodiscard]] const SelfCalibrationReport& report() const noexcept { return report_; }
     /// The stored rests, oldest first.
