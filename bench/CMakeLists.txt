@@ -18,3 +18,10 @@ add_executable(zstar-soak soak.cpp)
 target_link_libraries(zstar-soak PRIVATE zstar::fake zstar::version CLI11::CLI11
                       nlohmann_json::nlohmann_json Threads::Threads)
 zstar_target_warnings(zstar-soak)
+
+# Held-out recordings for bench/accuracy.py --data: the simulator with its sensor errors and, if
+# asked, the pen put down in new attitudes between strokes (self-calibration).
+add_executable(zstar-bench-recordings recordings.cpp)
+target_link_libraries(zstar-bench-recordings PRIVATE zstar::fake zstar::sim CLI11::CLI11
+                      nlohmann_json::nlohmann_json)
+zstar_target_warnings(zstar-bench-recordings)

@@ -3,7 +3,7 @@
 
 usage: bench/accuracy.py [--build DIR] [--shared DIR] [--sets replica,full,faults,mode16]
                          [--methods default,thesis] [--data DIR ...] [--no-agreement] [--json]
-                         [--svg FILE]
+                         [--svg FILE] [--self-calibration off,report,apply]
 
 For every set (a folder of *.raw + *.truth.json) and method, runs `zstar-replay --no-path` on each
 recording and scores the STROKE lines with shared/sim/score.py (distance-error RMS, mean, p95,
@@ -18,6 +18,13 @@ method, from the strokes matched to the truth as score.py matches them: the shar
 Spearman rank correlation of uncertainty and |error| (`rho`), and the median uncertainty over the
 set's RMS error (`med/rms`). `--svg` (default BUILD/accuracy-reliability.svg) writes a reliability
 diagram: strokes binned by predicted sigma, the bin's mean sigma against its observed RMS error.
+
+`--self-calibration MODES` (comma-separated off, report, apply) runs every set once per mode, with
+a configuration file that sets `[calibration] self_calibration` (default: no file, the build's
+default setting), and then compares the modes stroke by stroke: how many strokes each mode
+changed against the first, and the RMS error of those strokes in each mode (the strokes after
+self-calibration engaged). Held-out recordings with large reorientation between strokes:
+build/bench/zstar-bench-recordings DIR --reorient-deg 40, then --data DIR.
 """
 import argparse
 import glob
@@ -33,10 +40,12 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 
 
-def replay(exe, raw, method, mode16):
+def replay(exe, raw, method, mode16, config=None):
     cmd = [exe, "--no-path", "--method", method, raw]
     if mode16:
         cmd.insert(1, "--mode16")
+    if config:
+        cmd[1:1] = ["--config", config]
     return subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
 
 
@@ -77,6 +86,40 @@ def matched_errors(score_mod, pairs):
                 d = r["displacement"]
                 out.append((float(r["uncertainty"]), abs(math.hypot(d[0], d[1]) - tr["distance"])))
     return out
+
+
+def stroke_errors(score_mod, pairs):
+    """Per truth stroke, in order: (reported displacement or None, |distance error| m or None)."""
+    out = []
+    for truth, ndjson in pairs:
+        reports = score_mod.load_reports(ndjson)
+        matched, _ = score_mod.match(json.load(open(truth))["strokes"], reports)
+        for tr, r in matched:
+            if r is None:
+                out.append((None, None))
+            else:
+                d = r["displacement"]
+                out.append((tuple(d), abs(math.hypot(d[0], d[1]) - tr["distance"])))
+    return out
+
+
+def compare_modes(errors, modes):
+    """Strokes that a mode changed against the first mode, and their RMS error in both."""
+    rows = []
+    for (name, method) in sorted({(k[0], k[1]) for k in errors}):
+        first = errors.get((name, method, modes[0]))
+        for mode in modes[1:]:
+            other = errors.get((name, method, mode))
+            if first is None or other is None:
+                continue
+            changed = [(a[1], b[1]) for a, b in zip(first, other)
+                       if a[0] != b[0] and a[1] is not None and b[1] is not None]
+            rms = lambda xs: math.sqrt(sum(x * x for x in xs) / len(xs)) if xs else float("nan")
+            rows.append(dict(set=name, method=method, base=modes[0], mode=mode, strokes=len(first),
+                             changed=len(changed), rms_base_cm=100 * rms([c[0] for c in changed]),
+                             rms_mode_cm=100 * rms([c[1] for c in changed]),
+                             worse=sum(1 for c in changed if c[1] > c[0] + 1e-12)))
+    return rows
 
 
 def ranks(xs):
@@ -208,7 +251,14 @@ def main():
     ap.add_argument("--no-agreement", action="store_true")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--svg", default=None, help="reliability diagram (default BUILD/accuracy-reliability.svg)")
+    ap.add_argument("--self-calibration", default=None,
+                    help="comma-separated modes (off, report, apply): one run per mode, compared")
     a = ap.parse_args()
+    modes = [m for m in a.self_calibration.split(",") if m] if a.self_calibration else [None]
+    for m in modes:
+        if m not in (None, "off", "report", "apply"):
+            sys.exit("accuracy.py: --self-calibration takes off, report, apply")
+    errors = {}
     score_mod = load_score(a.shared)
     cal = {}
     exe = os.path.join(a.build, "daemon", "zstar-replay")
@@ -224,14 +274,22 @@ def main():
                 print("accuracy.py: no recordings in %s, skipped" % folder, file=sys.stderr)
                 continue
             for method in a.methods.split(","):
-                pairs = []
-                for raw in files:
-                    out = os.path.join(tmp, "%s-%s-%s.ndjson" % (name, method, os.path.basename(raw)))
-                    with open(out, "w") as f:
-                        f.write(replay(exe, raw, method, "mode16" in name))
-                    pairs.append((raw[:-4] + ".truth.json", out))
-                results[(name, method)] = score(a.shared, pairs)
-                cal[(name, method)] = calibration(matched_errors(score_mod, pairs))
+                for mode in modes:
+                    config = None
+                    if mode:
+                        config = os.path.join(tmp, "self-%s.conf" % mode)
+                        with open(config, "w") as f:
+                            f.write("[calibration]\nself_calibration = %s\n" % mode)
+                    label = method if mode is None else "%s+%s" % (method, mode)
+                    pairs = []
+                    for raw in files:
+                        out = os.path.join(tmp, "%s-%s-%s.ndjson" % (name, label, os.path.basename(raw)))
+                        with open(out, "w") as f:
+                            f.write(replay(exe, raw, method, "mode16" in name, config))
+                        pairs.append((raw[:-4] + ".truth.json", out))
+                    results[(name, label)] = score(a.shared, pairs)
+                    cal[(name, label)] = calibration(matched_errors(score_mod, pairs))
+                    errors[(name, method, mode)] = stroke_errors(score_mod, pairs)
         agree = None
         replica = sorted(glob.glob(os.path.join(a.shared, "datasets", "replica", "*.raw")))
         if not a.no_agreement and replica:
@@ -239,26 +297,28 @@ def main():
     svg = a.svg or os.path.join(a.build, "accuracy-reliability.svg")
     if any(cal.values()):
         reliability_svg(svg, {k: v for k, v in cal.items() if v})
+    comparison = compare_modes(errors, modes) if len(modes) > 1 else []
     if a.json:
         for k, v in results.items():
             if cal.get(k):
                 v["calibration"] = {x: y for x, y in cal[k].items() if x != "bins"}
-        print(json.dumps(dict(results={"%s/%s" % k: v for k, v in results.items()}, thesis_agreement=agree)))
+        print(json.dumps(dict(results={"%s/%s" % k: v for k, v in results.items()}, thesis_agreement=agree,
+                              self_calibration=comparison)))
         return
-    print("%-10s %-8s %6s %6s %6s %6s %6s %6s %6s %6s" %
+    print("%-10s %-14s %6s %6s %6s %6s %6s %6s %6s %6s" %
           ("set", "method", "n", "rms", "mean", "p95", "max", "<1cm", "missed", "spur"))
     for (name, method), r in results.items():
-        print("%-10s %-8s %6d %6.3f %6.3f %6.3f %6.3f %5.1f%% %6d %6d" %
+        print("%-10s %-14s %6d %6.3f %6.3f %6.3f %6.3f %5.1f%% %6d %6d" %
               (name, method, r["strokes"], r.get("rms_cm", float("nan")), r.get("mean_cm", float("nan")),
                r.get("p95_cm", float("nan")), r.get("max_cm", float("nan")), 100 * r.get("under_1cm", 0),
                r["missed"], r["spurious"]))
     print("(distance error in cm)")
     print()
-    print("%-10s %-8s %6s %6s %6s %6s %6s %7s %8s" %
+    print("%-10s %-14s %6s %6s %6s %6s %6s %7s %8s" %
           ("set", "method", "n", "rms", "in1s", "in2s", "rho", "med/rms", "med unc"))
     for (name, method), c in cal.items():
         if c:
-            print("%-10s %-8s %6d %6.3f %6.2f %6.2f %6.2f %7.2f %8.3f" %
+            print("%-10s %-14s %6d %6.3f %6.2f %6.2f %6.2f %7.2f %8.3f" %
                   (name, method, c["n"], c["rms_cm"], c["in1s"], c["in2s"], c["rho"], c["med_over_rms"],
                    c["median_unc_cm"]))
     print("(uncertainty calibration; targets: in1s 0.60-0.78, in2s >= 0.92, rho >= 0.4 on full and "
@@ -267,6 +327,15 @@ def main():
         d, t = results.get((name, "default")), results.get((name, "thesis"))
         if d and t and t.get("rms_cm"):
             print("%-10s default / thesis RMS = %.2f" % (name, d["rms_cm"] / t["rms_cm"]))
+    if comparison:
+        print()
+        print("%-10s %-8s %-14s %6s %7s %9s %9s %6s" %
+              ("set", "method", "modes", "n", "changed", "rms before", "rms after", "worse"))
+        for c in comparison:
+            print("%-10s %-8s %-14s %6d %7d %9.3f %9.3f %6d" %
+                  (c["set"], c["method"], "%s->%s" % (c["base"], c["mode"]), c["strokes"], c["changed"],
+                   c["rms_base_cm"], c["rms_mode_cm"], c["worse"]))
+        print("(strokes whose result the second mode changed, and their distance-error RMS in cm in each mode)")
     if agree:
         print("thesis vs reference (thesis-causal) on replica: %d strokes, %.1f%% within 2 mm, p95 %.3f mm" %
               (agree["strokes"], 100 * agree["within_2mm"], agree["p95_mm"]))

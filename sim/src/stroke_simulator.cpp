@@ -115,6 +115,7 @@ constexpr std::uint64_t kStreamMotion = 1;
 constexpr std::uint64_t kStreamButton = 2;
 constexpr std::uint64_t kStreamSensor = 3;
 constexpr std::uint64_t kStreamNoise = 4;
+constexpr std::uint64_t kStreamReorient = 5;
 
 // --- Motion. -----------------------------------------------------------------------------------
 
@@ -145,6 +146,8 @@ struct Cycle {
     Vec3 rotation_rad{};        ///< Delta, applied along the profile r
     double profile_offset = 0;  ///< r = s((tau - offset) / span)
     double profile_span = 1;
+    Vec3 reorient_rad{};    ///< attitude change of the put-down at the start of the cycle
+    double reorient_s = 0;  ///< its duration (0: none)
     TruthStroke truth;
 };
 
@@ -156,10 +159,12 @@ Vec3 attitude_at(const Cycle& cycle, double t) noexcept {
     const double r =
         detail::min_jerk((progress(cycle, t) - cycle.profile_offset) / cycle.profile_span);
     const double since_start = t - cycle.start_s;
+    const double put_down =
+        cycle.reorient_s > 0 ? detail::min_jerk(since_start / cycle.reorient_s) : 0.0;
     Vec3 angles{};
     for (std::size_t i = 0; i < 3; ++i) {
-        angles[i] =
-            cycle.base_rad[i] + cycle.drift_rad_s[i] * since_start + cycle.rotation_rad[i] * r;
+        angles[i] = cycle.base_rad[i] + cycle.reorient_rad[i] * put_down +
+                    cycle.drift_rad_s[i] * since_start + cycle.rotation_rad[i] * r;
     }
     return angles;
 }
@@ -255,6 +260,7 @@ struct Engine {
     Rng button_rng;
     Rng sensor_rng;
     Rng noise_rng;
+    Rng reorient_rng;
     Subject subject;
     SensorErrors errors;
     Converter conv;
@@ -369,6 +375,9 @@ void validate(const SimConfig& c, const MotionParams& m) {
             "motion.drift_sigma_deg_s must be in [0, 10]");
     require(m.lift_sigma_m >= 0 && m.lift_sigma_m <= 0.1,
             "motion.lift_sigma_m must be in [0, 0.1]");
+    require(m.reorient_max_deg >= 0 && m.reorient_max_deg <= 80,
+            "motion.reorient_max_deg must be in [0, 80]");
+    require(m.reorient_s > 0 && m.reorient_s <= 10, "motion.reorient_s must be in (0, 10]");
 }
 
 /// Draws the cycle that follows `prev` (or the first one when prev is null).
@@ -409,6 +418,21 @@ Cycle make_cycle(Engine& st, const SimConfig& config, const Cycle* prev) {
     }
     const double lift = rng.normal() * m.lift_sigma_m;
 
+    if (prev != nullptr && m.reorient_max_deg > 0 && !config.fixed_attitude_deg) {
+        // Put down in a new attitude (its own stream: the other draws stay as they were); roll
+        // and pitch then revert towards the new attitude, not the first one.
+        Rng& rr = st.reorient_rng;
+        const double max = m.reorient_max_deg * kDegToRad;
+        const Vec3 target{rr.uniform(-max, max),
+                          rr.uniform(-max, max),
+                          c.base_rad[2] + rr.uniform(-0.5 * kPi, 0.5 * kPi)};
+        for (std::size_t i = 0; i < 3; ++i) {
+            c.reorient_rad[i] = target[i] - c.base_rad[i];
+        }
+        c.reorient_s = m.reorient_s;
+        st.reference_rad[0] = target[0];
+        st.reference_rad[1] = target[1];
+    }
     c.duration_s = duration;
     c.lift_m = lift;
     c.profile_offset = shifted ? offset : 0.0;
@@ -420,7 +444,7 @@ Cycle make_cycle(Engine& st, const SimConfig& config, const Cycle* prev) {
     rest_after = std::max(
         rest_after,
         std::max(0.0, c.profile_offset + c.profile_span - 1.0) * duration + kRotationSettleS);
-    const double rest_start = std::max(c.start_s, 0.0);
+    const double rest_start = std::max(c.start_s, 0.0) + c.reorient_s;
     c.onset_s = rest_start + rest_before;
     const double motion_end = c.onset_s + duration;
     c.end_s = motion_end + rest_after;
@@ -429,8 +453,8 @@ Cycle make_cycle(Engine& st, const SimConfig& config, const Cycle* prev) {
         c.drift_rad_s = drift;
         c.rotation_rad = rotation;
         for (std::size_t i = 0; i < 2; ++i) {  // roll and pitch revert; yaw wanders freely
-            const double end_error =
-                c.base_rad[i] + drift[i] * (c.end_s - c.start_s) - st.reference_rad[i];
+            const double end_error = c.base_rad[i] + c.reorient_rad[i] +
+                                     drift[i] * (c.end_s - c.start_s) - st.reference_rad[i];
             c.rotation_rad[i] -= kTiltReversion * end_error;
         }
     }
@@ -590,6 +614,7 @@ StrokeSimulator::StrokeSimulator(const SimConfig& config)
     st.button_rng = Rng(seed, kStreamButton);
     st.sensor_rng = Rng(seed, kStreamSensor);
     st.noise_rng = Rng(seed, kStreamNoise);
+    st.reorient_rng = Rng(seed, kStreamReorient);
 
     // The subject: initial attitude, tremor, button habits.
     const double tilt = st.motion.tilt_max_deg * kDegToRad;

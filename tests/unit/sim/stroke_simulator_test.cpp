@@ -363,6 +363,54 @@ TEST(StrokeSimulatorTest, MaxStrokesThenRestsForever) {
     }
 }
 
+TEST(StrokeSimulatorTest, ReorientationPutsThePenDownInNewAttitudesBetweenStrokes) {
+    SimConfig config;
+    config.preset = Preset::Full;
+    config.max_strokes = 8;
+    MotionParams motion = preset_motion(Preset::Full);
+    motion.reorient_max_deg = 40;
+    config.motion = motion;
+    SimConfig plain = config;
+    plain.motion->reorient_max_deg = 0;
+    StrokeSimulator sim(config);
+    StrokeSimulator same(plain);
+    // The attitude at each stroke's onset: tens of degrees apart with the put-down, a few
+    // without; the button stays released while the pen is put down.
+    std::vector<std::array<double, 3>> onsets;
+    std::vector<std::array<double, 3>> plain_onsets;
+    std::size_t next = 0;
+    for (int k = 0; k < 120 * 60 && next < 8; ++k) {
+        const SimSample s = sim.next();
+        static_cast<void>(same.next());
+        if (sim.strokes().size() > next) {
+            onsets.push_back(sim.probe().attitude_rad);
+            ++next;
+        }
+        if (same.strokes().size() > plain_onsets.size()) {
+            plain_onsets.push_back(same.probe().attitude_rad);
+        }
+        static_cast<void>(s);
+    }
+    ASSERT_EQ(onsets.size(), 8U);
+    ASSERT_GE(plain_onsets.size(), 8U);
+    double largest = 0;
+    double plain_largest = 0;
+    for (std::size_t i = 1; i < 8; ++i) {
+        largest = std::max({largest,
+                            std::abs(onsets[i][0] - onsets[i - 1][0]),
+                            std::abs(onsets[i][1] - onsets[i - 1][1])});
+        plain_largest = std::max({plain_largest,
+                                  std::abs(plain_onsets[i][0] - plain_onsets[i - 1][0]),
+                                  std::abs(plain_onsets[i][1] - plain_onsets[i - 1][1])});
+        EXPECT_LT(std::abs(onsets[i][0]), 40.5 * std::numbers::pi / 180);
+    }
+    EXPECT_GT(largest * 180 / std::numbers::pi, 20.0);
+    EXPECT_LT(plain_largest * 180 / std::numbers::pi, 10.0);
+    motion.reorient_max_deg = 81;
+    config.motion = motion;
+    EXPECT_THROW(StrokeSimulator{config}, std::invalid_argument);
+}
+
 /// Rough physics cross-check: rotate the noise-free sensor output into the navigation frame
 /// with the true attitude, remove gravity, integrate twice, and compare with the truth.
 /// Sensor timing for the cross-check. The real one (125 Hz hold read at 120 Hz) jitters the

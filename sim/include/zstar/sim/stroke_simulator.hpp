@@ -39,6 +39,12 @@ struct MotionParams {
     double shifted_profile_fraction = 0.5;  ///< share of strokes whose rotation is time-shifted
     double drift_sigma_deg_s = 0.0;  ///< postural drift rate ~ N(0, sigma), redrawn per stroke
     double lift_sigma_m = 0.0;       ///< vertical bump h ~ N(0, sigma): z = h sin^2(pi tau)
+    /// The pen put down in a new attitude before every stroke but the first: roll and pitch
+    /// ~ U(-max, max) and yaw turned by U(-90, 90) deg, reached in `reorient_s` by a
+    /// minimum-jerk rotation about the sensor (no translation), before the rest that precedes
+    /// the stroke. 0: off (the tilt only wanders by the per-stroke rotation and drift).
+    double reorient_max_deg = 0.0;
+    double reorient_s = 0.8;
 };
 
 /// The motion parameters of a preset (docs/algorithm.md 6.2 table; Replica: the thesis recordings).
