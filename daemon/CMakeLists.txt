@@ -10,6 +10,7 @@ add_library(zstar_daemon_lib STATIC
   src/logging.cpp
   src/service.cpp
   src/sd_notify.cpp
+  src/self_calibration_store.cpp
   src/watch_policy.cpp
 )
 add_library(zstar::daemon_lib ALIAS zstar_daemon_lib)

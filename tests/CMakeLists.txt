@@ -194,6 +194,7 @@ zstar_add_test_suite(zstar_daemon_e2e_tests integration
   integration/zstard_process_test.cpp
   integration/zstard_signals_test.cpp
   integration/stroke_history_test.cpp
+  integration/self_calibration_e2e_test.cpp
 )
 target_link_libraries(zstar_daemon_e2e_tests PRIVATE zstar::daemon_lib zstar::fake)
 target_compile_definitions(zstar_daemon_e2e_tests PRIVATE ZSTARD_EXE="$<TARGET_FILE:zstard>"

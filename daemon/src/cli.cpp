@@ -1,6 +1,8 @@
 // Command line of zstard (CLI11).
 #include "cli.hpp"
 
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <iostream>
 
@@ -100,6 +102,14 @@ std::optional<DaemonSettings> parse_command_line(int argc, char** argv, int& exi
         s.config = ConfigFile::load(config);
         apply_pipeline_config(s.config, s.service.pipeline);
         apply_daemon_config(s.config, s.service, s.log_level);
+    }
+    if (!s.service.self_calibration_file_set && s.service.self_calibration_file.empty()) {
+        // Under systemd (StateDirectory=zstard) the state directory holds it when no
+        // calibration file says where.
+        if (const char* state = std::getenv("STATE_DIRECTORY"); state != nullptr && *state != 0) {
+            const std::string first(state, std::strcspn(state, ":"));
+            s.service.self_calibration_file = first + "/self-calibration";
+        }
     }
     if (!device.empty()) {
         s.service.device = device;

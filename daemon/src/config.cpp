@@ -420,6 +420,9 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
                        {{"off", core::SelfCalibrationMode::Off},
                         {"report", core::SelfCalibrationMode::Report},
                         {"apply", core::SelfCalibrationMode::Apply}})},
+        {"calibration.self_calibration_file",
+         [](const std::string&, const ConfigFile::Entry&) {
+         }},  // zstard's: apply_daemon_config
         {"calibration.self_min_rests", integer_setter(file, sc.min_rests, 3, 128)},
         {"calibration.self_rests_kept", integer_setter(file, sc.capacity, 3, 128)},
         {"calibration.self_min_spread_deg", number(sc.min_spread_deg, 0, 180)},
@@ -559,6 +562,37 @@ void apply_daemon_config(const ConfigFile& file, ServiceOptions& o, std::string&
         }
     }
     o.clients.idle_timeout = std::chrono::seconds(idle_s);
+    // The self-calibration file: the key, else next to the calibration file; never one of the
+    // calibration files themselves (zstard writes it, and must never write those).
+    if (const auto it = file.entries.find("calibration.self_calibration_file");
+        it != file.entries.end()) {
+        o.self_calibration_file_set = true;
+        o.self_calibration_file = it->second.value == "none" ? std::string() : it->second.value;
+        if (it->second.value.empty()) {
+            fail(file, &it->second, it->first, "needs a path (or none)");
+        }
+    } else if (const auto cal = file.entries.find("pipeline.calibration");
+               cal != file.entries.end()) {
+        o.self_calibration_file = cal->second.value + ".self";
+    }
+    if (!o.self_calibration_file.empty()) {
+        std::error_code ec;
+        const auto self = std::filesystem::weakly_canonical(o.self_calibration_file, ec);
+        for (const auto& [key, entry] : file.entries) {
+            if (key != "pipeline.calibration" && key.rfind("pipeline.calibration.sensor", 0) != 0) {
+                continue;
+            }
+            std::error_code ec2;
+            if (std::filesystem::weakly_canonical(entry.value, ec2) == self && !ec && !ec2) {
+                const auto it = file.entries.find("calibration.self_calibration_file");
+                fail(file,
+                     it != file.entries.end() ? &it->second : &entry,
+                     "calibration.self_calibration_file",
+                     "is the calibration file of " + key +
+                         ": zstard never writes a calibration file");
+            }
+        }
+    }
     if (o.clients.soft_queue_bytes > o.clients.max_queue_bytes) {
         fail_across(file,
                     {"daemon.client_soft_queue_bytes", "daemon.client_queue_bytes"},

@@ -52,6 +52,11 @@ Service::Service(boost::asio::io_context& io,
     RequestHandler& handler = *this;  // the bases are private: convert here, inside the class
     clients_ =
         std::make_unique<ClientServer>(io.get_executor(), options_.clients, handler, log_.clients);
+    if (!options_.self_calibration_file.empty() &&
+        options_.pipeline.self_calibration.mode != core::SelfCalibrationMode::Off) {
+        self_calibration_ =
+            std::make_unique<SelfCalibrationStore>(options_.self_calibration_file, log_.daemon);
+    }
     if (IgtlServer::enabled(options_.igtl)) {
         igtl_server_ = std::make_unique<IgtlServer>(
             io.get_executor(), options_.igtl, log_.igtl ? log_.igtl : log_.clients);
@@ -74,6 +79,14 @@ std::string Service::device_path() const {
 }
 
 void Service::start() {
+    if (self_calibration_) {
+        self_calibration_->load(pipeline_);  // before any sample: the fit applies from the start
+    } else if (options_.pipeline.self_calibration.mode != core::SelfCalibrationMode::Off) {
+        log_.daemon->info(
+            "self-calibration: {} and not kept across restarts (no calibration file, no "
+            "$STATE_DIRECTORY: set [calibration] self_calibration_file)",
+            core::to_string(options_.pipeline.self_calibration.mode));
+    }
     std::unique_ptr<driver::DeviceLocator> locator;
     if (options_.simulate.enabled) {
         sim::SimConfig sim;
@@ -152,6 +165,9 @@ void Service::stop() {
         receiver_->stop();
     }
     pipeline_.flush(*this);  // strokes still waiting for rest go out, with lowered confidence
+    if (self_calibration_) {
+        self_calibration_->maybe_save(pipeline_, true);
+    }
     proto::Device farewell = device_message();
     farewell.activated = false;
     farewell.state = "stopped";
@@ -287,6 +303,11 @@ void Service::publish(const core::GapFilled& gap) {
 void Service::publish(const core::StrokeEnded& ended) {
     const auto& result = ended.result;
     ++strokes_;
+    if (self_calibration_) {
+        // After each stroke: a calibration that engaged is saved at once, new rests at most once
+        // a minute (and at stop).
+        self_calibration_->maybe_save(pipeline_);
+    }
     proto::Stroke stroke = to_proto(ended);
     stroke.time = iso8601_now();
     auto with_path = encode_shared(stroke);

@@ -28,6 +28,7 @@
 #include "igtl_output.hpp"
 #include "igtl_server.hpp"
 #include "sd_notify.hpp"
+#include "self_calibration_store.hpp"
 
 namespace zstar::fake {
 class PtyStick;
@@ -59,6 +60,10 @@ struct ServiceOptions {
     std::string release = kRelease;  ///< the VERSION banner's release
     /// Finished strokes kept for ?STROKES (1.4; `daemon.stroke_history`), 0: none.
     std::size_t stroke_history = 32;
+    /// Where the self-calibration is kept (`calibration.self_calibration_file`, else
+    /// `<pipeline.calibration>.self`, else $STATE_DIRECTORY/self-calibration); "": not kept.
+    std::string self_calibration_file;
+    bool self_calibration_file_set = false;  ///< the key was given (even as "none")
 };
 
 /// The last finished strokes, for ?STROKES (1.4): the STROKE lines already made for the
@@ -149,6 +154,10 @@ public:
     [[nodiscard]] const driver::Receiver& receiver() const noexcept { return *receiver_; }
     [[nodiscard]] const core::Pipeline& pipeline() const noexcept { return pipeline_; }
     [[nodiscard]] std::uint64_t strokes() const noexcept { return strokes_; }
+    /// The self-calibration file, or null when it is not kept (off, or no place for it).
+    [[nodiscard]] const SelfCalibrationStore* self_calibration_store() const noexcept {
+        return self_calibration_.get();
+    }
     /// Path of the device actually used (the internal pty when simulating).
     [[nodiscard]] std::string device_path() const;
     /// One line for the log (SIGUSR1): link state, counters, strokes, clients.
@@ -192,6 +201,7 @@ private:
     std::unique_ptr<IgtlServer> igtl_server_;
     std::unique_ptr<IgtlOutput> igtl_;
     std::unique_ptr<driver::Receiver> receiver_;
+    std::unique_ptr<SelfCalibrationStore> self_calibration_;  ///< null: not persisted
     driver::UsbLocator* usb_ = nullptr;  ///< owned by the receiver's locator, when auto
     boost::asio::steady_timer watchdog_timer_;
 

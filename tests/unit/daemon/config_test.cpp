@@ -128,6 +128,45 @@ TEST(ConfigTest, LoadsCalibrationFiles) {
     expect_error("[pipeline]\ncalibration = /nonexistent.cal\n", "pipeline.calibration");
 }
 
+TEST(ConfigTest, TheSelfCalibrationFileLivesNextToTheCalibrationAndNeverIsIt) {
+    test::TempDir dir;
+    const std::string cal = dir.file("sensor0.cal");
+    write_text_file(cal, core::format_calibration(core::SensorCalibration{}));
+    const auto options = [](const std::string& text) {
+        ServiceOptions o;
+        std::string level;
+        apply_daemon_config(ConfigFile::parse(text, "s.conf"), o, level);
+        return o;
+    };
+    EXPECT_EQ(options("[pipeline]\ncalibration = " + cal + "\n").self_calibration_file,
+              cal + ".self");
+    EXPECT_EQ(options("[daemon]\n").self_calibration_file, "");
+    EXPECT_FALSE(options("[daemon]\n").self_calibration_file_set);
+    const auto named = options("[calibration]\nself_calibration_file = /var/lib/x/self\n");
+    EXPECT_EQ(named.self_calibration_file, "/var/lib/x/self");
+    EXPECT_TRUE(named.self_calibration_file_set);
+    const auto none = options("[pipeline]\ncalibration = " + cal +
+                              "\n[calibration]\nself_calibration_file = none\n");
+    EXPECT_EQ(none.self_calibration_file, "");
+    EXPECT_TRUE(none.self_calibration_file_set);
+    // zstar-replay's side of the same file accepts the key.
+    core::PipelineConfig c;
+    EXPECT_NO_THROW(apply_pipeline_config(
+        ConfigFile::parse("[calibration]\nself_calibration_file = /x\n", "s.conf"), c));
+    try {
+        static_cast<void>(options("[pipeline]\ncalibration.sensor2 = " + cal +
+                                  "\n[calibration]\nself_calibration_file = " + dir.file(".") +
+                                  "/sensor0.cal\n"));
+        ADD_FAILURE() << "no error";
+    } catch (const ConfigError& e) {
+        EXPECT_NE(std::string(e.what()).find(
+                      "s.conf:4: calibration.self_calibration_file: is the calibration file of "
+                      "pipeline.calibration.sensor2: zstard never writes a calibration file"),
+                  std::string::npos)
+            << e.what();
+    }
+}
+
 TEST(ConfigTest, AppliesDaemonAndReceiverKeys) {
     const auto f = ConfigFile::parse(
         "[daemon]\ndevice = /dev/zstar3\nsocket = /tmp/z.sock\nlog_level = debug\nmax_clients = "
