@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "zstar/core/types.hpp"
+#include "zstar/proto/codec.hpp"
 
 namespace zstar::ctl {
 
@@ -170,8 +171,8 @@ std::string format_status(std::string_view status_line) {
         out += "  " + pad_right(label_of(key), width + 2) + pad_left(scalar_text(value), 12) + "\n";
     }
     for (const auto& [key, value] : status.items()) {
-        if (!value.is_structured()) {
-            continue;
+        if (!value.is_structured() || (key == "self_calibration" && value.is_object())) {
+            continue;  // self_calibration: its own lines below
         }
         out += label_of(key) + "\n";
         if (!value.is_array()) {
@@ -222,6 +223,59 @@ std::string format_status(std::string_view status_line) {
             }
             out += "\n";
         }
+    }
+    if (const auto sc = status.find("self_calibration"); sc != status.end() && sc->is_object()) {
+        const proto::Decoded d = proto::decode(status_line);
+        const auto* m = std::get_if<proto::Message>(&d);
+        const auto* st = m != nullptr ? std::get_if<proto::Status>(m) : nullptr;
+        if (st != nullptr && st->self_calibration) {
+            out += format_self_calibration(*st->self_calibration);
+        }
+    }
+    return out;
+}
+
+std::string format_self_calibration(const proto::SelfCalibration& sc) {
+    constexpr double kDegPerRad = 180.0 / 3.14159265358979323846;
+    const auto mg = [](double mps2) {
+        return 1000.0 * mps2 / core::kGravityMps2;
+    };
+    const auto triple = [](const std::array<double, 3>& v, double factor, int decimals) {
+        return signed_fixed(factor * v[0], decimals) + "/" + signed_fixed(factor * v[1], decimals) +
+               "/" + signed_fixed(factor * v[2], decimals);
+    };
+    std::string out = "self-calibration: " + (sc.mode.empty() ? std::string("?") : sc.mode) +
+                      (sc.file.empty() ? ", not kept across restarts" : ", kept in " + sc.file) +
+                      "\n";
+    if (!sc.file_error.empty()) {
+        out += "  file problem: " + sc.file_error + "\n";
+    }
+    if (sc.sensors.empty()) {
+        out += "  (no sensor seen yet)\n";
+    }
+    for (const proto::SensorSelfCalibration& s : sc.sensors) {
+        out += "  sensor " + std::to_string(s.sensor) + ": ";
+        const std::string spread = fixed(s.spread * kDegPerRad, 0);
+        if (s.state == "collecting") {
+            out += "collecting (" +
+                   (s.rests < s.rests_needed ? std::to_string(s.rests) + " of " +
+                                                   std::to_string(s.rests_needed) + " rests"
+                                             : std::to_string(s.rests) + " rests") +
+                   ", spread " + spread + " of " + fixed(s.spread_needed * kDegPerRad, 0) + " deg" +
+                   (s.applied ? "; the last fit stays applied" : "") + ")\n";
+            continue;
+        }
+        const std::string verdict = s.state == "ready"
+                                        ? (s.applied ? "applied" : "ready, not applied")
+                                        : (s.applied ? "refused, the last fit stays applied"
+                                                     : "refused (no held-out gain)");
+        out += verdict + " (" + std::to_string(s.rests) + " rests, spread " + spread +
+               " deg, bias " + triple(s.bias, 1000.0 / core::kGravityMps2, 0) + " mg, scale " +
+               triple(s.scale, 100.0, 1) + " %, cross " + fixed(100.0 * s.cross, 1) +
+               " %; |a| error " + fixed(mg(s.residual_before), 1) + " -> " +
+               fixed(mg(s.residual_after), 1) + " mg, held out " +
+               fixed(mg(s.residual_heldout), 1) + " mg, confidence " + fixed(s.confidence, 2) +
+               ")\n";
     }
     return out;
 }

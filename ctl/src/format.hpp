@@ -39,6 +39,13 @@ std::string format_gap(const proto::Gap& gap);
 /// fields this zstarctl does not know are shown as they come.
 std::string format_status(std::string_view status_line);
 
+/// The self-calibration of a STATUS (1.6), one line per sensor, e.g.
+///   self-calibration: apply, kept in /var/lib/zstard/sensor0.cal.self
+///     sensor 0: applied (21 rests, spread 48 deg, bias +12/-8/+31 mg, scale +1.2/-0.8/+0.3 %,
+///       cross 0.4 %; |a| error 42.0 -> 1.0 mg, held out 1.3 mg, confidence 0.97)
+///     sensor 1: collecting (5 of 12 rests, spread 3 of 30 deg)
+std::string format_self_calibration(const proto::SelfCalibration& self_calibration);
+
 /// One block per receiver of a DEVICES message, or a line saying there is none.
 std::string format_devices(const proto::Devices& devices);
 

@@ -79,6 +79,44 @@ proto::Stroke to_proto(const core::StrokeEnded& stroke) {
     return m;
 }
 
+std::optional<proto::SelfCalibration> to_proto_self_calibration(const core::Pipeline& pipeline) {
+    const core::SelfCalibrationConfig& config = pipeline.config().self_calibration;
+    if (config.mode == core::SelfCalibrationMode::Off) {
+        return std::nullopt;
+    }
+    constexpr double kRadPerDeg = 3.14159265358979323846 / 180.0;
+    const double g = core::kGravityMps2;
+    proto::SelfCalibration out;
+    out.mode = std::string(core::to_string(config.mode));
+    for (std::uint8_t sensor = 0; sensor < kMaxSensors; ++sensor) {
+        const core::SelfCalibrator* sc = pipeline.self_calibrator(sensor);
+        if (sc == nullptr) {
+            continue;
+        }
+        const core::SelfCalibrationReport& r = sc->report();
+        proto::SensorSelfCalibration s;
+        s.sensor = sensor;
+        s.state = std::string(core::to_string(r.state));
+        s.applied = r.engaged && pipeline.applies_self_calibration();
+        s.rests = r.rests;
+        s.rests_needed = config.min_rests;
+        s.rejected = r.rejected;
+        s.spread = r.spread_deg * kRadPerDeg;
+        s.spread_needed = config.min_spread_deg * kRadPerDeg;
+        s.confidence = r.confidence;
+        s.residual_before = r.before_g * g;
+        s.residual_after = r.after_g * g;
+        s.residual_heldout = r.heldout_g * g;
+        for (Eigen::Index i = 0; i < 3; ++i) {
+            s.bias[static_cast<std::size_t>(i)] = r.bias_change_g(i) * g;
+            s.scale[static_cast<std::size_t>(i)] = r.scale_change(i);
+        }
+        s.cross = r.cross_max;
+        out.sensors.push_back(std::move(s));
+    }
+    return out;
+}
+
 proto::Message to_message(const core::Event& event) {
     return std::visit([](const auto& e) { return proto::Message{to_proto(e)}; }, event);
 }

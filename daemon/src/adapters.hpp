@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -30,6 +31,11 @@ namespace zstar::daemon {
 [[nodiscard]] proto::Gap to_proto(const core::GapFilled& gap);
 /// With its trajectory (`path`, as the pipeline computed it); no `time` (the daemon stamps it).
 [[nodiscard]] proto::Stroke to_proto(const core::StrokeEnded& stroke);
+/// Every sensor's self-calibration as STATUS reports it (1.6; SI: m/s^2, radians), `applied` when
+/// the pipeline uses the engaged fit; nullopt when self-calibration is off. `file` and
+/// `file_error` are left to the caller (the daemon keeps the file).
+[[nodiscard]] std::optional<proto::SelfCalibration> to_proto_self_calibration(
+    const core::Pipeline& pipeline);
 /// Any event, through the adapter of its type.
 [[nodiscard]] proto::Message to_message(const core::Event& event);
 

@@ -389,6 +389,11 @@ proto::Status Service::status() {
         const driver::RecordingState r = receiver_->recording();
         s.recording = proto::Recording{r.active, r.path, r.bytes, r.stopped_reason};
     }
+    s.self_calibration = to_proto_self_calibration(pipeline_);
+    if (s.self_calibration && self_calibration_) {
+        s.self_calibration->file = self_calibration_->path();
+        s.self_calibration->file_error = self_calibration_->error();
+    }
     return s;
 }
 

@@ -174,6 +174,33 @@ json to_json(const Status& m) {
         }
         j["recording"] = std::move(r);
     }
+    if (m.self_calibration) {  // 1.6
+        const SelfCalibration& sc = *m.self_calibration;
+        json sensors = json::array();
+        for (const SensorSelfCalibration& e : sc.sensors) {
+            sensors.push_back({{"sensor", e.sensor},
+                               {"state", e.state},
+                               {"applied", e.applied},
+                               {"rests", e.rests},
+                               {"rests_needed", e.rests_needed},
+                               {"rejected", e.rejected},
+                               {"spread", e.spread},
+                               {"spread_needed", e.spread_needed},
+                               {"confidence", e.confidence},
+                               {"residual_before", e.residual_before},
+                               {"residual_after", e.residual_after},
+                               {"residual_heldout", e.residual_heldout},
+                               {"bias", e.bias},
+                               {"scale", e.scale},
+                               {"cross", e.cross}});
+        }
+        json o = {{"mode", sc.mode}, {"file", sc.file}};
+        if (!sc.file_error.empty()) {
+            o["file_error"] = sc.file_error;
+        }
+        o["sensors"] = std::move(sensors);
+        j["self_calibration"] = std::move(o);
+    }
     return j;
 }
 

@@ -297,6 +297,35 @@ Recording decode_recording(const json& j) {
     return r;
 }
 
+SensorSelfCalibration decode_sensor_self_calibration(const json& j) {
+    SensorSelfCalibration s;
+    s.sensor = integer<unsigned>(j, "sensor");
+    s.state = text(j, "state");
+    s.applied = boolean(j, "applied");
+    s.rests = integer<std::uint64_t>(j, "rests");
+    s.rests_needed = integer<std::uint64_t>(j, "rests_needed");
+    s.rejected = integer<std::uint64_t>(j, "rejected");
+    s.spread = number(j, "spread");
+    s.spread_needed = number(j, "spread_needed");
+    s.confidence = number(j, "confidence");
+    s.residual_before = number(j, "residual_before");
+    s.residual_after = number(j, "residual_after");
+    s.residual_heldout = number(j, "residual_heldout");
+    s.bias = vec3(j, "bias");
+    s.scale = vec3(j, "scale");
+    s.cross = number(j, "cross");
+    return s;
+}
+
+SelfCalibration decode_self_calibration(const json& j) {
+    SelfCalibration s;
+    s.mode = text(j, "mode");
+    s.file = text(j, "file");
+    s.file_error = text(j, "file_error");
+    s.sensors = objects(j, "sensors", decode_sensor_self_calibration);
+    return s;
+}
+
 Status decode_status(const json& j) {
     Status s;
     s.frames = integer<std::uint64_t>(j, "frames");
@@ -318,6 +347,9 @@ Status decode_status(const json& j) {
     if (const json* recording = field(j, "recording");
         recording != nullptr && recording->is_object()) {
         s.recording = decode_recording(*recording);
+    }
+    if (const json* sc = field(j, "self_calibration"); sc != nullptr && sc->is_object()) {
+        s.self_calibration = decode_self_calibration(*sc);  // 1.6
     }
     return s;
 }

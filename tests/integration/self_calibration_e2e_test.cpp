@@ -95,6 +95,15 @@ protected:
 
 TEST_F(SelfCalibrationE2ETest, ARestartedDaemonAppliesTheSavedSelfCalibration) {
     play_rests();
+    // STATUS says so (1.6).
+    const json& sc = last_status_["self_calibration"];
+    EXPECT_EQ(sc["mode"], "apply");
+    EXPECT_EQ(sc["file"], self_file_);
+    ASSERT_EQ(sc["sensors"].size(), 1U) << sc.dump();
+    EXPECT_EQ(sc["sensors"][0]["state"], "ready") << sc.dump();
+    EXPECT_TRUE(sc["sensors"][0]["applied"].get<bool>());
+    EXPECT_GE(sc["sensors"][0]["rests"].get<int>(), 12);
+    EXPECT_GT(sc["sensors"][0]["spread"].get<double>(), 0.52);
     stop();  // saves at stop
     ASSERT_TRUE(std::filesystem::exists(self_file_));
     const auto records =
@@ -129,6 +138,10 @@ TEST_F(SelfCalibrationE2ETest, ACorruptFileIsIgnoredAndReplaced) {
     options_.pipeline.self_calibration.mode = core::SelfCalibrationMode::Report;
     play_rests();
     ASSERT_NE(service_->self_calibration_store(), nullptr);
+    EXPECT_NE(last_status_["self_calibration"]["file_error"].get<std::string>().find("rest"),
+              std::string::npos)
+        << last_status_.dump();  // the parse error of the corrupt file, until a save works
+    EXPECT_FALSE(last_status_["self_calibration"]["sensors"][0]["applied"].get<bool>());
     stop();
     const auto records =
         core::parse_self_calibration_text(read_text_file(self_file_, 1 << 20, "self"), self_file_);

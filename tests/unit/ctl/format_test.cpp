@@ -124,6 +124,36 @@ TEST(FormatTest, StatusTableShowsFieldsThisClientDoesNotKnow) {
     EXPECT_NE(table.find(R"({"active":true})"), std::string::npos) << table;
 }
 
+TEST(FormatTest, SelfCalibrationLinesPerSensor) {
+    // STATUS 1.6: bias in m/s^2, spread in radians, residuals in m/s^2.
+    const std::string line =
+        R"({"class":"STATUS","frames":1,"self_calibration":{"mode":"apply","file":"/var/lib/zstard/s0.cal.self",)"
+        R"("sensors":[{"sensor":0,"state":"ready","applied":true,"rests":21,"rests_needed":12,"rejected":0,)"
+        R"("spread":0.837758,"spread_needed":0.523599,"confidence":0.97,"residual_before":0.41188,)"
+        R"("residual_after":0.0098067,"residual_heldout":0.012749,"bias":[0.1176798,-0.0784532,0.3040062],)"
+        R"("scale":[0.012,-0.008,0.003],"cross":0.004},)"
+        R"({"sensor":1,"state":"collecting","rests":5,"rests_needed":12,"spread":0.0523599,"spread_needed":0.523599},)"
+        R"({"sensor":2,"state":"refused","rests":14,"rests_needed":12,"spread":0.6,"spread_needed":0.523599}]}})";
+    const std::string table = format_status(line);
+    EXPECT_NE(
+        table.find("self-calibration: apply, kept in /var/lib/zstard/s0.cal.self\n"
+                   "  sensor 0: applied (21 rests, spread 48 deg, bias +12/-8/+31 mg, scale "
+                   "+1.2/-0.8/+0.3 %, cross 0.4 %; |a| error 42.0 -> 1.0 mg, held out 1.3 mg, "
+                   "confidence 0.97)\n"
+                   "  sensor 1: collecting (5 of 12 rests, spread 3 of 30 deg)\n"
+                   "  sensor 2: refused (no held-out gain) (14 rests, spread 34 deg"),
+        std::string::npos)
+        << table;
+    EXPECT_EQ(table.find("{\"mode\""), std::string::npos) << table;  // not dumped as JSON
+    proto::SelfCalibration off_file;
+    off_file.mode = "report";
+    off_file.file_error = "cannot create /x.tmp: Permission denied";
+    EXPECT_EQ(format_self_calibration(off_file),
+              "self-calibration: report, not kept across restarts\n"
+              "  file problem: cannot create /x.tmp: Permission denied\n"
+              "  (no sensor seen yet)\n");
+}
+
 TEST(FormatTest, DevicesTableOneBlockPerReceiver) {
     const auto devices = decoded<proto::Devices>(
         R"({"class":"DEVICES","devices":[{"class":"DEVICE","path":"/dev/ttyACM0","activated":true,)"

@@ -1,6 +1,7 @@
 // The daemon's adapters: driver -> core samples, core events -> protocol messages.
 #include "adapters.hpp"
 
+#include <cmath>
 #include <set>
 #include <string>
 #include <vector>
@@ -94,6 +95,40 @@ TEST(AdaptersTest, EveryReasonHasItsOwnWireName) {
     EXPECT_EQ(reason_names(core::ConfidenceReason::TooShort | core::ConfidenceReason::LowSignal),
               (std::vector<std::string>{"low_signal", "too_short"}));
     EXPECT_TRUE(reason_names({}).empty());
+}
+
+TEST(AdaptersTest, SelfCalibrationInSiUnitsAndAppliedOnlyWhenUsed) {
+    core::PipelineConfig off;
+    off.self_calibration.mode = core::SelfCalibrationMode::Off;
+    EXPECT_FALSE(to_proto_self_calibration(core::Pipeline(off)).has_value());
+    // Rests of a sensor with a 60 mg x bias and a 4 % z scale error, roll and pitch +-40 deg.
+    std::vector<core::RestObservation> rests;
+    for (int i = 0; i < 25; ++i) {
+        const double r = 0.7 * std::sin(1.3 * i);
+        const double p = 0.7 * std::cos(2.1 * i);
+        const Eigen::Vector3d g(-std::sin(p), std::sin(r) * std::cos(p), std::cos(r) * std::cos(p));
+        rests.push_back({Eigen::Vector3d(0.06 + g.x(), g.y(), 1.04 * g.z()), 0.005, 90});
+    }
+    for (const auto mode : {core::SelfCalibrationMode::Report, core::SelfCalibrationMode::Apply}) {
+        core::PipelineConfig c;
+        c.self_calibration.mode = mode;
+        core::Pipeline pipeline(c);
+        pipeline.restore_self_calibration(3, rests);
+        const auto sc = to_proto_self_calibration(pipeline);
+        ASSERT_TRUE(sc.has_value());
+        EXPECT_EQ(sc->mode, mode == core::SelfCalibrationMode::Apply ? "apply" : "report");
+        ASSERT_EQ(sc->sensors.size(), 1U);
+        const proto::SensorSelfCalibration& s = sc->sensors[0];
+        EXPECT_EQ(s.sensor, 3U);
+        EXPECT_EQ(s.state, "ready");
+        EXPECT_EQ(s.applied, mode == core::SelfCalibrationMode::Apply);
+        EXPECT_EQ(s.rests, 25U);
+        EXPECT_EQ(s.rests_needed, 12U);
+        EXPECT_NEAR(s.spread_needed, 30.0 * 3.14159265358979 / 180.0, 1e-9);
+        EXPECT_NEAR(s.bias[0], 0.06 * core::kGravityMps2, 0.015 * core::kGravityMps2);
+        EXPECT_LT(s.scale[2], -0.01);  // the fit shrinks the z axis
+        EXPECT_GT(s.residual_before, s.residual_after);
+    }
 }
 
 }  // namespace

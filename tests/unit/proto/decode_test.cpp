@@ -120,6 +120,24 @@ Status full_status() {
     s.requests_limited = 9;
     s.igtl_clients = 4;
     s.recording = Recording{false, "/var/lib/zstard/session-1.cap", 123456789, "disk full"};
+    SensorSelfCalibration sensor;
+    sensor.sensor = 2;
+    sensor.state = "ready";
+    sensor.applied = true;
+    sensor.rests = 21;
+    sensor.rests_needed = 12;
+    sensor.rejected = 1;
+    sensor.spread = 0.8377580409572781;
+    sensor.spread_needed = 0.5235987755982988;
+    sensor.confidence = 0.97;
+    sensor.residual_before = 0.41;
+    sensor.residual_after = 0.0098;
+    sensor.residual_heldout = 0.0125;
+    sensor.bias = {0.1177, -0.0785, 0.304};
+    sensor.scale = {0.012, -0.008, 1.0 / 3.0};
+    sensor.cross = 0.004;
+    s.self_calibration = SelfCalibration{
+        "apply", "/var/lib/zstard/sensor0.cal.self", "", {sensor, SensorSelfCalibration{}}};
     return s;
 }
 
@@ -290,6 +308,38 @@ TEST(ProtoDecodeTest, ProtocolDocumentExamples) {
     expect_decodes_to(
         R"({"class":"POLL","time":1718000000.25,"samples":[{"class":"SAMPLE","sensor":0,"t":12.3416,"acc":[0.156,0.311,9.65],"buttons":0}],"positions":[]})",
         Message{Poll{1718000000.25, {Sample{0, 12.3416, {0.156, 0.311, 9.65}, 0, false}}, {}}});
+}
+
+TEST(ProtoDecodeTest, StatusSelfCalibrationIsOptionalAndTolerant) {
+    // 1.6: an older daemon's STATUS has none; one that cannot be used is absent.
+    Status old;
+    expect_decodes_to(R"({"class":"STATUS"})", Message{old});
+    expect_decodes_to(R"({"class":"STATUS","self_calibration":"on"})", Message{old});
+    Status st;
+    st.self_calibration = SelfCalibration{};
+    st.self_calibration->mode = "report";
+    SensorSelfCalibration collecting;
+    collecting.sensor = 1;
+    collecting.state = "collecting";
+    collecting.rests = 5;
+    collecting.rests_needed = 12;
+    collecting.spread = 0.05;
+    collecting.bias = {0.1, 0, 0};
+    st.self_calibration->sensors = {collecting};
+    st.self_calibration->file_error = "cannot create /x.tmp: Permission denied";
+    expect_decodes_to(
+        R"({"class":"STATUS","self_calibration":{"mode":"report","file_error":"cannot create /x.tmp: Permission denied",)"
+        R"("sensors":[{"sensor":1,"state":"collecting","rests":5,"rests_needed":12,"spread":0.05,"bias":[0.1,"x"],)"
+        R"("colour":"red"},3]}})",
+        Message{st});
+    // The encoder writes every field, file_error only when there is one.
+    const std::string line = encode(full_status());
+    EXPECT_NE(
+        line.find(
+            R"("self_calibration":{"mode":"apply","file":"/var/lib/zstard/sensor0.cal.self","sensors":[{"sensor":2,"state":"ready","applied":true,"rests":21,"rests_needed":12,"rejected":1,)"),
+        std::string::npos)
+        << line;
+    EXPECT_EQ(line.find("file_error"), std::string::npos);
 }
 
 TEST(ProtoDecodeTest, LineEndingsAndSurroundingWhitespaceDoNotMatter) {

@@ -18,7 +18,8 @@ inline constexpr int kProtoMajor = 1;
 /// 1.3: GAP filled (every loss is a GAP), DEVICE on every link state change, stroke numbers
 /// unique per sensor for the daemon's lifetime, polled readings counted in STATUS.
 /// 1.4: ?STROKES; (the daemon's last finished strokes) and its STROKES summary.
-inline constexpr int kProtoMinor = 5;
+/// 1.5: STROKE uncertainty. 1.6: STATUS self_calibration.
+inline constexpr int kProtoMinor = 6;
 
 struct Version {
     std::string release;
@@ -153,6 +154,38 @@ struct Recording {
     bool operator==(const Recording&) const = default;
 };
 
+/// One sensor's self-calibration (1.6): where it stands and what it changes. SI: bias and
+/// residuals in m/s^2, spread in radians.
+struct SensorSelfCalibration {
+    unsigned sensor = 0;
+    std::string state;               ///< collecting, refused or ready
+    bool applied = false;            ///< the refined calibration is in use for new strokes
+    std::uint64_t rests = 0;         ///< usable rests
+    std::uint64_t rests_needed = 0;  ///< before a fit is tried
+    std::uint64_t rejected = 0;      ///< rests left out (moved, outliers)
+    double spread = 0;               ///< rad, attitude spread in its narrowest direction
+    double spread_needed = 0;        ///< rad
+    double confidence = 0;           ///< [0, 1]: share of the held-out |a| error explained
+    double residual_before = 0;    ///< m/s^2, RMS of |a| - g over the rests, configured calibration
+    double residual_after = 0;     ///< m/s^2, the same with the fit
+    double residual_heldout = 0;   ///< m/s^2, on held-out rests
+    std::array<double, 3> bias{};  ///< m/s^2, change of the bias from the configured one
+    std::array<double, 3> scale{};  ///< relative change of each axis's scale
+    double cross = 0;               ///< largest cross-axis term of the change
+
+    bool operator==(const SensorSelfCalibration&) const = default;
+};
+
+/// Self-calibration in STATUS (1.6), absent when it is off.
+struct SelfCalibration {
+    std::string mode;        ///< report or apply
+    std::string file;        ///< where it is kept ("" when it is not)
+    std::string file_error;  ///< the last problem reading or writing it ("" when none)
+    std::vector<SensorSelfCalibration> sensors;
+
+    bool operator==(const SelfCalibration&) const = default;
+};
+
 struct Status {
     std::uint64_t frames = 0;
     std::uint64_t samples = 0;
@@ -171,6 +204,7 @@ struct Status {
     std::uint64_t requests_limited = 0;         ///< requests over the per-client rate limit (1.2)
     std::optional<std::uint64_t> igtl_clients;  ///< OpenIGTLink clients, when it is on (1.1)
     std::optional<Recording> recording;         ///< when recording is configured (1.1)
+    std::optional<SelfCalibration> self_calibration;  ///< unless it is off (1.6)
 
     bool operator==(const Status&) const = default;
 };
