@@ -151,6 +151,10 @@ struct Options {
     double drop = 0;
     double garbage = 0;
     std::string prefix;
+    double reorient_deg = 0;         ///< the pen put down in a new attitude before each stroke
+    std::vector<double> rest_s;      ///< rest before and after each stroke, MIN MAX (empty: preset)
+    std::vector<double> distance_m;  ///< stroke length, MIN MAX (empty: the preset's)
+    bool ideal_sensor = false;       ///< no bias, scale or cross-axis error
 };
 
 nlohmann::ordered_json truth_json(const Options& opt,
@@ -186,6 +190,8 @@ nlohmann::ordered_json truth_json(const Options& opt,
     meta["garbage"] = opt.garbage;
     meta["drop"] = opt.drop;
     meta["seed"] = config.seed;
+    meta["reorient_deg"] = opt.reorient_deg;
+    meta["sensor_errors"] = !opt.ideal_sensor;
     meta["generator"] = std::string("zstar-simulate ") + zstar::kRelease;
     return meta;
 }
@@ -286,7 +292,28 @@ int run(int argc, char** argv) {
     app.add_option("--garbage", opt.garbage, "Probability of random bytes before a frame")
         ->check(CLI::Range(0.0, 1.0));
     app.add_option("--prefix", opt.prefix, "File name prefix (default: the preset's name)");
+    app.add_option("--reorient-deg",
+                   opt.reorient_deg,
+                   "Before each stroke the pen is put down with roll and pitch ~ U(-D, D) degrees "
+                   "(self-calibration needs rests in many attitudes; 0: off)")
+        ->check(CLI::Range(0.0, 80.0));
+    app.add_option("--rest-s", opt.rest_s, "Rest before and after each stroke ~ U(MIN, MAX) s")
+        ->expected(2)
+        ->check(CLI::Range(0.01, 60.0));
+    app.add_option(
+           "--distance-m", opt.distance_m, "Stroke length ~ U(MIN, MAX) m (default: the preset's)")
+        ->expected(2)
+        ->check(CLI::Range(0.0, 2.0));
+    app.add_flag("--ideal-sensor",
+                 opt.ideal_sensor,
+                 "No bias, scale or cross-axis error (the same strokes otherwise)");
     CLI11_PARSE(app, argc, argv);
+    if ((!opt.rest_s.empty() && opt.rest_s[0] > opt.rest_s[1]) ||
+        (!opt.distance_m.empty() && opt.distance_m[0] > opt.distance_m[1])) {
+        std::fprintf(stderr,
+                     "zstar-simulate: --rest-s and --distance-m take MIN MAX, MIN <= MAX\n");
+        return 2;
+    }
 
     sim::ShapeMix shapes;
     try {
@@ -311,7 +338,16 @@ int run(int argc, char** argv) {
             if (opt.rotation_sigma_deg) {
                 motion.rotation_sigma_deg = *opt.rotation_sigma_deg;
             }
+            motion.reorient_max_deg = opt.reorient_deg;
+            if (!opt.rest_s.empty()) {
+                motion.rest_before_s = {opt.rest_s[0], opt.rest_s[1]};
+                motion.rest_after_s = {opt.rest_s[0], opt.rest_s[1]};
+            }
+            if (!opt.distance_m.empty()) {
+                motion.distance_m = {opt.distance_m[0], opt.distance_m[1]};
+            }
             config.motion = motion;
+            config.sensor_errors = !opt.ideal_sensor;
             std::printf("zstar-simulate: %s\n", make_one(opt, config, i).c_str());
         }
     } catch (const std::exception& e) {

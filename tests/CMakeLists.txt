@@ -95,7 +95,10 @@ zstar_add_test_suite(zstar_core_tests unit SANS_IO
   unit/core/default_method_test.cpp
   unit/core/fir_filter_test.cpp
   unit/core/integrator_test.cpp
+  unit/core/pipeline_self_calibration_test.cpp
   unit/core/pipeline_test.cpp
+  unit/core/rest_detector_test.cpp
+  unit/core/self_calibrator_test.cpp
   unit/core/thesis_method_test.cpp
   unit/core/uncertainty_test.cpp
   unit/core/zvc_test.cpp
@@ -192,6 +195,7 @@ zstar_add_test_suite(zstar_daemon_e2e_tests integration
   integration/zstard_process_test.cpp
   integration/zstard_signals_test.cpp
   integration/stroke_history_test.cpp
+  integration/self_calibration_e2e_test.cpp
 )
 target_link_libraries(zstar_daemon_e2e_tests PRIVATE zstar::daemon_lib zstar::fake)
 target_compile_definitions(zstar_daemon_e2e_tests PRIVATE ZSTARD_EXE="$<TARGET_FILE:zstard>"

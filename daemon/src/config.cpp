@@ -235,7 +235,7 @@ void apply_sections(
 
 /// Every section a configuration file may have (CONFIG.md); another name is a mistake.
 constexpr std::string_view kSections[] = {
-    "daemon", "receiver", "igtl", "pipeline", "default", "thesis"};
+    "daemon", "receiver", "igtl", "pipeline", "default", "thesis", "calibration"};
 
 }  // namespace
 
@@ -266,7 +266,8 @@ ConfigFile ConfigFile::parse(const std::string& text, const std::string& path) {
                 std::end(kSections)) {
                 throw ConfigError(path + ":" + std::to_string(number) + ": unknown section [" +
                                   section +
-                                  "] (known: daemon, receiver, igtl, pipeline, default, thesis)");
+                                  "] (known: daemon, receiver, igtl, pipeline, default, thesis, "
+                                  "calibration)");
             }
             continue;
         }
@@ -329,6 +330,11 @@ void check_pipeline_across_keys(const ConfigFile& file, const core::PipelineConf
                     "the history must hold the longest stroke window and its rests: at least " +
                         format_number(need) + " samples");
     }
+    if (c.self_calibration.min_rests > c.self_calibration.capacity) {
+        fail_across(file,
+                    {"calibration.self_min_rests", "calibration.self_rests_kept"},
+                    "the rests a fit needs must not exceed the rests kept");
+    }
     const auto& d = c.default_method;
     if (d.ref_slice_far_s < d.ref_slice_near_s) {
         fail_across(file,
@@ -350,6 +356,7 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
         return bool_setter(file, field);
     };
     auto& d = c.default_method;
+    auto& sc = c.self_calibration;
     const std::map<std::string, Setter> setters = {
         {"pipeline.method",
          choice_setter(file,
@@ -411,6 +418,19 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
         {"default.consecutive", count(d.consecutive, 1, 120)},
         {"default.passes", count(d.passes, 1, 10)},
         {"default.scale_trim", flag(d.scale_trim)},
+        {"calibration.self_calibration",
+         choice_setter(file,
+                       sc.mode,
+                       {{"off", core::SelfCalibrationMode::Off},
+                        {"report", core::SelfCalibrationMode::Report},
+                        {"apply", core::SelfCalibrationMode::Apply}})},
+        {"calibration.self_calibration_file",
+         [](const std::string&, const ConfigFile::Entry&) {
+         }},  // zstard's: apply_daemon_config
+        {"calibration.self_min_rests", integer_setter(file, sc.min_rests, 3, 128)},
+        {"calibration.self_rests_kept", integer_setter(file, sc.capacity, 3, 128)},
+        {"calibration.self_min_spread_deg", number(sc.min_spread_deg, 0, 180)},
+        {"calibration.self_min_gain", number(sc.min_gain, 0, 0.95)},
     };
     // calibration.sensorN: one key per sensor, handled before the fixed keys.
     auto per_sensor = [&](const std::string& key, const ConfigFile::Entry& entry) {
@@ -432,7 +452,7 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
         c.has_sensor_calibration[static_cast<std::size_t>(i)] = true;
         return true;
     };
-    apply_sections(file, {"pipeline", "default", "thesis"}, setters, per_sensor);
+    apply_sections(file, {"pipeline", "default", "thesis", "calibration"}, setters, per_sensor);
     check_pipeline_across_keys(file, c);
     // Let the pipeline validate what is left (throws std::invalid_argument).
     try {
@@ -546,6 +566,37 @@ void apply_daemon_config(const ConfigFile& file, ServiceOptions& o, std::string&
         }
     }
     o.clients.idle_timeout = std::chrono::seconds(idle_s);
+    // The self-calibration file: the key, else next to the calibration file; never one of the
+    // calibration files themselves (zstard writes it, and must never write those).
+    if (const auto it = file.entries.find("calibration.self_calibration_file");
+        it != file.entries.end()) {
+        o.self_calibration_file_set = true;
+        o.self_calibration_file = it->second.value == "none" ? std::string() : it->second.value;
+        if (it->second.value.empty()) {
+            fail(file, &it->second, it->first, "needs a path (or none)");
+        }
+    } else if (const auto cal = file.entries.find("pipeline.calibration");
+               cal != file.entries.end()) {
+        o.self_calibration_file = cal->second.value + ".self";
+    }
+    if (!o.self_calibration_file.empty()) {
+        std::error_code ec;
+        const auto self = std::filesystem::weakly_canonical(o.self_calibration_file, ec);
+        for (const auto& [key, entry] : file.entries) {
+            if (key != "pipeline.calibration" && key.rfind("pipeline.calibration.sensor", 0) != 0) {
+                continue;
+            }
+            std::error_code ec2;
+            if (std::filesystem::weakly_canonical(entry.value, ec2) == self && !ec && !ec2) {
+                const auto it = file.entries.find("calibration.self_calibration_file");
+                fail(file,
+                     it != file.entries.end() ? &it->second : &entry,
+                     "calibration.self_calibration_file",
+                     "is the calibration file of " + key +
+                         ": zstard never writes a calibration file");
+            }
+        }
+    }
     if (o.clients.soft_queue_bytes > o.clients.max_queue_bytes) {
         fail_across(file,
                     {"daemon.client_soft_queue_bytes", "daemon.client_queue_bytes"},

@@ -130,6 +130,8 @@ constexpr Range kProfileSpanRange{0.35, 0.55};    ///< Early/Late: length of the
 constexpr Range kLateEndRange{0.95, 1.1};         ///< Late: end of the rotation, in tau
 /// Grid of the peak-acceleration search for the shapes without a closed form, then refined.
 constexpr int kPeakGridSteps = 1000;
+/// The pen put down in a new attitude between strokes (MotionParams::reorient_max_deg).
+constexpr std::uint64_t kStreamReorient = 6;
 
 // --- Motion. -----------------------------------------------------------------------------------
 
@@ -176,6 +178,8 @@ struct Cycle {
     double first_span = 1;    ///< ... its end, in tau
     double second_start = 0;  ///< ... the second's start, in tau (it ends at tau = 1)
     Vec3 bow_nav_m{};         ///< Bowed: h times the horizontal unit normal to the chord
+    Vec3 reorient_rad{};      ///< attitude change of the put-down at the start of the cycle
+    double reorient_s = 0;    ///< its duration (0: none)
     TruthStroke truth;
 };
 
@@ -265,10 +269,12 @@ double progress(const Cycle& cycle, double t) noexcept {
 Vec3 attitude_at(const Cycle& cycle, double t) noexcept {
     const double r = rotation_share(cycle, progress(cycle, t));
     const double since_start = t - cycle.start_s;
+    const double put_down =
+        cycle.reorient_s > 0 ? detail::min_jerk(since_start / cycle.reorient_s) : 0.0;
     Vec3 angles{};
     for (std::size_t i = 0; i < 3; ++i) {
-        angles[i] =
-            cycle.base_rad[i] + cycle.drift_rad_s[i] * since_start + cycle.rotation_rad[i] * r;
+        angles[i] = cycle.base_rad[i] + cycle.reorient_rad[i] * put_down +
+                    cycle.drift_rad_s[i] * since_start + cycle.rotation_rad[i] * r;
     }
     return angles;
 }
@@ -427,6 +433,7 @@ struct Engine {
     Rng button_rng;
     Rng sensor_rng;
     Rng noise_rng;
+    Rng reorient_rng;
     Subject subject;
     SensorErrors errors;
     Converter conv;
@@ -593,6 +600,9 @@ void validate(const SimConfig& c, const MotionParams& m) {
                                  rotation_weight_sum(r) > 0;
         require(rotation_ok, "motion.rotation_mix weights must be finite and >= 0, with a sum > 0");
     }
+    require(m.reorient_max_deg >= 0 && m.reorient_max_deg <= 80,
+            "motion.reorient_max_deg must be in [0, 80]");
+    require(m.reorient_s > 0 && m.reorient_s <= 10, "motion.reorient_s must be in (0, 10]");
 }
 
 /// The entry of `weights` that u in [0, 1) falls on, in proportion to the weights (all >= 0,
@@ -691,6 +701,21 @@ Cycle make_cycle(Engine& st, const SimConfig& config, const Cycle* prev) {
     const double late_span = shape_rng.uniform(kProfileSpanRange);
 
     c.shape = pick_shape(m.shapes, shape_pick);
+    if (prev != nullptr && m.reorient_max_deg > 0 && !config.fixed_attitude_deg) {
+        // Put down in a new attitude (its own stream: the other draws stay as they were); roll
+        // and pitch then revert towards the new attitude, not the first one.
+        Rng& rr = st.reorient_rng;
+        const double max = m.reorient_max_deg * kDegToRad;
+        const Vec3 target{rr.uniform(-max, max),
+                          rr.uniform(-max, max),
+                          c.base_rad[2] + rr.uniform(-0.5 * kPi, 0.5 * kPi)};
+        for (std::size_t i = 0; i < 3; ++i) {
+            c.reorient_rad[i] = target[i] - c.base_rad[i];
+        }
+        c.reorient_s = m.reorient_s;
+        st.reference_rad[0] = target[0];
+        st.reference_rad[1] = target[1];
+    }
     c.duration_s = duration;
     if (c.shape == StrokeShape::FastStart || c.shape == StrokeShape::SlowStart) {
         c.warp = c.shape == StrokeShape::FastStart ? warp : -warp;
@@ -738,7 +763,7 @@ Cycle make_cycle(Engine& st, const SimConfig& config, const Cycle* prev) {
     rest_after = std::max(
         rest_after,
         std::max(0.0, c.profile_offset + c.profile_span - 1.0) * c.duration_s + kRotationSettleS);
-    const double rest_start = std::max(c.start_s, 0.0);
+    const double rest_start = std::max(c.start_s, 0.0) + c.reorient_s;
     c.onset_s = rest_start + rest_before;
     const double motion_end = c.onset_s + c.duration_s;
     c.end_s = motion_end + rest_after;
@@ -747,8 +772,8 @@ Cycle make_cycle(Engine& st, const SimConfig& config, const Cycle* prev) {
         c.drift_rad_s = drift;
         c.rotation_rad = rotation;
         for (std::size_t i = 0; i < 2; ++i) {  // roll and pitch revert; yaw wanders freely
-            const double end_error =
-                c.base_rad[i] + drift[i] * (c.end_s - c.start_s) - st.reference_rad[i];
+            const double end_error = c.base_rad[i] + c.reorient_rad[i] +
+                                     drift[i] * (c.end_s - c.start_s) - st.reference_rad[i];
             c.rotation_rad[i] -= kTiltReversion * end_error;
         }
     }
@@ -918,6 +943,7 @@ StrokeSimulator::StrokeSimulator(const SimConfig& config)
     st.button_rng = Rng(seed, kStreamButton);
     st.sensor_rng = Rng(seed, kStreamSensor);
     st.noise_rng = Rng(seed, kStreamNoise);
+    st.reorient_rng = Rng(seed, kStreamReorient);
 
     // The subject: initial attitude, tremor, button habits.
     const double tilt = st.motion.tilt_max_deg * kDegToRad;

@@ -51,6 +51,30 @@ void expect_error(const std::string& text, const std::string& fragment) {
     }
 }
 
+TEST(ConfigTest, AppliesSelfCalibrationKeys) {
+    core::PipelineConfig c;
+    EXPECT_EQ(c.self_calibration.mode, core::SelfCalibrationMode::Apply);  // the default
+    apply_pipeline_config(
+        ConfigFile::parse("[calibration]\nself_calibration = report\nself_min_rests = 20\n"
+                          "self_rests_kept = 100\nself_min_spread_deg = 45\nself_min_gain = 0.5\n",
+                          "s.conf"),
+        c);
+    EXPECT_EQ(c.self_calibration.mode, core::SelfCalibrationMode::Report);
+    EXPECT_EQ(c.self_calibration.min_rests, 20U);
+    EXPECT_EQ(c.self_calibration.capacity, 100U);
+    EXPECT_DOUBLE_EQ(c.self_calibration.min_spread_deg, 45.0);
+    EXPECT_DOUBLE_EQ(c.self_calibration.min_gain, 0.5);
+    apply_pipeline_config(ConfigFile::parse("[calibration]\nself_calibration = off\n", "s.conf"),
+                          c);
+    EXPECT_EQ(c.self_calibration.mode, core::SelfCalibrationMode::Off);
+    expect_error("[calibration]\nself_calibration = always\n", "not one of off, report, apply");
+    expect_error("[calibration]\nself_min_rests = 2\n", "must be between 3 and 128");
+    expect_error("[calibration]\nself_colour = red\n", "calibration.self_colour: unknown key");
+    expect_error("[calibration]\nself_min_rests = 40\nself_rests_kept = 30\n",
+                 "bad.ini:3: calibration.self_min_rests = 40 (line 2), calibration.self_rests_kept "
+                 "= 30 (line 3): the rests a fit needs must not exceed the rests kept");
+}
+
 TEST(ConfigTest, ErrorsNameTheFileLineAndKey) {
     expect_error("[pipeline]\nmethd = x\n", "bad.ini:2: pipeline.methd: unknown key");
     expect_error("[pipeline]\nmethod = best\n", "not default or thesis");
@@ -102,6 +126,45 @@ TEST(ConfigTest, LoadsCalibrationFiles) {
     EXPECT_TRUE(c.has_sensor_calibration[3]);
     EXPECT_DOUBLE_EQ(c.per_sensor_calibration[3].matrix(0, 1), 0.01);
     expect_error("[pipeline]\ncalibration = /nonexistent.cal\n", "pipeline.calibration");
+}
+
+TEST(ConfigTest, TheSelfCalibrationFileLivesNextToTheCalibrationAndNeverIsIt) {
+    test::TempDir dir;
+    const std::string cal = dir.file("sensor0.cal");
+    write_text_file(cal, core::format_calibration(core::SensorCalibration{}));
+    const auto options = [](const std::string& text) {
+        ServiceOptions o;
+        std::string level;
+        apply_daemon_config(ConfigFile::parse(text, "s.conf"), o, level);
+        return o;
+    };
+    EXPECT_EQ(options("[pipeline]\ncalibration = " + cal + "\n").self_calibration_file,
+              cal + ".self");
+    EXPECT_EQ(options("[daemon]\n").self_calibration_file, "");
+    EXPECT_FALSE(options("[daemon]\n").self_calibration_file_set);
+    const auto named = options("[calibration]\nself_calibration_file = /var/lib/x/self\n");
+    EXPECT_EQ(named.self_calibration_file, "/var/lib/x/self");
+    EXPECT_TRUE(named.self_calibration_file_set);
+    const auto none = options("[pipeline]\ncalibration = " + cal +
+                              "\n[calibration]\nself_calibration_file = none\n");
+    EXPECT_EQ(none.self_calibration_file, "");
+    EXPECT_TRUE(none.self_calibration_file_set);
+    // zstar-replay's side of the same file accepts the key.
+    core::PipelineConfig c;
+    EXPECT_NO_THROW(apply_pipeline_config(
+        ConfigFile::parse("[calibration]\nself_calibration_file = /x\n", "s.conf"), c));
+    try {
+        static_cast<void>(options("[pipeline]\ncalibration.sensor2 = " + cal +
+                                  "\n[calibration]\nself_calibration_file = " + dir.file(".") +
+                                  "/sensor0.cal\n"));
+        ADD_FAILURE() << "no error";
+    } catch (const ConfigError& e) {
+        EXPECT_NE(std::string(e.what()).find(
+                      "s.conf:4: calibration.self_calibration_file: is the calibration file of "
+                      "pipeline.calibration.sensor2: zstard never writes a calibration file"),
+                  std::string::npos)
+            << e.what();
+    }
 }
 
 TEST(ConfigTest, AppliesDaemonAndReceiverKeys) {
@@ -158,8 +221,9 @@ TEST(ConfigTest, KeysOutsideAKnownSectionAreErrors) {
                        "s.ini:2: 'device' comes before any [section] header");
     expect_parse_error("[daemon]\ndevice = x\n[Daemon]\n",
                        "s.ini:3: unknown section [Daemon] (known: daemon, receiver, igtl, "
-                       "pipeline, default, thesis)");
-    for (const char* section : {"daemon", "receiver", "igtl", "pipeline", "default", "thesis"}) {
+                       "pipeline, default, thesis, calibration)");
+    for (const char* section :
+         {"daemon", "receiver", "igtl", "pipeline", "default", "thesis", "calibration"}) {
         EXPECT_NO_THROW(
             static_cast<void>(ConfigFile::parse(std::string("[") + section + "]\n", "s.ini")));
     }

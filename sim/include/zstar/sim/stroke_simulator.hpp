@@ -115,6 +115,12 @@ struct MotionParams {
     /// The rotation profiles drawn. Unset (the presets): Shifted for shifted_profile_fraction of
     /// the strokes, InStep for the others.
     std::optional<RotationMix> rotation_mix;
+    /// The pen put down in a new attitude before every stroke but the first: roll and pitch
+    /// ~ U(-max, max) and yaw turned by U(-90, 90) deg, reached in `reorient_s` by a
+    /// minimum-jerk rotation about the sensor (no translation), before the rest that precedes
+    /// the stroke. 0: off (the tilt only wanders by the per-stroke rotation and drift).
+    double reorient_max_deg = 0.0;
+    double reorient_s = 0.8;
 };
 
 /// The motion parameters of a preset (docs/algorithm.md 6.2 table; Replica: the thesis recordings).
