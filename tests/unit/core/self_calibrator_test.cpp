@@ -45,13 +45,16 @@ std::vector<RestObservation> rests(
     const Sensor& sensor, int n, double tilt_deg, double noise_g, unsigned seed) {
     std::mt19937 rng(seed);
     std::uniform_real_distribution<double> tilt(-tilt_deg, tilt_deg);
-    std::normal_distribution<double> noise(0.0, noise_g);
+    // Unit noise scaled by noise_g: a normal_distribution's sigma must be > 0, and noise_g may be
+    // 0 (a noise-free case).
+    std::normal_distribution<double> unit_noise(0.0, 1.0);
+    const auto noise = [&] { return noise_g * unit_noise(rng); };
     std::vector<RestObservation> out;
     for (int i = 0; i < n; ++i) {
         const double roll = tilt(rng);
         const double pitch = tilt(rng);
         const Eigen::Vector3d raw =
-            sensor.read(gravity(roll, pitch)) + Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+            sensor.read(gravity(roll, pitch)) + Eigen::Vector3d(noise(), noise(), noise());
         out.push_back(RestObservation{raw, 0.006, 90});
     }
     return out;
