@@ -117,28 +117,31 @@ SelfCalibrator::SelfCalibrator(const SelfCalibrationConfig& config, const Sensor
 
 void SelfCalibrator::clear() noexcept {
     count_ = 0;
+    duplicates_since_fit_ = 0;
     report_ = SelfCalibrationReport{};
     refined_ = base_;
 }
 
-void SelfCalibrator::store(const RestObservation& rest) noexcept {
+double SelfCalibrator::store(const RestObservation& rest) noexcept {
     if (count_ < config_.capacity) {
         rests_[count_++] = rest;
-        return;
+        return -2.0;
     }
     // Full: of the two closest attitudes (the new rest included) the older goes, so that the
     // store keeps the spread of attitudes and, among near-duplicates, the newest reading.
-    const auto direction = [&](std::size_t k) -> Eigen::Vector3d {
+    // (The unit directions once each, not once per pair: this runs at every rest.)
+    std::array<Eigen::Vector3d, kMaxRests + 1> directions;
+    for (std::size_t k = 0; k <= count_; ++k) {
         const Eigen::Vector3d& m = k < count_ ? rests_[k].mean_g : rest.mean_g;
         const double n = m.norm();
-        return n > 0 ? Eigen::Vector3d(m / n) : Eigen::Vector3d::Zero();
-    };
+        directions[k] = n > 0 ? Eigen::Vector3d(m / n) : Eigen::Vector3d::Zero();
+    }
     std::size_t drop = 0;
     double best = -2.0;
     for (std::size_t i = 0; i < count_; ++i) {
-        const Eigen::Vector3d di = direction(i);
+        const Eigen::Vector3d& di = directions[i];
         for (std::size_t j = i + 1; j <= count_; ++j) {
-            const double cosine = di.dot(direction(j));
+            const double cosine = di.dot(directions[j]);
             if (cosine > best) {
                 best = cosine;
                 drop = i;
@@ -149,17 +152,29 @@ void SelfCalibrator::store(const RestObservation& rest) noexcept {
               rests_.begin() + static_cast<std::ptrdiff_t>(count_),
               rests_.begin() + static_cast<std::ptrdiff_t>(drop));
     rests_[count_ - 1] = rest;
+    return best;
 }
 
 bool SelfCalibrator::add_rest(const RestObservation& rest) noexcept {
-    store(rest);
+    // A full store that only swapped a rest for a newer one within a degree of it, while still
+    // collecting (too little spread): the gate cannot open on that, so the fit (a few
+    // microseconds, at every rest of a long session) waits for a new attitude, or for the 8th
+    // such swap, which keeps the report fresh.
+    const double cos_1deg = 0.99984769515639127;
+    const double merged = store(rest);
+    if (merged > cos_1deg && report_.state == SelfCalibrationState::Collecting &&
+        ++duplicates_since_fit_ < 8) {
+        return false;
+    }
+    duplicates_since_fit_ = 0;
     return refit();
 }
 
 bool SelfCalibrator::restore(std::span<const RestObservation> rests) noexcept {
     for (const RestObservation& r : rests) {
-        store(r);
+        static_cast<void>(store(r));
     }
+    duplicates_since_fit_ = 0;
     return refit();
 }
 

@@ -136,6 +136,23 @@ TEST(AttitudeTest, SlerpMatchesTiltInterpolationForSmallChanges) {
     EXPECT_LT((slerp_direction(g1, g2, 0.5) - expected).norm(), 1e-5);
 }
 
+TEST(AttitudeTest, SlerpIsTheTextbookFormulaToRoundingAtSmallAndLargeAngles) {
+    // at() evaluates small sines by a series (the stroke solver calls it twice per sample and
+    // pass): it must agree with sin((1-u)w) a + sin(u w) b over sin(w), normalised, at angles
+    // on both sides of the series' range.
+    for (const double deg : {0.01, 0.5, 3.0, 20.0, 28.6, 29.0, 60.0, 170.0}) {
+        const double w = deg * std::numbers::pi / 180.0;
+        const Eigen::Vector3d a{0, 0, 1};
+        const Eigen::Vector3d b{std::sin(w), 0, std::cos(w)};
+        const SphericalInterpolator interp(a, b);
+        for (const double u : {0.0, 0.1, 0.37, 0.5, 0.9, 1.0, -0.2, 1.3}) {
+            const Eigen::Vector3d expected =
+                ((std::sin((1 - u) * w) * a + std::sin(u * w) * b) / std::sin(w)).normalized();
+            EXPECT_LT((interp.at(u) - expected).norm(), 1e-15) << deg << " deg, u " << u;
+        }
+    }
+}
+
 TEST(AttitudeTest, SlerpParallelAndAntiparallelNeverNaN) {
     const Eigen::Vector3d a(0.1, -0.2, 0.97);
     const std::array<Eigen::Vector3d, 6> partners = {

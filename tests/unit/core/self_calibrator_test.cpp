@@ -48,7 +48,9 @@ std::vector<RestObservation> rests(
     // Unit noise scaled by noise_g: a normal_distribution's sigma must be > 0, and noise_g may be
     // 0 (a noise-free case).
     std::normal_distribution<double> unit_noise(0.0, 1.0);
-    const auto noise = [&] { return noise_g * unit_noise(rng); };
+    const auto noise = [&] {
+        return noise_g * unit_noise(rng);
+    };
     std::vector<RestObservation> out;
     for (int i = 0; i < n; ++i) {
         const double roll = tilt(rng);

@@ -125,7 +125,9 @@ public:
 private:
     using Params = Eigen::Matrix<double, 9, 1>;
 
-    void store(const RestObservation& rest) noexcept;
+    /// Returns the cosine between the two closest attitudes when the store was full and one of
+    /// them went (-2 when there was room).
+    double store(const RestObservation& rest) noexcept;
     bool refit() noexcept;
     void screen() noexcept;
     /// The MAP fit over the usable rests, leaving out fold `skip_fold` of `folds` (0: none).
@@ -141,6 +143,7 @@ private:
     std::array<Eigen::Vector3d, kMaxRests> corrected_{};  ///< base.apply(mean), per rest
     std::array<bool, kMaxRests> usable_{};
     std::size_t count_ = 0;
+    std::size_t duplicates_since_fit_ = 0;  ///< add_rest: near-duplicates stored without a fit
 };
 
 /// What the self-calibration file keeps per sensor: the calibration the rests refine (to notice
