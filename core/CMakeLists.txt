@@ -2,6 +2,7 @@
 add_library(zstar_core STATIC
   src/attitude.cpp
   src/calibration.cpp
+  src/key_value_text.cpp
   src/default_method.cpp
   src/fir_filter.cpp
   src/integrator.cpp

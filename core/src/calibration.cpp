@@ -5,7 +5,6 @@
 
 #include <algorithm>
 #include <array>
-#include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -16,6 +15,8 @@
 #include <vector>
 
 #include <Eigen/Dense>
+
+#include "key_value_text.hpp"
 
 namespace zstar::core {
 
@@ -243,62 +244,7 @@ SensorCalibration ellipsoid_fit(std::span<const Eigen::Vector3d> poses_g) {
 
 // --- file ------------------------------------------------------------------------------------
 
-namespace {
-
-std::string_view trim(std::string_view s) {
-    const auto first = s.find_first_not_of(" \t\r");
-    if (first == std::string_view::npos) {
-        return {};
-    }
-    const auto last = s.find_last_not_of(" \t\r");
-    return s.substr(first, last - first + 1);
-}
-
-[[noreturn]] void fail_at(const std::string& path, int line, const std::string& what) {
-    throw std::runtime_error(path + ":" + std::to_string(line) + ": " + what);
-}
-
-/// Exactly `count` finite numbers separated by blanks.
-std::vector<double> parse_numbers(std::string_view text,
-                                  std::size_t count,
-                                  const std::string& path,
-                                  int line,
-                                  std::string_view key) {
-    std::vector<double> values;
-    std::size_t pos = 0;
-    while (true) {
-        while (pos < text.size() && (text[pos] == ' ' || text[pos] == '\t')) {
-            ++pos;
-        }
-        if (pos >= text.size()) {
-            break;
-        }
-        double v = 0.0;
-        const char* begin = text.data() + pos;
-        const char* end = text.data() + text.size();
-        const auto [ptr, ec] = std::from_chars(begin, end, v);
-        if (ec != std::errc{} || (ptr != end && *ptr != ' ' && *ptr != '\t')) {
-            fail_at(path,
-                    line,
-                    std::string("'") + std::string(key) + "': not a number: '" +
-                        std::string(trim(text.substr(pos))) + "'");
-        }
-        if (!std::isfinite(v)) {
-            fail_at(path, line, std::string("'") + std::string(key) + "': value is not finite");
-        }
-        values.push_back(v);
-        pos = static_cast<std::size_t>(ptr - text.data());
-    }
-    if (values.size() != count) {
-        fail_at(path,
-                line,
-                std::string("'") + std::string(key) + "' needs " + std::to_string(count) +
-                    " numbers, got " + std::to_string(values.size()));
-    }
-    return values;
-}
-
-}  // namespace
+using key_value_text::fail_at;
 
 std::string format_calibration(const SensorCalibration& calibration) {
     const Eigen::Vector3d& b = calibration.bias_g;
@@ -334,25 +280,7 @@ SensorCalibration parse_calibration_text(std::string_view text, const std::strin
     bool have_bias = false;
     bool have_matrix = false;
     bool have_residual = false;
-    int line_no = 0;
-    while (!text.empty()) {
-        const auto newline = text.find('\n');
-        std::string_view line = text.substr(0, newline);
-        text = newline == std::string_view::npos ? std::string_view() : text.substr(newline + 1);
-        ++line_no;
-        if (const auto hash = line.find('#'); hash != std::string_view::npos) {
-            line = line.substr(0, hash);
-        }
-        line = trim(line);
-        if (line.empty()) {
-            continue;
-        }
-        const auto eq = line.find('=');
-        if (eq == std::string_view::npos) {
-            fail_at(name, line_no, "expected 'key = value', got '" + std::string(line) + "'");
-        }
-        const std::string_view key = trim(line.substr(0, eq));
-        const std::string_view value = line.substr(eq + 1);
+    const auto on_entry = [&](int line_no, std::string_view key, std::string_view value) {
         const auto once = [&](bool& seen) {
             if (seen) {
                 fail_at(name, line_no, "duplicate key '" + std::string(key) + "'");
@@ -361,11 +289,11 @@ SensorCalibration parse_calibration_text(std::string_view text, const std::strin
         };
         if (key == "bias") {
             once(have_bias);
-            const std::vector<double> v = parse_numbers(value, 3, name, line_no, key);
+            const std::vector<double> v = key_value_text::numbers(value, 3, name, line_no, key);
             cal.bias_g = Eigen::Vector3d(v[0], v[1], v[2]);
         } else if (key == "matrix") {
             once(have_matrix);
-            const std::vector<double> v = parse_numbers(value, 9, name, line_no, key);
+            const std::vector<double> v = key_value_text::numbers(value, 9, name, line_no, key);
             for (Eigen::Index r = 0; r < 3; ++r) {
                 for (Eigen::Index c = 0; c < 3; ++c) {
                     cal.matrix(r, c) = v[static_cast<std::size_t>(3 * r + c)];
@@ -376,7 +304,7 @@ SensorCalibration parse_calibration_text(std::string_view text, const std::strin
             }
         } else if (key == "residual") {
             once(have_residual);
-            const std::vector<double> v = parse_numbers(value, 1, name, line_no, key);
+            const std::vector<double> v = key_value_text::numbers(value, 1, name, line_no, key);
             if (v[0] < 0.0) {
                 fail_at(name, line_no, "'residual' is negative");
             }
@@ -384,12 +312,13 @@ SensorCalibration parse_calibration_text(std::string_view text, const std::strin
         } else {
             fail_at(name, line_no, "unknown key '" + std::string(key) + "'");
         }
-    }
+    };
+    const int lines = key_value_text::for_each_entry(text, name, on_entry);
     if (!have_bias) {
-        fail_at(name, line_no, "missing 'bias'");
+        fail_at(name, lines, "missing 'bias'");
     }
     if (!have_matrix) {
-        fail_at(name, line_no, "missing 'matrix'");
+        fail_at(name, lines, "missing 'matrix'");
     }
     return cal;
 }

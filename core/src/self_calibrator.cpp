@@ -16,6 +16,8 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 
+#include "key_value_text.hpp"
+
 namespace zstar::core {
 namespace {
 
@@ -468,18 +470,7 @@ bool SelfCalibrator::refit() noexcept {
 
 namespace {
 
-std::string_view trim(std::string_view s) {
-    const auto first = s.find_first_not_of(" \t\r");
-    if (first == std::string_view::npos) {
-        return {};
-    }
-    const auto last = s.find_last_not_of(" \t\r");
-    return s.substr(first, last - first + 1);
-}
-
-[[noreturn]] void fail_at(const std::string& name, int line, const std::string& what) {
-    throw std::runtime_error(name + ":" + std::to_string(line) + ": " + what);
-}
+using key_value_text::fail_at;
 
 /// Exactly N finite numbers separated by blanks.
 template <std::size_t N>
@@ -487,35 +478,9 @@ std::array<double, N> numbers(std::string_view text,
                               const std::string& name,
                               int line,
                               std::string_view key) {
+    const std::vector<double> v = key_value_text::numbers(text, N, name, line, key);
     std::array<double, N> out{};
-    std::size_t got = 0;
-    std::size_t pos = 0;
-    while (true) {
-        while (pos < text.size() && (text[pos] == ' ' || text[pos] == '\t')) {
-            ++pos;
-        }
-        if (pos >= text.size()) {
-            break;
-        }
-        double v = 0;
-        const char* begin = text.data() + pos;
-        const char* end = text.data() + text.size();
-        const auto [ptr, ec] = std::from_chars(begin, end, v);
-        if (ec != std::errc{} || (ptr != end && *ptr != ' ' && *ptr != '\t') || !std::isfinite(v)) {
-            fail_at(name, line, "'" + std::string(key) + "': not a finite number");
-        }
-        if (got == N) {
-            fail_at(name, line, "'" + std::string(key) + "': too many numbers");
-        }
-        out[got++] = v;
-        pos = static_cast<std::size_t>(ptr - text.data());
-    }
-    if (got != N) {
-        fail_at(name,
-                line,
-                "'" + std::string(key) + "' needs " + std::to_string(N) + " numbers, got " +
-                    std::to_string(got));
-    }
+    std::copy(v.begin(), v.end(), out.begin());
     return out;
 }
 
@@ -577,7 +542,6 @@ std::vector<SelfCalibrationRecord> parse_self_calibration_text(std::string_view 
     bool have_base_bias = false;
     bool have_base_matrix = false;
     unsigned refined_keys = 0;  // bit 0 bias, 1 matrix, 2 residual
-    int line_no = 0;
     const auto finish = [&](int line) {
         if (current == nullptr) {
             return;
@@ -595,24 +559,7 @@ std::vector<SelfCalibrationRecord> parse_self_calibration_text(std::string_view 
                 "sensor " + std::to_string(current->sensor) + ": 'bias' and 'matrix' go together");
         }
     };
-    while (!text.empty()) {
-        const auto newline = text.find('\n');
-        std::string_view line = text.substr(0, newline);
-        text = newline == std::string_view::npos ? std::string_view() : text.substr(newline + 1);
-        ++line_no;
-        if (const auto hash = line.find('#'); hash != std::string_view::npos) {
-            line = line.substr(0, hash);
-        }
-        line = trim(line);
-        if (line.empty()) {
-            continue;
-        }
-        const auto eq = line.find('=');
-        if (eq == std::string_view::npos) {
-            fail_at(name, line_no, "expected 'key = value', got '" + std::string(line) + "'");
-        }
-        const std::string_view key = trim(line.substr(0, eq));
-        const std::string_view value = trim(line.substr(eq + 1));
+    const auto on_entry = [&](int line_no, std::string_view key, std::string_view value) {
         if (key == "sensor") {
             finish(line_no);
             unsigned sensor = 0;
@@ -631,7 +578,7 @@ std::vector<SelfCalibrationRecord> parse_self_calibration_text(std::string_view 
             current->sensor = sensor;
             have_base_bias = have_base_matrix = false;
             refined_keys = 0;
-            continue;
+            return;
         }
         if (current == nullptr) {
             fail_at(name, line_no, "'" + std::string(key) + "' before any 'sensor ='");
@@ -673,8 +620,8 @@ std::vector<SelfCalibrationRecord> parse_self_calibration_text(std::string_view 
         } else {
             fail_at(name, line_no, "unknown key '" + std::string(key) + "'");
         }
-    }
-    finish(line_no);
+    };
+    finish(key_value_text::for_each_entry(text, name, on_entry));
     return records;
 }
 

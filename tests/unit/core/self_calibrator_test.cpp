@@ -238,7 +238,8 @@ TEST(SelfCalibrationFileTest, NamesTheLineOfAnError) {
         return std::string("no error");
     };
     EXPECT_EQ(error_of(head + "rest = 0 0 1 0.01\n"), "f.self:4: 'rest' needs 5 numbers, got 4");
-    EXPECT_EQ(error_of(head + "rest = 0 0 x 0.01 9\n"), "f.self:4: 'rest': not a finite number");
+    EXPECT_EQ(error_of(head + "rest = 0 0 x 0.01 9\n"),
+              "f.self:4: 'rest': not a number: 'x 0.01 9'");
     EXPECT_EQ(error_of("rest = 0 0 1 0 9\n"), "f.self:1: 'rest' before any 'sensor ='");
     EXPECT_EQ(error_of(head + "colour = red\n"), "f.self:4: unknown key 'colour'");
     EXPECT_EQ(error_of("sensor = 16\n"), "f.self:1: 'sensor' must be 0..15");
