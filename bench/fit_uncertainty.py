@@ -25,7 +25,7 @@ from scipy.optimize import minimize
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-TERMS = ["noise", "quantisation", "rest_pin", "tilt", "interp", "drift", "scale", "weak",
+TERMS = ["noise", "quantisation", "rest_pin", "tilt", "interp", "posture", "drift", "scale", "weak",
          "boundary", "edge", "lost", "gaps", "faults", "floor"]
 
 
@@ -73,7 +73,7 @@ def figures(u, e, c):
                 spearman=rho, med_over_rms=np.median(s) / rms)
 
 
-def fit(u, e, fixed_zero, nu=0.0, fixed=None):
+def fit(u, e, fixed_zero, nu=0.0, fixed=None, restarts=6):
     """nu > 0: a Student-t likelihood with nu degrees of freedom (sigma its scale), which lets a
     few gross failures (a window cut into the motion) weigh less than the bulk. `fixed`: term
     index -> value held (a prior)."""
@@ -89,10 +89,19 @@ def fit(u, e, fixed_zero, nu=0.0, fixed=None):
             return np.sum(0.5 * np.log(s2) + 0.5 * (nu + 1) * np.log1p(e ** 2 / (nu * s2)))
         return np.sum(0.5 * np.log(s2) + e ** 2 / (2 * s2))
 
-    x0 = np.log(np.full(u.shape[1], 0.3))
-    best = minimize(nll, x0, method="Nelder-Mead", options=dict(maxiter=40000, maxfev=40000,
+    # The likelihood is flat along some directions (terms that grow together) and has local
+    # optima: start from several points (all constants 0.3, then seeded random ones) and keep the
+    # best.
+    rng = np.random.default_rng(1)
+    starts = [np.log(np.full(u.shape[1], 0.3))]
+    starts += [np.log(0.3) + rng.normal(0, 1.5, u.shape[1]) for _ in range(restarts)]
+    best = None
+    for x0 in starts:
+        r = minimize(nll, x0, method="Nelder-Mead", options=dict(maxiter=40000, maxfev=40000,
                                                                  xatol=1e-4, fatol=1e-6))
-    best = minimize(nll, best.x, method="L-BFGS-B")
+        r = minimize(nll, r.x, method="L-BFGS-B")
+        if best is None or r.fun < best.fun:
+            best = r
     c = np.exp(best.x)
     c[fixed_zero] = 0
     for k, v in fixed.items():

@@ -17,6 +17,7 @@
 #include "zstar/core/attitude.hpp"
 #include "zstar/core/fir_filter.hpp"
 #include "zstar/core/integrator.hpp"
+#include "zstar/core/posture.hpp"
 #include "zstar/core/stroke_solver.hpp"
 #include "zstar/core/types.hpp"
 #include "zstar/core/uncertainty.hpp"
@@ -602,16 +603,9 @@ PassInfo integrate_window(std::span<const Eigen::Vector3d> f,
             // the tilt is small and the profile near the true one. A shift beyond timing_max_shift
             // of the window is no timing error (a filled gap, a cut boundary): the pass before
             // stands.
-            double total_shift_s = 0;
-            for (unsigned step = 0; step < config.timing_steps; ++step) {
-                const double step_s = info.drift_dv.head<2>().dot(h) / h.squaredNorm();
-                total_shift_s += step_s;
-                // (less than half a sample changes nothing worth a pass)
-                if (!(std::abs(step_s) >= 0.5 * dt) ||
-                    !(std::abs(total_shift_s) <= config.timing_max_shift * window_s)) {
-                    break;
-                }
-                const double shift = total_shift_s / dt;  // in samples
+            // u <- the profile before, shifted earlier by shift_s (held at 0 and 1 outside).
+            const auto shift_profile = [&](double shift_s) {
+                const double shift = shift_s / dt;  // in samples
                 for (std::size_t i = 0; i < m; ++i) {
                     const double at = static_cast<double>(i) + shift;
                     double u = 0;
@@ -625,10 +619,24 @@ PassInfo integrate_window(std::span<const Eigen::Vector3d> f,
                     u_store[i].x() = u;
                 }
                 u_store[m - 1].x() = 1.0;
-                const Eigen::Vector3d dv = pass(acc_next, pos_next);
-                if (!(dv.head<2>().norm() < info.drift_dv.head<2>().norm())) {
+            };
+            double total_shift_s = 0;
+            double kept_shift_s = 0;
+            for (unsigned step = 0; step < config.timing_steps; ++step) {
+                const double step_s = info.drift_dv.head<2>().dot(h) / h.squaredNorm();
+                total_shift_s += step_s;
+                // (less than half a sample changes nothing worth a pass)
+                if (!(std::abs(step_s) >= 0.5 * dt) ||
+                    !(std::abs(total_shift_s) <= config.timing_max_shift * window_s)) {
                     break;
                 }
+                shift_profile(total_shift_s);
+                const Eigen::Vector3d dv = pass(acc_next, pos_next);
+                if (!(dv.head<2>().norm() < info.drift_dv.head<2>().norm())) {
+                    shift_profile(kept_shift_s);  // u_store holds the kept pass's profile
+                    break;
+                }
+                kept_shift_s = total_shift_s;
                 std::swap(acc_nav, acc_next);
                 std::swap(pos, pos_next);
                 info.drift_dv = dv;
@@ -675,6 +683,23 @@ ErrorInputs error_inputs_of(const StrokeResult& result,
     in.time_limit = result.reasons.has(ConfidenceReason::TimeLimit);
     in.too_short = result.reasons.has(ConfidenceReason::TooShort);
     return in;
+}
+
+/// The error model's `posture` input (uncertainty.hpp) for the kept profile: the rests' means
+/// stand at their slices' centres.
+double posture_of(std::span<const Eigen::Vector3d> u_store,
+                  const Window& w,
+                  const Gravity& g,
+                  double dt) {
+    if (!g.pre.valid() || !g.post.valid()) {
+        return 0.0;
+    }
+    const double centre1 = 0.5 * static_cast<double>(g.pre.begin + g.pre.end - 1);
+    const double centre2 = 0.5 * static_cast<double>(g.post.begin + g.post.end - 1);
+    const double lead_s = std::max(0.0, static_cast<double>(w.w0) - centre1) * dt;
+    const double span_s = std::max(centre2 - centre1, static_cast<double>(w.size() - 1)) * dt;
+    return posture_sensitivity(
+        w.size(), dt, lead_s, span_s, [&](std::size_t i) { return u_store[i].x(); });
 }
 
 /// The parts of the error inputs that come from the integration (navigation-frame acceleration
@@ -767,6 +792,7 @@ StrokeResult solve_default(const StrokeInput& input,
         integrate_window(f, w, g, config, dt, u_store, scratch.c, scratch.d, scratch.e, scratch.f);
     const std::span<const Eigen::Vector3d> acc_nav = info.acc_nav;
     const std::span<const Eigen::Vector3d> pos = info.pos;
+    err.posture_m_per_radps = posture_of(u_store, w, g, dt);
 
     const Eigen::Vector3d& disp = pos[m - 1];
     if (disp.allFinite()) {

@@ -5,6 +5,7 @@
 
 #include "zstar/core/attitude.hpp"
 #include "zstar/core/integrator.hpp"
+#include "zstar/core/posture.hpp"
 #include "zstar/core/stroke_solver.hpp"
 #include "zstar/core/uncertainty.hpp"
 
@@ -184,6 +185,16 @@ StrokeResult solve_thesis(const StrokeInput& input,
     err.edge_accel_mps2 = edge / static_cast<double>(2 * ends);
     err.lost_samples = lost;
     err.lost_cubed_s3 = lost_cubed;
+    // The tilt runs linearly in time across [press, release]; each rest's mean angle stands for
+    // the middle of that rest.
+    const double centre1 = 0.5 * static_cast<double>(input.press - 1);
+    const double centre2 = 0.5 * static_cast<double>(input.release + size - 1);
+    err.posture_m_per_radps =
+        posture_sensitivity(n,
+                            dt,
+                            (static_cast<double>(input.press) - centre1) * dt,
+                            (centre2 - centre1) * dt,
+                            [last](std::size_t k) { return static_cast<double>(k) / last; });
     for (Eigen::Vector3d& a : acc) {
         a -= bias;
     }

@@ -39,8 +39,8 @@ constexpr double kTooShortM = 0.02;
 
 double ErrorTerms::total() const noexcept {
     const double s = sq(noise) + sq(quantisation) + sq(rest_pin) + sq(tilt) + sq(interp) +
-                     sq(drift) + sq(scale) + sq(weak) + sq(boundary) + sq(edge) + sq(lost) +
-                     sq(gaps) + sq(faults) + sq(floor);
+                     sq(posture) + sq(drift) + sq(scale) + sq(weak) + sq(boundary) + sq(edge) +
+                     sq(lost) + sq(gaps) + sq(faults) + sq(floor);
     // A sum that overflowed says nothing was measured, not that nothing is wrong.
     return std::isfinite(s) ? std::sqrt(s) : kNoMeasurementUncertaintyM;
 }
@@ -80,6 +80,12 @@ ErrorTerms error_terms(const ErrorInputs& in, const ErrorModel& m) noexcept {
     // How far the progress interpolation moved the result from the time interpolation: the
     // result's sensitivity to the unknown timing of the rotation.
     e.interp = m.interp * pos(in.interp_change_m);
+    // A hand at rest is never quite still: its tilt drifts slowly, linearly in time through the
+    // rests and the stroke alike. The rests' means sit at their own centres, outside the
+    // window, so the drift between them is taken for the stroke's rotation and placed by its
+    // progress; no reading in one stroke tells the two apart (a drift rate measured on a 0.35 s
+    // rest is lost in tremor). The model carries it at an RMS rate.
+    e.posture = m.posture * pos(in.posture_m_per_radps);
     // The drift the linear de-drift removed: exact for a constant bias, a residual for any
     // other; scaled by the window (velocity x time).
     e.drift = m.drift * pos(in.drift_velocity_mps) * t;
@@ -135,24 +141,28 @@ double confidence_from_uncertainty(double uncertainty_m) noexcept {
 }
 
 ErrorModel default_error_model() noexcept {
-    // bench/fit_uncertainty.py on the shared replica, full and faults sets and four held-out
-    // sets, with three priors held (core/METHODS.md): rest_pin and weak at their earlier fitted
-    // values, interp at 1/2 (the tilt may have followed time as well as progress: two equally
-    // likely answers a distance d apart have a standard deviation of d/2); saturation, time
-    // limit and short rests are priors too.
+    // bench/fit_uncertainty.py on the shared replica, full and faults sets and eight held-out
+    // sets of the shared simulator (core/METHODS.md), with four priors held: the postural drift
+    // at 0.002 rad/s (0.11 deg/s; a fit with both free puts it at 0.0025 and interp at 0, the
+    // two being nearly collinear), interp at 0.2 (a rotation that follows the motion, its
+    // timing known to a fifth of the time-linear alternative), rest_pin and weak at the values
+    // an earlier fit found (the data sets have no short rests, and the weak term keeps a stroke
+    // with no signal from a zero uncertainty). Saturation, time limit and short rests are
+    // priors too.
     ErrorModel m;
-    m.noise = 0.527;
+    m.noise = 0.228;
     m.quantisation = 0.0;
     m.rest_pin = 0.185;
     m.tilt = 0.0;
-    m.interp = 0.5;
-    m.drift = 0.149;
-    m.scale = 0.0144;
+    m.interp = 0.2;
+    m.posture = 0.002;
+    m.drift = 0.138;
+    m.scale = 0.0177;
     m.weak = 0.248;
     m.boundary = 0.0;
-    m.edge = 0.359;
+    m.edge = 0.410;
     m.lost = 0.0;
-    m.gaps = 0.0172;
+    m.gaps = 0.0344;
     m.motion_in_rest = 0.0;
     m.floor_m = 0.0;
     return m;

@@ -52,8 +52,9 @@ private:
     /// bench/fit_uncertainty.py fits the constants on. Not part of the protocol.
     static std::string unit_terms(const core::ErrorInputs& in) {
         core::ErrorModel unit;
-        unit.noise = unit.quantisation = unit.rest_pin = unit.tilt = unit.interp = unit.drift =
-            unit.scale = unit.weak = unit.boundary = unit.edge = unit.lost = unit.gaps = 1.0;
+        unit.noise = unit.quantisation = unit.rest_pin = unit.tilt = unit.interp = unit.posture =
+            unit.drift = unit.scale = unit.weak = unit.boundary = unit.edge = unit.lost =
+                unit.gaps = 1.0;
         unit.motion_in_rest = unit.short_rest = unit.saturation = unit.time_limit = 1.0;
         unit.floor_m = 0.0;
         const core::ErrorTerms e = core::error_terms(in, unit);
@@ -61,9 +62,9 @@ private:
         o.precision(9);
         o << "{\"noise\":" << e.noise << ",\"quantisation\":" << e.quantisation
           << ",\"rest_pin\":" << e.rest_pin << ",\"tilt\":" << e.tilt << ",\"interp\":" << e.interp
-          << ",\"drift\":" << e.drift << ",\"scale\":" << e.scale << ",\"weak\":" << e.weak
-          << ",\"boundary\":" << e.boundary << ",\"edge\":" << e.edge << ",\"lost\":" << e.lost
-          << ",\"gaps\":" << e.gaps << ",\"faults\":" << e.faults
+          << ",\"posture\":" << e.posture << ",\"drift\":" << e.drift << ",\"scale\":" << e.scale
+          << ",\"weak\":" << e.weak << ",\"boundary\":" << e.boundary << ",\"edge\":" << e.edge
+          << ",\"lost\":" << e.lost << ",\"gaps\":" << e.gaps << ",\"faults\":" << e.faults
           << ",\"peak_lsb\":" << in.peak_accel_mps2 / in.lsb_mps2 << "}";
         return o.str();
     }

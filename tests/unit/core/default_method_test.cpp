@@ -53,9 +53,10 @@ struct StrokeSpec {
     double pitch_rad = -20.0 * kDeg;
     double d_roll_rad = 0.0;  ///< rotation during the stroke, in step with the motion
     double d_pitch_rad = 0.0;
-    double rotation_lag_s = 0.0;  ///< the rotation's profile runs this much after the motion's
-    double press_lag_s = 0.0;     ///< button press minus motion onset
-    double release_lag_s = 0.0;   ///< button release minus motion end
+    double rotation_lag_s = 0.0;    ///< the rotation's profile runs this much after the motion's
+    double drift_roll_radps = 0.0;  ///< postural drift: roll turning linearly in time throughout
+    double press_lag_s = 0.0;       ///< button press minus motion onset
+    double release_lag_s = 0.0;     ///< button release minus motion end
     bool quantise = false;
 };
 
@@ -79,8 +80,9 @@ Synth synthesise(const StrokeSpec& spec) {
         const Eigen::Vector3d a_nav =
             dir * (spec.distance_m * min_jerk_dd(tau) / (spec.duration_s * spec.duration_s));
         const double s = min_jerk(tau - spec.rotation_lag_s / spec.duration_s);
-        const Eigen::Matrix3d r = nav_from_body_rp(spec.roll_rad + spec.d_roll_rad * s,
-                                                   spec.pitch_rad + spec.d_pitch_rad * s);
+        const Eigen::Matrix3d r =
+            nav_from_body_rp(spec.roll_rad + spec.d_roll_rad * s + spec.drift_roll_radps * t,
+                             spec.pitch_rad + spec.d_pitch_rad * s);
         Eigen::Vector3d f =
             r.transpose() * (a_nav + Eigen::Vector3d{0, 0, kGravityMps2}) / kGravityMps2;
         if (spec.quantise) {
@@ -455,6 +457,32 @@ TEST(DefaultMethodTest, UncertaintyIsMeasuredOnTheStroke) {
     StrokeSpec fast;
     fast.quantise = true;
     EXPECT_GT(solve(synthesise(slow)).uncertainty_m, solve(synthesise(fast)).uncertainty_m);
+}
+
+TEST(DefaultMethodTest, PostureSensitivityPredictsWhatATimeLinearDriftDoes) {
+    // The error model's `posture` input: how far a tilt drift of 1 rad/s, linear in time through
+    // the rests and the stroke, moves the result. A drift the rests cannot tell from the
+    // stroke's own rotation really moves it by about that much per rad/s.
+    for (const double duration_s : {0.5, 1.2}) {
+        SCOPED_TRACE(duration_s);
+        StrokeSpec still;
+        still.duration_s = duration_s;
+        StrokeSpec drifting = still;
+        drifting.drift_roll_radps = 0.004;  // 0.23 deg/s
+        const StrokeResult a = solve(synthesise(still));
+        const StrokeResult b = solve(synthesise(drifting));
+        const double predicted = drifting.drift_roll_radps * a.error_inputs.posture_m_per_radps;
+        const double moved = (b.displacement_m - a.displacement_m).head<2>().norm();
+        EXPECT_GT(predicted, 1e-5);
+        EXPECT_GT(moved, 0.5 * predicted);
+        EXPECT_LT(moved, 1.5 * predicted);
+    }
+    // A longer stroke is more exposed: the drift acts longer and is carried further.
+    StrokeSpec short_stroke;
+    StrokeSpec long_stroke;
+    long_stroke.duration_s = 1.4;
+    EXPECT_GT(solve(synthesise(long_stroke)).error_inputs.posture_m_per_radps,
+              2.0 * solve(synthesise(short_stroke)).error_inputs.posture_m_per_radps);
 }
 
 TEST(DefaultMethodTest, PreparedAndUnpreparedScratchGiveTheSameResult) {

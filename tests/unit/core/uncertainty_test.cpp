@@ -78,6 +78,20 @@ TEST(UncertaintyTest, GrowsWithNoiseWindowDriftAndEdgeMotion) {
     EXPECT_GT(sigma(in), base);
 }
 
+TEST(UncertaintyTest, PostureTermIsTheDriftRateTimesTheSensitivity) {
+    ErrorInputs in = ordinary();
+    in.posture_m_per_radps = 0;
+    const ErrorTerms none = error_terms(in, default_error_model());
+    EXPECT_EQ(none.posture, 0.0);
+    in.posture_m_per_radps = 0.5;  // m per rad/s
+    const ErrorTerms some = error_terms(in, default_error_model());
+    EXPECT_GT(default_error_model().posture, 0.0);
+    EXPECT_NEAR(some.posture, default_error_model().posture * 0.5, 1e-15);
+    EXPECT_GT(some.total(), none.total());
+    in.posture_m_per_radps = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_EQ(error_terms(in, default_error_model()).posture, 0.0);
+}
+
 TEST(UncertaintyTest, ShorterRestsPinTheTiltLess) {
     const double base = sigma(ordinary());
     ErrorInputs in = ordinary();

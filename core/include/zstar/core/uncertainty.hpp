@@ -22,7 +22,11 @@ struct ErrorInputs {
     double tilt_change_rad = 0;         ///< angle between the two rests' gravity directions
     double rest_norm_error = 0;         ///< mean | |rest reading| / 1 g - 1 | of both rests
     double drift_velocity_mps = 0;      ///< |horizontal v(end) - v(start)| removed by de-drift
-    double interp_change_m = 0;    ///< |displacement(tilt linear in time) - result|, horizontal
+    double interp_change_m = 0;  ///< |displacement(tilt linear in time) - result|, horizontal
+    /// |displacement| a tilt drifting at 1 rad/s, linear in time from the first rest's centre
+    /// to the second's, would leave in the result (m per rad/s): the drift the rests cannot
+    /// tell from the stroke's own rotation
+    double posture_m_per_radps = 0;
     double peak_accel_mps2 = 0;    ///< peak horizontal motion acceleration
     double mean_jerk_mps3 = 0;     ///< mean |d a_h / dt| over the window (total variation / T)
     double threshold_mps2 = 0;     ///< motion threshold of the boundary search (larger side)
@@ -44,6 +48,7 @@ struct ErrorTerms {
     double rest_pin = 0;      ///< gravity directions known only to the rests' mean error
     double tilt = 0;          ///< tilt change between the rests the interpolation may misplace
     double interp = 0;        ///< sensitivity of the result to the tilt interpolation
+    double posture = 0;       ///< slow postural tilt drift, linear in time through the stroke
     double drift = 0;         ///< residual of a non-constant bias after the linear de-drift
     double scale = 0;         ///< sensor scale / cross-axis / bias error, proportional to distance
     double weak = 0;          ///< signal lost under one count (peak near 1 LSB)
@@ -66,6 +71,8 @@ struct ErrorModel {
     double rest_pin = 1.0;
     double tilt = 0.0;
     double interp = 0.0;
+    /// RMS rate of the slow postural tilt drift, rad/s (times posture_m_per_radps)
+    double posture = 0.0;
     double drift = 0.0;
     double scale = 0.0;
     double weak = 0.0;
