@@ -16,7 +16,9 @@ Calibration of the STROKE `uncertainty` (the predicted 1-sigma error of `distanc
 method, from the strokes matched to the truth as score.py matches them: the share with
 |error| <= uncertainty (`in1s`, a Gaussian gives 0.68) and <= 2 x uncertainty (`in2s`, 0.95), the
 Spearman rank correlation of uncertainty and |error| (`rho`), and the median uncertainty over the
-set's RMS error (`med/rms`). `--svg` (default BUILD/accuracy-reliability.svg) writes a reliability
+set's RMS error (`med/rms`); for the STROKE `covariance`, the share of endpoint errors (reported
+minus true dx, dy) inside its 1- and 2-sigma ellipse (`in1e`, `in2e`; a Gaussian gives 0.39 and
+0.86). `--svg` (default BUILD/accuracy-reliability.svg) writes a reliability
 diagram: strokes binned by predicted sigma, the bin's mean sigma against its observed RMS error.
 
 `--self-calibration MODES` (comma-separated off, report, apply) runs every set once per mode, with
@@ -75,8 +77,21 @@ def load_score(shared):
     return mod
 
 
+def mahalanobis2(cov, ex, ey):
+    """e^T C^-1 e of the horizontal endpoint error e under the STROKE covariance [xx, xy, yy]
+    (None without a usable one)."""
+    if not (isinstance(cov, list) and len(cov) == 3):
+        return None
+    xx, xy, yy = cov
+    det = xx * yy - xy * xy
+    if not det > 0:
+        return None
+    return (yy * ex * ex - 2 * xy * ex * ey + xx * ey * ey) / det
+
+
 def matched_errors(score_mod, pairs):
-    """(uncertainty m, |distance error| m) of every matched stroke that has an uncertainty."""
+    """(uncertainty m, |distance error| m, squared Mahalanobis distance of the endpoint error or
+    None) of every matched stroke that has an uncertainty."""
     out = []
     for truth, ndjson in pairs:
         reports = score_mod.load_reports(ndjson)
@@ -84,7 +99,8 @@ def matched_errors(score_mod, pairs):
         for tr, r in matched:
             if r is not None and isinstance(r.get("uncertainty"), (int, float)):
                 d = r["displacement"]
-                out.append((float(r["uncertainty"]), abs(math.hypot(d[0], d[1]) - tr["distance"])))
+                d2 = mahalanobis2(r.get("covariance"), d[0] - tr["dx"], d[1] - tr["dy"])
+                out.append((float(r["uncertainty"]), abs(math.hypot(d[0], d[1]) - tr["distance"]), d2))
     return out
 
 
@@ -153,18 +169,21 @@ def calibration(ue):
         return None
     u = [x[0] for x in ue]
     e = [x[1] for x in ue]
+    d2 = [x[2] for x in ue if x[2] is not None]
     rms = math.sqrt(sum(x * x for x in e) / len(e))
     med = sorted(u)[len(u) // 2] if len(u) % 2 else sum(sorted(u)[len(u) // 2 - 1:len(u) // 2 + 1]) / 2
     srt = sorted(ue)
     nbins = max(1, min(8, len(srt) // 12))
     bins = []
     for b in range(nbins):
-        part = srt[b * len(srt) // nbins:(b + 1) * len(srt) // nbins]
+        part = srt[b * len(srt) // nbins:(b + 1) * len(srt) // nbins]  # by uncertainty
         bins.append((sum(p[0] for p in part) / len(part),
                      math.sqrt(sum(p[1] ** 2 for p in part) / len(part)), len(part)))
     return dict(n=len(ue), rms_cm=100 * rms, in1s=sum(1 for a, s in zip(e, u) if a <= s) / len(e),
                 in2s=sum(1 for a, s in zip(e, u) if a <= 2 * s) / len(e), rho=spearman(u, e),
                 med_over_rms=med / rms if rms > 0 else float("nan"), median_unc_cm=100 * med,
+                in1e=sum(1 for x in d2 if x <= 1) / len(d2) if d2 else float("nan"),
+                in2e=sum(1 for x in d2 if x <= 4) / len(d2) if d2 else float("nan"),
                 bins=bins)
 
 
@@ -314,15 +333,16 @@ def main():
                r["missed"], r["spurious"]))
     print("(distance error in cm)")
     print()
-    print("%-10s %-14s %6s %6s %6s %6s %6s %7s %8s" %
-          ("set", "method", "n", "rms", "in1s", "in2s", "rho", "med/rms", "med unc"))
+    print("%-10s %-14s %6s %6s %6s %6s %6s %7s %8s %6s %6s" %
+          ("set", "method", "n", "rms", "in1s", "in2s", "rho", "med/rms", "med unc", "in1e", "in2e"))
     for (name, method), c in cal.items():
         if c:
-            print("%-10s %-14s %6d %6.3f %6.2f %6.2f %6.2f %7.2f %8.3f" %
+            print("%-10s %-14s %6d %6.3f %6.2f %6.2f %6.2f %7.2f %8.3f %6.2f %6.2f" %
                   (name, method, c["n"], c["rms_cm"], c["in1s"], c["in2s"], c["rho"], c["med_over_rms"],
-                   c["median_unc_cm"]))
+                   c["median_unc_cm"], c["in1e"], c["in2e"]))
     print("(uncertainty calibration; targets: in1s 0.60-0.78, in2s >= 0.92, rho >= 0.4 on full and "
-          "faults, med/rms <= 1.3; reliability diagram: %s)" % svg)
+          "faults, med/rms <= 1.3; in1e/in2e: endpoint errors inside the covariance's 1- and "
+          "2-sigma ellipse, a Gaussian gives 0.39 and 0.86; reliability diagram: %s)" % svg)
     for name in sorted({k[0] for k in results}):
         d, t = results.get((name, "default")), results.get((name, "thesis"))
         if d and t and t.get("rms_cm"):

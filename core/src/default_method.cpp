@@ -724,11 +724,9 @@ void add_integration_inputs(ErrorInputs& in,
     in.interp_change_m = (info.time_interp_end.head<2>() - disp.head<2>()).norm();
 }
 
-}  // namespace
-
-StrokeResult solve_default(const StrokeInput& input,
-                           const DefaultMethodConfig& config,
-                           SolverScratch& scratch) {
+StrokeResult measure(const StrokeInput& input,
+                     const DefaultMethodConfig& config,
+                     SolverScratch& scratch) {
     StrokeResult result;
     result.sensor = input.sensor;
     result.stroke = input.stroke;
@@ -826,6 +824,19 @@ StrokeResult solve_default(const StrokeInput& input,
             result.path[i].position_m = pos[i].allFinite() ? pos[i] : Eigen::Vector3d{0, 0, 0};
         }
     }
+    return result;
+}
+
+}  // namespace
+
+StrokeResult solve_default(const StrokeInput& input,
+                           const DefaultMethodConfig& config,
+                           SolverScratch& scratch) {
+    StrokeResult result = measure(input, config, scratch);
+    result.covariance_m2 = horizontal_covariance(result.displacement_m.x(),
+                                                 result.displacement_m.y(),
+                                                 result.uncertainty_m,
+                                                 config.error_model.cross_track);
     return result;
 }
 

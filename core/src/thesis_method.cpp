@@ -55,11 +55,9 @@ Tilt mean_tilt(std::span<const BufferedSample> samples, std::size_t first, std::
     return Tilt{roll / count, pitch / count};
 }
 
-}  // namespace
-
-StrokeResult solve_thesis(const StrokeInput& input,
-                          const ThesisMethodConfig& config,
-                          SolverScratch& scratch) {
+StrokeResult measure(const StrokeInput& input,
+                     const ThesisMethodConfig& config,
+                     SolverScratch& scratch) {
     const std::span<const BufferedSample> samples = input.samples;
     const std::size_t size = samples.size();
     StrokeResult result;
@@ -236,6 +234,19 @@ StrokeResult solve_thesis(const StrokeInput& input,
     result.uncertainty_m =
         finite ? error_terms(err, config.error_model).total() : kNoMeasurementUncertaintyM;
     result.confidence = finite ? confidence_from_uncertainty(result.uncertainty_m) : 0.0;
+    return result;
+}
+
+}  // namespace
+
+StrokeResult solve_thesis(const StrokeInput& input,
+                          const ThesisMethodConfig& config,
+                          SolverScratch& scratch) {
+    StrokeResult result = measure(input, config, scratch);
+    result.covariance_m2 = horizontal_covariance(result.displacement_m.x(),
+                                                 result.displacement_m.y(),
+                                                 result.uncertainty_m,
+                                                 config.error_model.cross_track);
     return result;
 }
 

@@ -133,6 +133,24 @@ ErrorTerms error_terms(const ErrorInputs& in, const ErrorModel& m) noexcept {
     return e;
 }
 
+std::array<double, 3> horizontal_covariance(double dx_m,
+                                            double dy_m,
+                                            double uncertainty_m,
+                                            double cross_track) noexcept {
+    const double along = sq(pos(uncertainty_m));
+    const double across = sq(pos(cross_track)) * along;
+    const double length = std::hypot(dx_m, dy_m);
+    if (!(length > 0) || !std::isfinite(length)) {
+        const double round = (along + across) / 2.0;
+        return {round, 0.0, round};
+    }
+    const double c = dx_m / length;
+    const double s = dy_m / length;
+    // R diag(along, across) R^T, R the rotation to the displacement's direction.
+    return {
+        along * c * c + across * s * s, (along - across) * c * s, along * s * s + across * c * c};
+}
+
 double confidence_from_uncertainty(double uncertainty_m) noexcept {
     if (!(uncertainty_m >= 0) || !std::isfinite(uncertainty_m)) {
         return 0.0;
@@ -165,6 +183,9 @@ ErrorModel default_error_model() noexcept {
     m.gaps = 0.0344;
     m.motion_in_rest = 0.0;
     m.floor_m = 0.0;
+    // The mean squared error across the displacement over the one along it, both in units of
+    // the uncertainty, on the same recordings: 0.91.
+    m.cross_track = 0.95;
     return m;
 }
 
@@ -181,6 +202,9 @@ ErrorModel thesis_error_model() noexcept {
     m.edge = 0.27;
     m.lost = 1.0;
     m.floor_m = 0.0114;
+    // Its error is mostly along the stroke (the button edges cut it short): the mean squared
+    // error across it over the one along, in units of the uncertainty, is 0.19.
+    m.cross_track = 0.43;
     return m;
 }
 

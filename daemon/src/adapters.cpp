@@ -69,6 +69,7 @@ proto::Stroke to_proto(const core::StrokeEnded& stroke) {
     m.distance = r.distance_m;
     m.confidence = r.confidence;
     m.uncertainty = r.uncertainty_m;
+    m.covariance = r.covariance_m2;
     m.reasons = reason_names(r.reasons);
     std::vector<proto::PathPoint> path;
     path.reserve(r.path.size());

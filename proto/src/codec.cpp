@@ -63,6 +63,9 @@ json to_json(const Stroke& m) {
     if (m.uncertainty) {
         j["uncertainty"] = *m.uncertainty;  // 1.5
     }
+    if (m.covariance) {
+        j["covariance"] = *m.covariance;  // 1.7
+    }
     if (m.time) {
         j["time"] = *m.time;
     }
@@ -349,6 +352,10 @@ bool write_fields(LineWriter& w, const Stroke& m) {
     w.raw("]");
     if (m.uncertainty) {
         w.field("uncertainty", *m.uncertainty);
+    }
+    if (m.covariance) {
+        w.key("covariance");
+        w.array3(*m.covariance);
     }
     if (m.time) {
         w.key("time");

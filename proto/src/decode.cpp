@@ -206,6 +206,20 @@ Stroke decode_stroke(const json& j) {
             s.uncertainty = v;
         }
     }
+    // 1.7: three finite numbers that make a covariance (xx, yy >= 0, xy^2 <= xx yy), else
+    // unknown.
+    if (const json* c = field(j, "covariance"); c != nullptr && c->is_array() && c->size() == 3) {
+        std::array<double, 3> v{};
+        bool ok = true;
+        for (std::size_t i = 0; i < v.size(); ++i) {
+            const std::optional<double> x = number_of((*c)[i]);
+            ok = ok && x && std::isfinite(*x);
+            v[i] = x.value_or(0.0);
+        }
+        if (ok && v[0] >= 0 && v[2] >= 0 && v[1] * v[1] <= v[0] * v[2] * (1 + 1e-9)) {
+            s.covariance = v;
+        }
+    }
     if (const json* reasons = field(j, "reasons"); reasons != nullptr && reasons->is_array()) {
         for (const json& r : *reasons) {
             if (r.is_string()) {

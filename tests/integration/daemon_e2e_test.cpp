@@ -43,6 +43,10 @@ TEST_F(DaemonE2ETest, StrokesMatchTheOfflinePipelineExactly) {
         ASSERT_TRUE(line.has_value()) << "after " << got.size() << " strokes";
         auto j = json::parse(*line);
         EXPECT_TRUE(j.contains("time"));
+        // 1.7: the horizontal covariance beside the uncertainty, its along-track part
+        ASSERT_TRUE(j.contains("covariance") && j["covariance"].size() == 3U) << *line;
+        EXPECT_GT(j["covariance"][0].get<double>() + j["covariance"][2].get<double>(),
+                  j["uncertainty"].get<double>() * j["uncertainty"].get<double>());
         j.erase("time");
         got.push_back(j);
     }

@@ -426,6 +426,14 @@ TEST(DefaultMethodTest, UncertaintyIsMeasuredOnTheStroke) {
     EXPECT_DOUBLE_EQ(clean.confidence, confidence_from_uncertainty(clean.uncertainty_m));
     EXPECT_NEAR(clean.error_inputs.distance_m, clean.distance_m, 1e-15);
     EXPECT_GT(clean.error_inputs.window_s, 0.6);
+    // The horizontal covariance: the uncertainty along the displacement, less across it.
+    const Eigen::Vector2d u = clean.displacement_m.head<2>().normalized();
+    const auto& c = clean.covariance_m2;
+    const double along = u.x() * u.x() * c[0] + 2 * u.x() * u.y() * c[1] + u.y() * u.y() * c[2];
+    const double across = u.y() * u.y() * c[0] - 2 * u.x() * u.y() * c[1] + u.x() * u.x() * c[2];
+    EXPECT_NEAR(along, clean.uncertainty_m * clean.uncertainty_m, 1e-15);
+    EXPECT_GT(across, 0.0);
+    EXPECT_LT(across, along);
 
     // Noise on every reading (a fixed pseudo-random sequence, about one count RMS): the rests
     // measure it, and the uncertainty grows. (Less noise can lower it: noise under a count

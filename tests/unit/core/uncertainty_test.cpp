@@ -3,6 +3,7 @@
 // confidence mapping.
 #include "zstar/core/uncertainty.hpp"
 
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -90,6 +91,44 @@ TEST(UncertaintyTest, PostureTermIsTheDriftRateTimesTheSensitivity) {
     EXPECT_GT(some.total(), none.total());
     in.posture_m_per_radps = std::numeric_limits<double>::quiet_NaN();
     EXPECT_EQ(error_terms(in, default_error_model()).posture, 0.0);
+}
+
+TEST(UncertaintyTest, CovarianceIsTheUncertaintyAlongAndTheCrossTrackShareAcross) {
+    const double sigma = 0.002;
+    const double k = 0.5;
+    // Along x: the variances sit on the diagonal.
+    auto c = horizontal_covariance(0.03, 0.0, sigma, k);
+    EXPECT_NEAR(c[0], sigma * sigma, 1e-18);
+    EXPECT_NEAR(c[1], 0.0, 1e-18);
+    EXPECT_NEAR(c[2], k * k * sigma * sigma, 1e-18);
+    // Any direction: the variance along the displacement is the uncertainty squared, across it
+    // k^2 of that, and the matrix is a rotation of the diagonal one (same trace, determinant).
+    for (const double angle : {0.3, 1.9, -2.6}) {
+        SCOPED_TRACE(angle);
+        const double ux = std::cos(angle);
+        const double uy = std::sin(angle);
+        c = horizontal_covariance(0.05 * ux, 0.05 * uy, sigma, k);
+        EXPECT_NEAR(ux * ux * c[0] + 2 * ux * uy * c[1] + uy * uy * c[2], sigma * sigma, 1e-18);
+        EXPECT_NEAR(
+            uy * uy * c[0] - 2 * ux * uy * c[1] + ux * ux * c[2], k * k * sigma * sigma, 1e-18);
+        EXPECT_NEAR(c[0] * c[2] - c[1] * c[1], k * k * std::pow(sigma, 4), 1e-24);
+    }
+    // No direction: round, with the mean variance; nonsense in: finite and semi-definite out.
+    c = horizontal_covariance(0.0, 0.0, sigma, k);
+    EXPECT_NEAR(c[0], (1 + k * k) / 2 * sigma * sigma, 1e-18);
+    EXPECT_EQ(c[1], 0.0);
+    EXPECT_EQ(c[0], c[2]);
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    for (const auto& in : {std::array<double, 4>{nan, 0.01, sigma, k},
+                           std::array<double, 4>{0.01, 0.02, nan, k},
+                           std::array<double, 4>{0.01, 0.02, -sigma, -k},
+                           std::array<double, 4>{1e300, 1e300, sigma, k}}) {
+        c = horizontal_covariance(in[0], in[1], in[2], in[3]);
+        EXPECT_TRUE(std::isfinite(c[0]) && std::isfinite(c[1]) && std::isfinite(c[2]));
+        EXPECT_GE(c[0], 0.0);
+        EXPECT_GE(c[2], 0.0);
+        EXPECT_LE(c[1] * c[1], c[0] * c[2] * (1 + 1e-12));
+    }
 }
 
 TEST(UncertaintyTest, ShorterRestsPinTheTiltLess) {

@@ -215,6 +215,8 @@ TEST(CodecTest, DirectEncoderWritesTheBytesOfTheJsonTree) {
         s.uncertainty = v;
         s.reasons = {"low_signal", "lost_frames"};
         messages.emplace_back(s);
+        s.covariance = std::array<double, 3>{v * v, -v / 3, 2.5e-6};
+        messages.emplace_back(s);
         s.path = std::vector<PathPoint>{};
         messages.emplace_back(s);
         s.path = std::vector<PathPoint>{{v, {0, v, 1}}, {1.875, {0.01, -0.02, v}}};

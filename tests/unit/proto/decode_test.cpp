@@ -103,6 +103,33 @@ TEST(ProtoDecodeTest, StrokeUncertaintyRoundTripsAndIsOptional) {
     expect_decodes_to(R"({"class":"STROKE","uncertainty":0})", Decoded{Message{want}});
 }
 
+TEST(ProtoDecodeTest, StrokeCovarianceRoundTripsAndIsOptional) {
+    // 1.7: `covariance` (m^2: xx, xy, yy) round-trips exactly; a 1.6 daemon's STROKE has none;
+    // anything that is not a covariance (wrong length, a negative variance, |xy| above the
+    // geometric mean of the variances, a non-number) is unknown.
+    Stroke s = full_stroke();
+    s.covariance = std::array<double, 3>{2.1e-6, -3.0e-7, 1.0 / 7e5};
+    expect_decodes_to(encode(s), Decoded{Message{s}});
+    s.covariance.reset();
+    const std::string old_line = encode(s);
+    EXPECT_EQ(old_line.find("covariance"), std::string::npos);
+    expect_decodes_to(old_line, Decoded{Message{s}});
+    Stroke want;
+    want.confidence = 1.0;
+    for (const char* bad : {R"({"class":"STROKE","covariance":[1e-6,0]})",
+                            R"({"class":"STROKE","covariance":[1e-6,0,1e-6,0]})",
+                            R"({"class":"STROKE","covariance":[-1e-6,0,1e-6]})",
+                            R"({"class":"STROKE","covariance":[1e-6,2e-6,1e-6]})",
+                            R"({"class":"STROKE","covariance":[1e-6,"0",1e-6]})",
+                            R"({"class":"STROKE","covariance":null})",
+                            R"({"class":"STROKE","covariance":1e-6})"}) {
+        SCOPED_TRACE(bad);
+        expect_decodes_to(bad, Decoded{Message{want}});
+    }
+    want.covariance = std::array<double, 3>{0.0, 0.0, 0.0};
+    expect_decodes_to(R"({"class":"STROKE","covariance":[0,0,0]})", Decoded{Message{want}});
+}
+
 Status full_status() {
     Status s;
     s.frames = 120345;

@@ -129,6 +129,8 @@ struct StrokeResult {
     /// Predicted 1-sigma error of distance_m, metres (the error model, uncertainty.hpp); the
     /// confidence is derived from it (confidence_from_uncertainty).
     double uncertainty_m = 0;
+    /// Covariance of the horizontal displacement, m^2 (xx, xy, yy; horizontal_covariance)
+    std::array<double, 3> covariance_m2{};
     double confidence = 0;        ///< in [0, 1]
     ReasonSet reasons;            ///< why confidence was lowered
     ErrorInputs error_inputs;     ///< what the error model was given (diagnostics, fitting)

@@ -7,6 +7,7 @@
 // shape of the motion.
 #pragma once
 
+#include <array>
 #include <cstddef>
 
 namespace zstar::core {
@@ -90,6 +91,9 @@ struct ErrorModel {
     double floor_m = 0.0005;      ///< floor, metres
     /// Noise at this many counts and more makes quantisation white (dither).
     double dither_lsb = 0.5;
+    /// 1-sigma error across the displacement over the one along it (horizontal_covariance):
+    /// the largest errors (the tilt's leak, the postural drift) point anywhere.
+    double cross_track = 1.0;
 };
 
 /// The constants for the `default` and the `thesis` method.
@@ -98,6 +102,15 @@ ErrorModel thesis_error_model() noexcept;
 
 /// Every term in metres (finite, >= 0 for any finite or non-finite input).
 ErrorTerms error_terms(const ErrorInputs& in, const ErrorModel& model) noexcept;
+
+/// The covariance of the horizontal displacement (m^2: xx, xy, yy, in the displacement's own
+/// frame): `uncertainty_m` along the displacement's direction, `cross_track` times it across.
+/// Without a direction (a zero displacement) it is round, with the mean of the two variances.
+/// Finite and positive semi-definite for any input.
+std::array<double, 3> horizontal_covariance(double dx_m,
+                                            double dy_m,
+                                            double uncertainty_m,
+                                            double cross_track) noexcept;
 
 /// confidence = 1 / (1 + (uncertainty / kConfidenceScaleM)^2): 1 for a perfect stroke, 0.9 at
 /// 1.3 mm, 0.5 at 4 mm, 0.2 at 8 mm (documented in proto/PROTOCOL.md and core/METHODS.md).

@@ -18,8 +18,8 @@ inline constexpr int kProtoMajor = 1;
 /// 1.3: GAP filled (every loss is a GAP), DEVICE on every link state change, stroke numbers
 /// unique per sensor for the daemon's lifetime, polled readings counted in STATUS.
 /// 1.4: ?STROKES; (the daemon's last finished strokes) and its STROKES summary.
-/// 1.5: STROKE uncertainty. 1.6: STATUS self_calibration.
-inline constexpr int kProtoMinor = 6;
+/// 1.5: STROKE uncertainty. 1.6: STATUS self_calibration. 1.7: STROKE covariance.
+inline constexpr int kProtoMinor = 7;
 
 struct Version {
     std::string release;
@@ -76,6 +76,9 @@ struct Stroke {
     double confidence = 0;
     /// m, predicted 1-sigma error of `distance` (1.5); absent from an older daemon
     std::optional<double> uncertainty;
+    /// m^2, covariance of the horizontal displacement: xx, xy, yy (1.7); absent from an older
+    /// daemon
+    std::optional<std::array<double, 3>> covariance;
     std::vector<std::string> reasons;  ///< why confidence was lowered
     std::optional<std::vector<PathPoint>> path;
     std::optional<std::string> time;  ///< wall clock, ISO 8601 (daemon only)
