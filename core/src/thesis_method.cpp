@@ -4,8 +4,8 @@
 #include <cmath>
 
 #include "zstar/core/attitude.hpp"
+#include "zstar/core/error_geometry.hpp"
 #include "zstar/core/integrator.hpp"
-#include "zstar/core/posture.hpp"
 #include "zstar/core/stroke_solver.hpp"
 #include "zstar/core/uncertainty.hpp"
 
@@ -242,12 +242,7 @@ StrokeResult measure(const StrokeInput& input,
 StrokeResult solve_thesis(const StrokeInput& input,
                           const ThesisMethodConfig& config,
                           SolverScratch& scratch) {
-    StrokeResult result = measure(input, config, scratch);
-    result.covariance_m2 = horizontal_covariance(result.displacement_m.x(),
-                                                 result.displacement_m.y(),
-                                                 result.uncertainty_m,
-                                                 config.error_model.cross_track);
-    return result;
+    return with_covariance(measure(input, config, scratch), config.error_model.cross_track);
 }
 
 }  // namespace zstar::core

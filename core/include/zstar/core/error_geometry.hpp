@@ -1,5 +1,6 @@
-// The error model's postural-drift input (uncertainty.hpp, ErrorInputs::posture_m_per_radps),
-// shared by both methods: how far a slow tilt drift, linear in time, moves a stroke's result.
+// What both methods derive from a stroke's geometry for the error model (uncertainty.hpp): how
+// far a slow tilt drift, linear in time, would move the result (ErrorInputs::posture_m_per_radps),
+// and the covariance of the horizontal displacement that follows from the uncertainty.
 #pragma once
 
 #include <cmath>
@@ -32,6 +33,14 @@ double posture_sensitivity(std::size_t m, double dt_s, double lead_s, double spa
     }
     const double s = kGravityMps2 * std::abs(sum) * dt_s;
     return std::isfinite(s) ? s : 0.0;
+}
+
+/// `result` with its covariance_m2 set from its displacement and uncertainty (the last step of
+/// both methods' solve_*).
+inline StrokeResult with_covariance(StrokeResult result, double cross_track) noexcept {
+    result.covariance_m2 = horizontal_covariance(
+        result.displacement_m.x(), result.displacement_m.y(), result.uncertainty_m, cross_track);
+    return result;
 }
 
 }  // namespace zstar::core
