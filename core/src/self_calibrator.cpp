@@ -140,6 +140,7 @@ double SelfCalibrator::store(const RestObservation& rest) noexcept {
     }
     std::size_t drop = 0;
     double best = -2.0;
+    double nearest = -2.0;  // the new rest's closest stored attitude
     for (std::size_t i = 0; i < count_; ++i) {
         const Eigen::Vector3d& di = directions[i];
         for (std::size_t j = i + 1; j <= count_; ++j) {
@@ -149,22 +150,25 @@ double SelfCalibrator::store(const RestObservation& rest) noexcept {
                 drop = i;
             }
         }
+        nearest = std::max(nearest, di.dot(directions[count_]));
     }
     std::copy(rests_.begin() + static_cast<std::ptrdiff_t>(drop + 1),
               rests_.begin() + static_cast<std::ptrdiff_t>(count_),
               rests_.begin() + static_cast<std::ptrdiff_t>(drop));
     rests_[count_ - 1] = rest;
-    return best;
+    return nearest;
 }
 
 bool SelfCalibrator::add_rest(const RestObservation& rest) noexcept {
-    // A full store that only swapped a rest for a newer one within a degree of it, while still
-    // collecting (too little spread): the gate cannot open on that, so the fit (a few
-    // microseconds, at every rest of a long session) waits for a new attitude, or for the 8th
-    // such swap, which keeps the report fresh.
+    // A full store given a rest within a degree of one it holds (a near-duplicate attitude),
+    // while still collecting (too few rests or too little spread): the gate cannot open on
+    // that, so the fit (a few microseconds, at every rest of a long session) waits for a new
+    // attitude, or for the 8th such rest, which keeps the report fresh. Which rest the store
+    // dropped does not matter: a rest more than a degree from every stored one may widen the
+    // spread and is fitted at once, even when the store made room by thinning an older pair.
     const double cos_1deg = 0.99984769515639127;
-    const double merged = store(rest);
-    if (merged > cos_1deg && report_.state == SelfCalibrationState::Collecting &&
+    const double nearest = store(rest);
+    if (nearest > cos_1deg && report_.state == SelfCalibrationState::Collecting &&
         ++duplicates_since_fit_ < 8) {
         return false;
     }

@@ -1,9 +1,12 @@
 // SelfCalibrator: recovers a known bias/scale/cross-axis error from simulated rests with enough
 // spread, refuses with too little spread or nothing to correct, rejects outliers, deterministic,
-// bounded storage; the self-calibration file's round trip and errors.
+// bounded storage, defers the fit only for near-duplicates while the gate is closed; the
+// self-calibration file's round trip and errors.
 #include "zstar/core/self_calibrator.hpp"
 
 #include <cmath>
+#include <cstddef>
+#include <cstdint>
 #include <numbers>
 #include <random>
 #include <stdexcept>
@@ -189,6 +192,108 @@ TEST(SelfCalibratorTest, StorageIsBoundedAndKeepsTheSpread) {
     EXPECT_EQ(cal.rests().size(), 16U);
     EXPECT_GT(cal.report().spread_deg, 40.0);
     EXPECT_EQ(cal.rests().back(), rs.back());  // the newest is always kept
+}
+
+/// 12 attitudes 2 degrees apart (roll -3..3, pitch -2..2): a spread of about 6 degrees, too
+/// little for the gate, and no two within the 1 degree of a near-duplicate.
+std::vector<Eigen::Vector2d> grid_attitudes() {
+    std::vector<Eigen::Vector2d> out;
+    for (const double roll : {-3.0, -1.0, 1.0, 3.0}) {
+        for (const double pitch : {-2.0, 0.0, 2.0}) {
+            out.emplace_back(roll, pitch);
+        }
+    }
+    return out;
+}
+
+RestObservation rest_at(const Sensor& sensor, double roll_deg, double pitch_deg) {
+    return RestObservation{sensor.read(gravity(roll_deg, pitch_deg)), 0.006, 90};
+}
+
+SelfCalibrationConfig small_store() {
+    SelfCalibrationConfig config;
+    config.capacity = 12;
+    config.min_rests = 12;
+    return config;
+}
+
+TEST(SelfCalibratorTest, DefersTheFitWhileAFullStoreOnlyGetsNearDuplicates) {
+    const Sensor sensor;
+    const auto grid = grid_attitudes();
+    SelfCalibrator cal(small_store(), SensorCalibration{});
+    for (const auto& a : grid) {
+        cal.add_rest(rest_at(sensor, a(0), a(1)));
+    }
+    ASSERT_EQ(cal.rests().size(), 12U);
+    ASSERT_EQ(cal.report().state, SelfCalibrationState::Collecting);
+    ASSERT_EQ(cal.report().rests, 12U);
+    const double before_g = cal.report().before_g;
+    const double spread_deg = cal.report().spread_deg;
+    ASSERT_LT(spread_deg, 15.0);
+    // The store is full: each new rest 0.3 degrees from a stored one replaces it (stored), but
+    // the first 7 leave the report as the last fit made it: no fit ran.
+    for (std::size_t k = 0; k < 7; ++k) {
+        const RestObservation dup = rest_at(sensor, grid[k](0) + 0.3, grid[k](1));
+        EXPECT_FALSE(cal.add_rest(dup));
+        EXPECT_EQ(cal.rests().back(), dup);
+        EXPECT_EQ(cal.rests().size(), 12U);
+        EXPECT_EQ(cal.report().before_g, before_g) << "near-duplicate " << k + 1;
+        EXPECT_EQ(cal.report().spread_deg, spread_deg) << "near-duplicate " << k + 1;
+    }
+    // The 8th refits: the report is then that of a fresh fit of the rests now stored.
+    cal.add_rest(rest_at(sensor, grid[7](0) + 0.3, grid[7](1)));
+    EXPECT_NE(cal.report().before_g, before_g);
+    SelfCalibrator fresh(small_store(), SensorCalibration{});
+    fresh.restore(cal.rests());
+    EXPECT_EQ(cal.report().before_g, fresh.report().before_g);
+    EXPECT_EQ(cal.report().spread_deg, fresh.report().spread_deg);
+    EXPECT_EQ(cal.report().state, SelfCalibrationState::Collecting);
+    // ... and the count starts again: the next near-duplicate waits.
+    const double refitted_g = cal.report().before_g;
+    cal.add_rest(rest_at(sensor, grid[8](0) + 0.3, grid[8](1)));
+    EXPECT_EQ(cal.report().before_g, refitted_g);
+}
+
+TEST(SelfCalibratorTest, ARestThatWidensTheSpreadRefitsAtOnce) {
+    const Sensor sensor;
+    auto grid = grid_attitudes();
+    // The store fills with 11 of the attitudes and a second rest 0.3 degrees from the first:
+    // it holds a near-duplicate pair, which the next rest thins out.
+    grid.back() = grid.front() + Eigen::Vector2d(0.3, 0.0);
+    SelfCalibrator cal(small_store(), SensorCalibration{});
+    for (const auto& a : grid) {
+        cal.add_rest(rest_at(sensor, a(0), a(1)));
+    }
+    ASSERT_EQ(cal.rests().size(), 12U);
+    ASSERT_EQ(cal.report().state, SelfCalibrationState::Collecting);
+    const double spread_deg = cal.report().spread_deg;
+    // A new attitude 20 degrees out along the narrow (pitch) direction: the store drops the
+    // older of the near-duplicate pair, and the fit runs now: the spread it reports includes the
+    // new rest, wider than before.
+    const RestObservation wide = rest_at(sensor, 0.0, 20.0);
+    cal.add_rest(wide);
+    EXPECT_EQ(cal.rests().back(), wide);
+    EXPECT_GT(cal.report().spread_deg, spread_deg + 1.0);
+    SelfCalibrator fresh(small_store(), SensorCalibration{});
+    fresh.restore(cal.rests());
+    EXPECT_EQ(cal.report().spread_deg, fresh.report().spread_deg);
+    EXPECT_EQ(cal.report().before_g, fresh.report().before_g);
+}
+
+TEST(SelfCalibratorTest, ANearDuplicateRefitsOnceTheGateIsOpen) {
+    SelfCalibrationConfig config;
+    config.capacity = 16;
+    const Sensor sensor;
+    const auto rs = rests(sensor, 16, 50.0, 0.002, 10);
+    const SelfCalibrator filled = feed(rs, config);
+    ASSERT_NE(filled.report().state, SelfCalibrationState::Collecting);
+    SelfCalibrator cal = filled;
+    // Full store, gate open: every near-duplicate (0.1 degree from a stored rest) is fitted.
+    for (std::size_t k = 0; k < 3; ++k) {
+        const std::uint64_t fits = cal.report().fits;
+        cal.add_rest(RestObservation{rs[k].mean_g + Eigen::Vector3d(0.002, 0, 0), 0.006, 90});
+        EXPECT_EQ(cal.report().fits, fits + 1) << "near-duplicate " << k + 1;
+    }
 }
 
 TEST(SelfCalibratorTest, RefusesABadConfiguration) {

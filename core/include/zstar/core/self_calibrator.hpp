@@ -92,7 +92,7 @@ struct SelfCalibrationReport {
 /// Collects rest means and refines the base calibration from them. Sans-I/O, deterministic (the
 /// same rests in the same order give the same result, bit for bit), no allocation after
 /// construction: rests live in a fixed array. Each add_rest() re-fits (a few hundred
-/// microseconds for 64 rests).
+/// microseconds for 64 rests), but for a near-duplicate while the gate is closed (add_rest).
 class SelfCalibrator {
 public:
     static constexpr std::size_t kMaxRests = 128;
@@ -100,8 +100,10 @@ public:
     /// Throws std::invalid_argument for an out-of-range configuration (naming the field).
     SelfCalibrator(const SelfCalibrationConfig& config, const SensorCalibration& base);
 
-    /// Stores a rest (when full, the older of the two closest attitudes goes) and re-fits. True
-    /// when calibration() changed.
+    /// Stores a rest (when full, the older of the two closest attitudes goes) and re-fits. One
+    /// exception: while the state is Collecting, a rest that a full store receives within 1
+    /// degree of a stored attitude defers the fit (report() stays as it was) until the 8th such
+    /// rest since the last fit; any other rest re-fits. True when calibration() changed.
     bool add_rest(const RestObservation& rest) noexcept;
     /// Stores rests persisted by an earlier run (oldest first), then fits once. True when
     /// calibration() changed.
@@ -125,8 +127,9 @@ public:
 private:
     using Params = Eigen::Matrix<double, 9, 1>;
 
-    /// Returns the cosine between the two closest attitudes when the store was full and one of
-    /// them went (-2 when there was room).
+    /// Stores `rest`; when the store was full, the older of the two closest attitudes (the new
+    /// rest included) went. Returns the cosine between the new rest and the closest attitude
+    /// stored before it when the store was full (-2 when there was room).
     double store(const RestObservation& rest) noexcept;
     bool refit() noexcept;
     void screen() noexcept;
