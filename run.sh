@@ -104,8 +104,8 @@ case "${1:-}" in
         # Every suite and the programs it runs, at -Og, with clang (gcc builds everything in
         # `test`), and in the same build the libFuzzer targets (clang only, so no build of their
         # own) of the parsers of hostile input: receiver bytes, client requests, configuration
-        # files, OpenIGTLink requests, captures, the whole receive chain and the client library's
-        # decoder. No -Werror: warnings differ between compilers.
+        # files, OpenIGTLink requests, captures, the whole receive chain, the client library's
+        # decoder and the self-calibration file. No -Werror: warnings differ between compilers.
         stage "asan build" configure_build asan
         stage "asan tests" run_tests asan
         # Each fuzzer's seed corpus, then a bounded run of ZSTAR_FUZZ_SECONDS whatever the

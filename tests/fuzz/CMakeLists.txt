@@ -1,8 +1,8 @@
 # libFuzzer targets for the parsers that take hostile input: receiver bytes (Framer +
 # TimestampUnwrapper), client requests (LineDecoder + parse_request), the daemon's lines as a
 # client reads them (proto::decode), configuration files, OpenIGTLink clients' bytes
-# (RequestReader), capture files (Capture + CaptureDecoder), and the whole receive chain from
-# receiver bytes to client lines.
+# (RequestReader), capture files (Capture + CaptureDecoder), the whole receive chain from
+# receiver bytes to client lines, and the self-calibration file (parse_self_calibration_text).
 # Clang only. The parsers' sources are compiled into each fuzzer so that they carry coverage
 # instrumentation; the libraries they merely reach are linked as they are.
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
@@ -105,6 +105,18 @@ zstar_fuzz_target(zstar_capture_fuzz
   CORPUS ${_here}/corpus_capture DICT ${_here}/capture.dict MAX_LEN 16384
   SOURCES capture_fuzz.cpp ${_src}/driver/src/capture.cpp ${_src}/driver/src/capture_decoder.cpp)
 target_link_libraries(zstar_capture_fuzz PRIVATE zstar::driver)
+
+# The self-calibration file zstard reads at start (the `.self` file next to the calibration file),
+# and the restore and fit of the rests it accepted. The reader and its text helpers carry
+# coverage; the rest of core (calibration, Eigen) is linked.
+zstar_fuzz_target(zstar_self_calibration_fuzz
+  CORPUS ${_here}/corpus_self_calibration DICT ${_here}/self_calibration.dict MAX_LEN 16384
+  SOURCES self_calibration_fuzz.cpp ${_src}/core/src/self_calibrator.cpp
+          ${_src}/core/src/key_value_text.cpp)
+target_include_directories(zstar_self_calibration_fuzz PRIVATE ${_src}/core/src)
+target_link_libraries(zstar_self_calibration_fuzz PRIVATE zstar::core)
+set_tests_properties(zstar_self_calibration_fuzz_corpus zstar_self_calibration_fuzz_bounded
+  PROPERTIES ENVIRONMENT "ASAN_OPTIONS=quarantine_size_mb=32")
 
 # What `./run.sh test` builds with clang: the fuzzers and what they link, nothing else.
 get_property(_zstar_fuzzers GLOBAL PROPERTY ZSTAR_FUZZ_TARGETS)

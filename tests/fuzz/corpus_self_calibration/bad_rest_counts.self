@@ -1,0 +1,7 @@
+sensor = 0
+base_bias = 0 0 0
+base_matrix = 1 0 0 0 1 0 0 0 1
+rest = 0 0 1 0.004 0
+rest = 0 0 1 -0.1 9
+rest = 0 0 1 0.004 2.5
+rest = 0 0 1 0.004 4000000001
