@@ -16,8 +16,10 @@
 #include <filesystem>
 #include <istream>
 #include <mutex>
+#include <optional>
 #include <ostream>
 #include <stdexcept>
+#include <string>
 #include <thread>
 #include <utility>
 #include <variant>
@@ -299,6 +301,74 @@ void print_result(const core::SensorCalibration& cal,
            << " mg RMS of |corrected| - 1 g over the poses\n";
 }
 
+/// Why the poses cannot be measured now, from the daemon's STATUS ("" when they can). In apply
+/// mode zstard's self-calibration refines a sensor's calibration from the still rests it sees,
+/// and applies it to every SAMPLE from the next sample outside a stroke: the poses of a guided
+/// calibration are exactly such rests, in six attitudes 90 degrees apart, so a refinement can
+/// engage (or change) between two poses and the poses would be read in different calibrations;
+/// one already applied corrects SAMPLE too and is in no file --current reads. Report mode never
+/// applies, off collects nothing, and a daemon older than protocol 1.6 has no self-calibration.
+std::string self_calibration_conflict(const proto::Status& status, int sensor) {
+    if (!status.self_calibration || status.self_calibration->mode != "apply") {
+        return {};
+    }
+    std::string now = "it may engage while the poses are measured";
+    for (const proto::SensorSelfCalibration& s : status.self_calibration->sensors) {
+        if (static_cast<int>(s.sensor) == sensor) {
+            now =
+                s.applied
+                    ? "it is applied to sensor " + std::to_string(sensor) +
+                          " now (its SAMPLE readings carry a refinement no calibration file holds)"
+                    : "sensor " + std::to_string(sensor) + " is " + s.state + " with " +
+                          std::to_string(s.rests) +
+                          " rests and may engage while the "
+                          "poses are measured";
+        }
+    }
+    return "zstard's self-calibration applies its refinements ([calibration] self_calibration = "
+           "apply), and " +
+           now +
+           ": the six poses are the still rests it learns from, so the readings averaged for "
+           "them could change calibration between poses. Set `self_calibration = report` (or "
+           "`off`) in the [calibration] section of zstard's configuration, restart zstard, run "
+           "zstarctl calibrate, then set it back; nothing was measured";
+}
+
+/// ?STATUS; on `conn`, waiting up to 5 s for the answer; nullopt after printing why.
+std::optional<proto::Status> ask_status(Connection& conn, Io& io) {
+    try {
+        conn.send(proto::encode(proto::Request{proto::StatusRequest{}}));
+    } catch (const std::exception& e) {
+        io.err << "zstarctl: " << e.what() << "\n";
+        return std::nullopt;
+    }
+    std::optional<proto::Status> status;
+    bool failed = false;
+    const auto on_message = [&](const proto::Message& message, const std::string&) {
+        if (const auto* reply = std::get_if<proto::Status>(&message)) {
+            status = *reply;
+            return false;
+        }
+        if (const auto* error = std::get_if<proto::Error>(&message)) {
+            io.err << "zstard: error: " << error->message << '\n';
+            failed = true;
+            return false;
+        }
+        return true;
+    };
+    constexpr std::chrono::seconds kAnswerTimeout{5};
+    const PumpEnd end =
+        pump_messages(conn, io, on_message, std::chrono::steady_clock::now() + kAnswerTimeout);
+    if (!status && !failed) {
+        io.err << (end == PumpEnd::Closed ? "zstarctl: zstard closed the connection before "
+                                            "answering ?STATUS;\n"
+                   : end == PumpEnd::Stopped
+                       ? "zstarctl: interrupted; no calibration written\n"
+                       : "zstarctl: no STATUS answer from zstard within 5 s\n");
+    }
+    return status;
+}
+
 }  // namespace
 
 int run_calibrate(const std::string& socket_path, const CalibrateOptions& options, Io& io) {
@@ -325,8 +395,24 @@ int run_calibrate(const std::string& socket_path, const CalibrateOptions& option
                                     .sensor = options.sensor,
                                     .rate = std::nullopt,
                                     .path = false};
-    std::optional<Connection> conn = connect_and_watch(socket_path, watch, io);
+    // STATUS first, on the connection that then watches: refuse while zstard's self-calibration
+    // could change the calibration of the readings being averaged.
+    std::optional<Connection> conn = connect_or_report(socket_path, io);
     if (!conn) {
+        return 1;
+    }
+    const std::optional<proto::Status> status = ask_status(*conn, io);
+    if (!status) {
+        return io.stop_requested() ? 130 : 1;
+    }
+    if (const std::string why = self_calibration_conflict(*status, options.sensor); !why.empty()) {
+        io.err << "zstarctl: calibrate: " << why << "\n";
+        return 1;
+    }
+    try {
+        conn->send(proto::encode(watch));
+    } catch (const std::exception& e) {
+        io.err << "zstarctl: " << e.what() << "\n";
         return 1;
     }
     SampleFeed feed(std::move(*conn), static_cast<unsigned>(options.sensor));

@@ -93,19 +93,34 @@ private:
     std::uint64_t n_ = 0;
 };
 
+/// STATUS of a daemon without self-calibration (off, or older than protocol 1.6).
+constexpr const char* kStatusWithout = R"({"class":"STATUS","frames":10,"samples":40})";
+/// STATUS of a daemon whose self-calibration reports only (it never changes SAMPLE).
+constexpr const char* kStatusReport =
+    R"({"class":"STATUS","frames":10,"samples":40,"self_calibration":{"mode":"report","file":"",)"
+    R"("sensors":[{"sensor":0,"state":"ready","applied":false,"rests":14,"rests_needed":12}]}})";
+/// STATUS of a daemon whose self-calibration applies, still collecting for sensor 0.
+constexpr const char* kStatusApply =
+    R"({"class":"STATUS","frames":10,"samples":40,"self_calibration":{"mode":"apply","file":"",)"
+    R"("sensors":[{"sensor":0,"state":"collecting","applied":false,"rests":5,"rests_needed":12}]}})";
+
 struct Harness {
     test::TempDir dir;
     std::string socket = dir.file("zstard.sock");
     SyntheticSensor sensor;
+    std::string status_line;
     bool watching = false;  // touched by the fake daemon's thread only
     test::FakeDaemon daemon;
 
-    Harness(Eigen::Vector3d bias, Eigen::Vector3d scale)
+    Harness(Eigen::Vector3d bias, Eigen::Vector3d scale, std::string status = kStatusWithout)
         : sensor(std::move(bias), std::move(scale), 0.001)
+        , status_line(std::move(status))
         , daemon(
               socket,
               [this](const std::string& request, const test::FakeDaemon::Send& send) {
-                  if (request.rfind("?WATCH=", 0) == 0) {
+                  if (request == "?STATUS;") {
+                      send(status_line);
+                  } else if (request.rfind("?WATCH=", 0) == 0) {
                       watching = true;
                       send(R"({"class":"WATCH","enable":true,"samples":true})");
                   }
@@ -128,7 +143,7 @@ CalibrateOptions fast_options(const std::string& out) {
 TEST(CalibrateFlowTest, SixPosesRecoverKnownBiasAndScale) {
     const Eigen::Vector3d bias(0.030, -0.020, 0.050);
     const Eigen::Vector3d scale(1.040, 0.980, 1.010);
-    Harness h(bias, scale);
+    Harness h(bias, scale, kStatusReport);  // report mode: SAMPLE is the configured calibration
     const std::vector<Eigen::Vector3d> ups = {
         {1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
     LineSource source([&](int k) -> std::optional<std::string> {
@@ -159,10 +174,33 @@ TEST(CalibrateFlowTest, SixPosesRecoverKnownBiasAndScale) {
         EXPECT_NEAR(cal.matrix(i, i), 1.0 / scale(i), 1e-3) << "axis " << i;
     }
     EXPECT_LT(cal.residual_g, 1e-3);
+    // STATUS first (the self-calibration check), then the WATCH of the samples.
     const std::vector<std::string> requests = h.daemon.requests();
-    ASSERT_FALSE(requests.empty());
-    EXPECT_EQ(requests.front().rfind("?WATCH={", 0), 0U) << requests.front();
-    EXPECT_NE(requests.front().find(R"("samples":true)"), std::string::npos);
+    ASSERT_GE(requests.size(), 2U);
+    EXPECT_EQ(requests[0], "?STATUS;");
+    EXPECT_EQ(requests[1].rfind("?WATCH={", 0), 0U) << requests[1];
+    EXPECT_NE(requests[1].find(R"("samples":true)"), std::string::npos);
+}
+
+TEST(CalibrateFlowTest, RefusesWhileTheSelfCalibrationApplies) {
+    Harness h(Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones(), kStatusApply);
+    h.sensor.place({1, 0, 0});
+    std::istringstream in("\n\n\n\n\n\n");
+    std::ostringstream out, err;
+    Io io{in, out, err};
+    const std::string file = h.dir.file("cal.txt");
+    EXPECT_EQ(run_calibrate(h.socket, fast_options(file), io), 1);
+    EXPECT_NE(err.str().find("[calibration] self_calibration = apply"), std::string::npos)
+        << err.str();
+    EXPECT_NE(err.str().find("Set `self_calibration = report` (or `off`) in the [calibration]"),
+              std::string::npos)
+        << err.str();
+    EXPECT_NE(err.str().find("sensor 0 is collecting with 5 rests"), std::string::npos)
+        << err.str();
+    EXPECT_EQ(out.str().find("Pose 1"), std::string::npos) << out.str();
+    EXPECT_FALSE(std::filesystem::exists(file));
+    // Nothing was watched: the refusal comes before any sample is asked for.
+    EXPECT_EQ(h.daemon.requests(), std::vector<std::string>{"?STATUS;"});
 }
 
 TEST(CalibrateFlowTest, EllipsoidTakesExtraPosesUntilDone) {
