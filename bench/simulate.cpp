@@ -34,56 +34,13 @@ using namespace zstar;
 /// default method's post-release rest (0.6 s), so that every stroke is solved.
 constexpr double kTailS = 1.0;
 
-constexpr std::array kShapes{sim::StrokeShape::MinimumJerk,
-                             sim::StrokeShape::FastStart,
-                             sim::StrokeShape::SlowStart,
-                             sim::StrokeShape::TwoSubmovements,
-                             sim::StrokeShape::Bowed};
-constexpr std::array kProfiles{sim::RotationProfile::InStep,
-                               sim::RotationProfile::Shifted,
-                               sim::RotationProfile::Linear,
-                               sim::RotationProfile::Early,
-                               sim::RotationProfile::Late};
-
-double& weight_of(sim::ShapeMix& mix, sim::StrokeShape shape) {
-    switch (shape) {
-        case sim::StrokeShape::MinimumJerk:
-            return mix.minimum_jerk;
-        case sim::StrokeShape::FastStart:
-            return mix.fast_start;
-        case sim::StrokeShape::SlowStart:
-            return mix.slow_start;
-        case sim::StrokeShape::TwoSubmovements:
-            return mix.two_submovements;
-        case sim::StrokeShape::Bowed:
-            break;
-    }
-    return mix.bowed;
-}
-
-double& weight_of(sim::RotationMix& mix, sim::RotationProfile profile) {
-    switch (profile) {
-        case sim::RotationProfile::InStep:
-            return mix.in_step;
-        case sim::RotationProfile::Shifted:
-            return mix.shifted;
-        case sim::RotationProfile::Linear:
-            return mix.linear;
-        case sim::RotationProfile::Early:
-            return mix.early;
-        case sim::RotationProfile::Late:
-            break;
-    }
-    return mix.late;
-}
-
 /// "all" (every shape, equal weights), or NAME[=WEIGHT],...: the shapes named get their weight
 /// (1 without one), the others 0. Throws std::invalid_argument saying what is wrong.
 sim::ShapeMix parse_shapes(const std::string& text) {
     sim::ShapeMix mix{0, 0, 0, 0, 0};
     if (text == "all") {
-        for (const auto shape : kShapes) {
-            weight_of(mix, shape) = 1;
+        for (const auto shape : sim::kStrokeShapes) {
+            mix.weight(shape) = 1;
         }
         return mix;
     }
@@ -106,18 +63,17 @@ sim::ShapeMix parse_shapes(const std::string& text) {
                 throw std::invalid_argument("bad weight in '" + item + "'");
             }
         }
-        const auto* found = std::find_if(
-            kShapes.begin(), kShapes.end(), [&](auto s) { return sim::name(s) == key; });
-        if (found == kShapes.end()) {
+        const auto* found = std::find_if(sim::kStrokeShapes.begin(),
+                                         sim::kStrokeShapes.end(),
+                                         [&](auto s) { return sim::name(s) == key; });
+        if (found == sim::kStrokeShapes.end()) {
             throw std::invalid_argument("unknown shape '" + key +
                                         "' (minimum_jerk, fast_start, slow_start, "
                                         "two_submovements, bowed, or all)");
         }
-        weight_of(mix, *found) = weight;
+        mix.weight(*found) = weight;
     }
-    const double sum =
-        mix.minimum_jerk + mix.fast_start + mix.slow_start + mix.two_submovements + mix.bowed;
-    if (!(sum > 0)) {
+    if (!(mix.total() > 0)) {
         throw std::invalid_argument("the shape weights add up to 0");
     }
     return mix;
@@ -130,9 +86,9 @@ std::optional<sim::RotationMix> parse_rotation(const std::string& text) {
         return std::nullopt;
     }
     sim::RotationMix mix;
-    for (const auto profile : kProfiles) {
+    for (const auto profile : sim::kRotationProfiles) {
         if (text == "mix" || sim::name(profile) == text) {
-            weight_of(mix, profile) = 1;
+            mix.weight(profile) = 1;
         }
     }
     return mix;

@@ -495,6 +495,79 @@ std::string_view name(RotationProfile profile) noexcept {
     return "unknown";
 }
 
+namespace {
+
+/// The field of a (const or not) mix that holds one shape's or profile's weight: one switch for
+/// both accessors.
+template <typename Mix>
+auto& weight_field(Mix& m, StrokeShape shape) noexcept {
+    switch (shape) {
+        case StrokeShape::MinimumJerk:
+            return m.minimum_jerk;
+        case StrokeShape::FastStart:
+            return m.fast_start;
+        case StrokeShape::SlowStart:
+            return m.slow_start;
+        case StrokeShape::TwoSubmovements:
+            return m.two_submovements;
+        case StrokeShape::Bowed:
+            break;
+    }
+    return m.bowed;
+}
+
+template <typename Mix>
+auto& weight_field(Mix& m, RotationProfile profile) noexcept {
+    switch (profile) {
+        case RotationProfile::InStep:
+            return m.in_step;
+        case RotationProfile::Shifted:
+            return m.shifted;
+        case RotationProfile::Linear:
+            return m.linear;
+        case RotationProfile::Early:
+            return m.early;
+        case RotationProfile::Late:
+            break;
+    }
+    return m.late;
+}
+
+template <typename Mix, typename Entries>
+double weight_total(const Mix& m, const Entries& entries) noexcept {
+    double sum = 0;
+    for (const auto entry : entries) {
+        sum += m.weight(entry);
+    }
+    return sum;
+}
+
+}  // namespace
+
+double& ShapeMix::weight(StrokeShape shape) noexcept {
+    return weight_field(*this, shape);
+}
+
+double ShapeMix::weight(StrokeShape shape) const noexcept {
+    return weight_field(*this, shape);
+}
+
+double ShapeMix::total() const noexcept {
+    return weight_total(*this, kStrokeShapes);
+}
+
+double& RotationMix::weight(RotationProfile profile) noexcept {
+    return weight_field(*this, profile);
+}
+
+double RotationMix::weight(RotationProfile profile) const noexcept {
+    return weight_field(*this, profile);
+}
+
+double RotationMix::total() const noexcept {
+    return weight_total(*this, kRotationProfiles);
+}
+
 namespace detail {
 
 std::array<double, 3> specific_force_body(double roll_rad,
@@ -529,12 +602,15 @@ struct StrokeSimulator::State : Engine {};
 
 namespace {
 
-double shape_weight_sum(const ShapeMix& w) noexcept {
-    return w.minimum_jerk + w.fast_start + w.slow_start + w.two_submovements + w.bowed;
-}
-
-double rotation_weight_sum(const RotationMix& w) noexcept {
-    return w.in_step + w.shifted + w.linear + w.early + w.late;
+/// Every weight finite and >= 0, with a positive sum.
+template <typename Mix, typename Entries>
+bool valid_weights(const Mix& mix, const Entries& entries) noexcept {
+    for (const auto entry : entries) {
+        if (!(mix.weight(entry) >= 0)) {
+            return false;
+        }
+    }
+    return std::isfinite(mix.total()) && mix.total() > 0;
 }
 
 void require(bool condition, const char* what) {
@@ -588,30 +664,25 @@ void validate(const SimConfig& c, const MotionParams& m) {
             "motion.drift_sigma_deg_s must be in [0, 10]");
     require(m.lift_sigma_m >= 0 && m.lift_sigma_m <= 0.1,
             "motion.lift_sigma_m must be in [0, 0.1]");
-    const ShapeMix& w = m.shapes;
-    const bool shapes_ok = std::isfinite(shape_weight_sum(w)) && w.minimum_jerk >= 0 &&
-                           w.fast_start >= 0 && w.slow_start >= 0 && w.two_submovements >= 0 &&
-                           w.bowed >= 0 && shape_weight_sum(w) > 0;
-    require(shapes_ok, "motion.shapes weights must be finite and >= 0, with a sum > 0");
+    require(valid_weights(m.shapes, kStrokeShapes),
+            "motion.shapes weights must be finite and >= 0, with a sum > 0");
     if (m.rotation_mix) {
-        const RotationMix& r = *m.rotation_mix;
-        const bool rotation_ok = std::isfinite(rotation_weight_sum(r)) && r.in_step >= 0 &&
-                                 r.shifted >= 0 && r.linear >= 0 && r.early >= 0 && r.late >= 0 &&
-                                 rotation_weight_sum(r) > 0;
-        require(rotation_ok, "motion.rotation_mix weights must be finite and >= 0, with a sum > 0");
+        require(valid_weights(*m.rotation_mix, kRotationProfiles),
+                "motion.rotation_mix weights must be finite and >= 0, with a sum > 0");
     }
     require(m.reorient_max_deg >= 0 && m.reorient_max_deg <= 80,
             "motion.reorient_max_deg must be in [0, 80]");
     require(m.reorient_s > 0 && m.reorient_s <= 10, "motion.reorient_s must be in (0, 10]");
 }
 
-/// The entry of `weights` that u in [0, 1) falls on, in proportion to the weights (all >= 0,
-/// sum > 0); a zero weight is never picked.
-template <typename Enum, std::size_t N>
-Enum pick(const std::array<std::pair<double, Enum>, N>& weights, double sum, double u) noexcept {
-    double edge = u * sum;
-    Enum last = weights.front().second;
-    for (const auto& [weight, value] : weights) {
+/// The entry that u in [0, 1) falls on, in proportion to the mix's weights (all >= 0, sum > 0);
+/// a zero weight is never picked.
+template <typename Mix, typename Entries>
+auto pick(const Mix& mix, const Entries& entries, double u) noexcept {
+    double edge = u * mix.total();
+    auto last = entries.front();
+    for (const auto value : entries) {
+        const double weight = mix.weight(value);
         if (weight <= 0.0) {
             continue;
         }
@@ -625,25 +696,11 @@ Enum pick(const std::array<std::pair<double, Enum>, N>& weights, double sum, dou
 }
 
 StrokeShape pick_shape(const ShapeMix& w, double u) noexcept {
-    const std::array<std::pair<double, StrokeShape>, 5> weights{{
-        {w.minimum_jerk, StrokeShape::MinimumJerk},
-        {w.fast_start, StrokeShape::FastStart},
-        {w.slow_start, StrokeShape::SlowStart},
-        {w.two_submovements, StrokeShape::TwoSubmovements},
-        {w.bowed, StrokeShape::Bowed},
-    }};
-    return pick(weights, shape_weight_sum(w), u);
+    return pick(w, kStrokeShapes, u);
 }
 
 RotationProfile pick_rotation(const RotationMix& w, double u) noexcept {
-    const std::array<std::pair<double, RotationProfile>, 5> weights{{
-        {w.in_step, RotationProfile::InStep},
-        {w.shifted, RotationProfile::Shifted},
-        {w.linear, RotationProfile::Linear},
-        {w.early, RotationProfile::Early},
-        {w.late, RotationProfile::Late},
-    }};
-    return pick(weights, rotation_weight_sum(w), u);
+    return pick(w, kRotationProfiles, u);
 }
 
 /// Draws the cycle that follows `prev` (or the first one when prev is null).

@@ -69,6 +69,18 @@ enum class RotationProfile : std::uint8_t {
 [[nodiscard]] std::string_view name(StrokeShape shape) noexcept;
 [[nodiscard]] std::string_view name(RotationProfile profile) noexcept;
 
+/// Every shape and every rotation profile, in declaration order.
+inline constexpr std::array kStrokeShapes{StrokeShape::MinimumJerk,
+                                          StrokeShape::FastStart,
+                                          StrokeShape::SlowStart,
+                                          StrokeShape::TwoSubmovements,
+                                          StrokeShape::Bowed};
+inline constexpr std::array kRotationProfiles{RotationProfile::InStep,
+                                              RotationProfile::Shifted,
+                                              RotationProfile::Linear,
+                                              RotationProfile::Early,
+                                              RotationProfile::Late};
+
 /// Weights of the stroke shapes: each stroke draws one with probability weight / sum. Weights
 /// must be finite and >= 0 with a positive sum. The default is minimum jerk only, which draws
 /// exactly the samples of the simulator before shapes existed.
@@ -78,6 +90,11 @@ struct ShapeMix {
     double slow_start = 0;
     double two_submovements = 0;
     double bowed = 0;
+
+    /// The weight of one shape.
+    [[nodiscard]] double& weight(StrokeShape shape) noexcept;
+    [[nodiscard]] double weight(StrokeShape shape) const noexcept;
+    [[nodiscard]] double total() const noexcept;
 };
 
 /// Weights of the rotation profiles, per stroke, normalised like ShapeMix.
@@ -87,6 +104,11 @@ struct RotationMix {
     double linear = 0;
     double early = 0;
     double late = 0;
+
+    /// The weight of one profile.
+    [[nodiscard]] double& weight(RotationProfile profile) noexcept;
+    [[nodiscard]] double weight(RotationProfile profile) const noexcept;
+    [[nodiscard]] double total() const noexcept;
 };
 
 /// What the hand does, per stroke (docs/algorithm.md 6.2). Angles in degrees, lengths in metres,
