@@ -15,6 +15,7 @@
 #include "zstar/proto/codec.hpp"
 
 #include "adapters.hpp"
+#include "replay_pipeline.hpp"
 #include "test_util.hpp"
 
 namespace zstar {
@@ -222,18 +223,7 @@ std::string stroke_lines(const driver::Capture& capture, bool mode16) {
             }
         } printer;
         printer.out = &out;
-        core::PipelineConfig pc;
-        pc.method = method;
-        pc.emit_samples = false;
-        pc.emit_positions = false;
-        pc.emit_path = false;
-        core::Pipeline pipeline(pc);
-        daemon::PipelineFeeder feed(pipeline, printer);
-        driver::ReceiverConfig rc;
-        rc.mode16 = mode16;
-        driver::CaptureDecoder decoder(rc);
-        decoder.decode(capture, feed);
-        pipeline.flush(printer);
+        test::replay_strokes(capture, method, mode16, printer);
     }
     return out;
 }

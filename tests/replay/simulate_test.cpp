@@ -13,8 +13,8 @@
 #include "zstar/driver/capture.hpp"
 #include "zstar/driver/capture_decoder.hpp"
 
-#include "adapters.hpp"
 #include "process.hpp"
+#include "replay_pipeline.hpp"
 #include "test_util.hpp"
 
 namespace zstar::test {
@@ -54,18 +54,7 @@ Replayed replay(const std::string& path, bool mode16) {
     Replayed r;
     Collect sink;
     sink.out = &r.strokes;
-    core::PipelineConfig pc;
-    pc.emit_samples = false;
-    pc.emit_positions = false;
-    pc.emit_path = false;
-    core::Pipeline pipeline(pc);
-    daemon::PipelineFeeder feed(pipeline, sink);
-    driver::ReceiverConfig rc;
-    rc.mode16 = mode16;
-    driver::CaptureDecoder decoder(rc);
-    decoder.decode(driver::Capture::load(path), feed);
-    pipeline.flush(sink);
-    r.stats = decoder.decoder_stats();
+    r.stats = replay_strokes(driver::Capture::load(path), core::Method::Default, mode16, sink);
     return r;
 }
 
