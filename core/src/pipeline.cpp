@@ -141,11 +141,7 @@ Pipeline::SensorState& Pipeline::state(std::uint8_t sensor) {
 void Pipeline::reset_sensor(std::uint8_t sensor) noexcept {
     sensor &= 0x0FU;
     sensors_[sensor].reset();
-    if (SelfCalibration* sc = self_calibration_[sensor].get(); sc != nullptr) {
-        if (const auto rest = sc->detector.interrupt()) {
-            on_rest(sensor, *rest);
-        }
-    }
+    interrupt_rest(sensor);
 }
 
 const SelfCalibrator* Pipeline::self_calibrator(std::uint8_t sensor) const noexcept {
@@ -204,6 +200,14 @@ void Pipeline::on_rest(std::uint8_t sensor, const RestObservation& rest) noexcep
     ++self_calibration_changes_;
     if (sc.calibrator.add_rest(rest) && applies_self_calibration()) {
         engage(sensor);
+    }
+}
+
+void Pipeline::interrupt_rest(std::uint8_t sensor) noexcept {
+    if (SelfCalibration* sc = self_calibration_[sensor].get(); sc != nullptr) {
+        if (const auto rest = sc->detector.interrupt()) {
+            on_rest(sensor, *rest);
+        }
     }
 }
 
@@ -301,9 +305,7 @@ void Pipeline::push(const RawSample& raw, EventSink& sink) noexcept {
     // sample with the rest of the buffer.
     if (SelfCalibration* sc = self_calibration(sensor); sc != nullptr) {
         if (gap) {
-            if (const auto rest = sc->detector.interrupt()) {
-                on_rest(sensor, *rest);
-            }
+            interrupt_rest(sensor);
         }
         if (const auto rest = sc->detector.push(raw.accel_g, !raw_pressed && !sample.saturated)) {
             on_rest(sensor, *rest);
@@ -511,11 +513,7 @@ void Pipeline::flush(EventSink& sink) noexcept {
         if (sensors_[i]) {
             flush_sensor(*sensors_[i], static_cast<std::uint8_t>(i), sink);
         }
-        if (const auto& sc = self_calibration_[i]) {
-            if (const auto rest = sc->detector.interrupt()) {
-                on_rest(static_cast<std::uint8_t>(i), *rest);
-            }
-        }
+        interrupt_rest(static_cast<std::uint8_t>(i));
     }
 }
 

@@ -128,6 +128,9 @@ private:
     struct SelfCalibration;
     SelfCalibration* self_calibration(std::uint8_t sensor) noexcept;
     void on_rest(std::uint8_t sensor, const RestObservation& rest) noexcept;
+    /// Ends the rest the sensor's detector is in (a gap, a reset, the end of input), keeping it
+    /// if it was long enough.
+    void interrupt_rest(std::uint8_t sensor) noexcept;
     void engage(std::uint8_t sensor) noexcept;
 
     PipelineConfig config_;
