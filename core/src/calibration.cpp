@@ -7,7 +7,6 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
-#include <cstdio>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -249,30 +248,14 @@ using key_value_text::fail_at;
 std::string format_calibration(const SensorCalibration& calibration) {
     const Eigen::Vector3d& b = calibration.bias_g;
     const Eigen::Matrix3d& m = calibration.matrix;
-    // %.17g round-trips every double exactly.
-    char text[512];
-    const int n =
-        std::snprintf(text,
-                      sizeof text,
-                      "# zstard sensor calibration: corrected = matrix * (raw - bias), in g\n"
-                      "bias = %.17g %.17g %.17g\n"
-                      "matrix = %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g\n"
-                      "residual = %.17g\n",
-                      b.x(),
-                      b.y(),
-                      b.z(),
-                      m(0, 0),
-                      m(0, 1),
-                      m(0, 2),
-                      m(1, 0),
-                      m(1, 1),
-                      m(1, 2),
-                      m(2, 0),
-                      m(2, 1),
-                      m(2, 2),
-                      calibration.residual_g);
-    // 13 numbers of at most 24 characters and the fixed text fit in 512 bytes.
-    return std::string(text, static_cast<std::size_t>(std::clamp(n, 0, 511)));
+    std::string out = "# zstard sensor calibration: corrected = matrix * (raw - bias), in g\n";
+    key_value_text::append(out, "bias", {b.x(), b.y(), b.z()});
+    key_value_text::append(
+        out,
+        "matrix",
+        {m(0, 0), m(0, 1), m(0, 2), m(1, 0), m(1, 1), m(1, 2), m(2, 0), m(2, 1), m(2, 2)});
+    key_value_text::append(out, "residual", {calibration.residual_g});
+    return out;
 }
 
 SensorCalibration parse_calibration_text(std::string_view text, const std::string& name) {

@@ -1,8 +1,10 @@
 // The calibration files' text format (key_value_text.hpp).
 #include "key_value_text.hpp"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 #include <system_error>
 
@@ -15,6 +17,17 @@ std::string_view trim(std::string_view s) noexcept {
     }
     const auto last = s.find_last_not_of(" \t\r");
     return s.substr(first, last - first + 1);
+}
+
+void append(std::string& out, std::string_view key, std::initializer_list<double> values) {
+    out += key;
+    out += " =";
+    for (const double v : values) {
+        char text[32];
+        const int n = std::snprintf(text, sizeof text, " %.17g", v);
+        out.append(text, static_cast<std::size_t>(std::clamp(n, 0, 31)));
+    }
+    out += '\n';
 }
 
 void fail_at(const std::string& name, int line, const std::string& what) {

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstddef>
+#include <initializer_list>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -22,6 +23,9 @@ std::vector<double> numbers(std::string_view text,
                             const std::string& name,
                             int line,
                             std::string_view key);
+
+/// Appends `key = v1 v2 ...\n`, each number with 17 significant digits (an exact round trip).
+void append(std::string& out, std::string_view key, std::initializer_list<double> values);
 
 /// Calls on_entry(line, key, value) for each `key = value` line of `text`, both trimmed, the
 /// comments and blank lines skipped; a line without '=' is an error. Returns the number of

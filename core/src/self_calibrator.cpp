@@ -474,6 +474,7 @@ bool SelfCalibrator::refit() noexcept {
 
 namespace {
 
+using key_value_text::append;
 using key_value_text::fail_at;
 
 /// Exactly N finite numbers separated by blanks.
@@ -492,18 +493,6 @@ Eigen::Matrix3d matrix_of(const std::array<double, 9>& v) {
     Eigen::Matrix3d m;
     m << v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8];
     return m;
-}
-
-/// `key = v1 v2 ...`, each number with 17 significant digits (an exact round trip).
-void append(std::string& out, std::string_view key, std::initializer_list<double> values) {
-    out += key;
-    out += " =";
-    for (const double v : values) {
-        char text[32];
-        const int n = std::snprintf(text, sizeof text, " %.17g", v);
-        out.append(text, static_cast<std::size_t>(std::clamp(n, 0, 31)));
-    }
-    out += '\n';
 }
 
 void append_matrix(std::string& out, std::string_view key, const Eigen::Matrix3d& m) {

@@ -279,6 +279,15 @@ TEST(CalibrationTextTest, FormatParseRoundTripIsExact) {
     extreme.residual_g = std::numeric_limits<double>::max();
     const std::string big = format_calibration(extreme);
     EXPECT_NE(big.find("residual = 1.7976931348623157e+308\n"), std::string::npos) << big;
+    // The whole text of a simple one, as users read and write it.
+    SensorCalibration simple;
+    simple.bias_g = Eigen::Vector3d(0.5, -0.25, 0.0);
+    simple.residual_g = 0.125;
+    EXPECT_EQ(format_calibration(simple),
+              "# zstard sensor calibration: corrected = matrix * (raw - bias), in g\n"
+              "bias = 0.5 -0.25 0\n"
+              "matrix = 1 0 0 0 1 0 0 0 1\n"
+              "residual = 0.125\n");
 }
 
 TEST(CalibrationTextTest, ParseAcceptsCommentsBlankLinesCrLfAndAnyOrder) {
