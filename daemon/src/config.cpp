@@ -421,9 +421,17 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
         {"calibration.self_calibration",
          choice_setter(file,
                        sc.mode,
-                       {{"off", core::SelfCalibrationMode::Off},
-                        {"report", core::SelfCalibrationMode::Report},
-                        {"apply", core::SelfCalibrationMode::Apply}})},
+                       [] {
+                           // the names STATUS reports (core::to_string), so the two cannot drift
+                           // apart
+                           std::vector<std::pair<std::string, core::SelfCalibrationMode>> modes;
+                           for (const auto mode : {core::SelfCalibrationMode::Off,
+                                                   core::SelfCalibrationMode::Report,
+                                                   core::SelfCalibrationMode::Apply}) {
+                               modes.emplace_back(core::to_string(mode), mode);
+                           }
+                           return modes;
+                       }())},
         {"calibration.self_calibration_file",
          [](const std::string&, const ConfigFile::Entry&) {
          }},  // zstard's: apply_daemon_config
