@@ -116,6 +116,14 @@ Eigen::Vector3d SphericalInterpolator::at(double u) const noexcept {
     return a_;
 }
 
+Eigen::Vector3d SphericalInterpolator::direction_at(double u) const noexcept {
+    if (mode_ == Mode::Slerp) {
+        // sin((1 - u) omega) and sin(u omega) are never both 0 for 0 < omega < pi.
+        return small_sin((1.0 - u) * omega_) * a_ + small_sin(u * omega_) * b_;
+    }
+    return at(u);
+}
+
 Eigen::Vector3d slerp_direction(const Eigen::Vector3d& g1,
                                 const Eigen::Vector3d& g2,
                                 double u) noexcept {
@@ -123,19 +131,23 @@ Eigen::Vector3d slerp_direction(const Eigen::Vector3d& g1,
 }
 
 Eigen::Matrix3d nav_from_gravity(const Eigen::Vector3d& up) noexcept {
-    // R = Ry(theta) Rx(phi) with phi = atan2(u_y, u_z), theta = atan2(-u_x, hypot(u_y, u_z)):
-    // cos/sin of both angles are ratios of the components, so no trigonometric call is needed.
-    const double norm = up.norm();
+    // R = Ry(theta) Rx(phi) with phi = atan2(u_y, u_z), theta = atan2(-u_x, hypot(u_y, u_z)) for
+    // the unit u = up / |up|: cos/sin of both angles are ratios of the components, so no
+    // trigonometric call is needed. Those of phi do not depend on |up| at all; the stroke solver
+    // calls this once per sample and pass, so two square roots and two divisions, not more.
+    const double yz2 = up.y() * up.y() + up.z() * up.z();
+    const double norm = std::sqrt(yz2 + up.x() * up.x());
     if (!(norm > 0) || !std::isfinite(norm)) {
         return Eigen::Matrix3d::Identity();
     }
-    const Eigen::Vector3d u = up / norm;
-    const double c = std::sqrt(u.y() * u.y() + u.z() * u.z());
+    const double inv_norm = 1.0 / norm;
+    const double yz = std::sqrt(yz2);
     // Pen exactly upright along x: roll is undefined; atan2(0, 0) = 0 gives cos 1, sin 0.
-    const double cphi = c > 0 ? u.z() / c : 1.0;
-    const double sphi = c > 0 ? u.y() / c : 0.0;
-    const double ctheta = c;
-    const double stheta = -u.x();
+    const double inv_yz = yz > 0 ? 1.0 / yz : 0.0;
+    const double cphi = yz > 0 ? up.z() * inv_yz : 1.0;
+    const double sphi = up.y() * inv_yz;
+    const double ctheta = yz * inv_norm;
+    const double stheta = -up.x() * inv_norm;
     Eigen::Matrix3d r;
     r << ctheta, stheta * sphi, stheta * cphi,  //
         0.0, cphi, -sphi,                       //

@@ -263,7 +263,7 @@ std::size_t filter_centred(const FirConfig& config,
 /// Returns the velocity change v(w1) - v(w0) the de-drift removed.
 /// A progress pass holds u on plateaus (before and after the motion, where the path turns
 /// back): a sample with the same u as the one before reuses its rotation, the same bits as
-/// computing it again (nav_from_gravity(gravity.at(u)) depends on u alone).
+/// computing it again (nav_from_gravity(gravity.direction_at(u)) depends on u alone).
 Eigen::Vector3d integrate_pass(std::span<const Eigen::Vector3d> f,
                                std::size_t w0,
                                std::size_t w1,
@@ -285,7 +285,7 @@ Eigen::Vector3d integrate_pass(std::span<const Eigen::Vector3d> f,
         const double u = u_store[i].x();
         const auto u_bits = std::bit_cast<std::uint64_t>(u);
         if (i == 0 || u_bits != r_of) {
-            r = nav_from_gravity(gravity.at(u));
+            r = nav_from_gravity(gravity.direction_at(u));
             r_of = u_bits;
         }
         // The rest reads |f_rest| = 1 g only with a perfect calibration. Uncalibrated bias moves

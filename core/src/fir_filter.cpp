@@ -56,7 +56,14 @@ std::vector<double> design_lowpass(const FirConfig& config) {
         const double di = static_cast<double>(i);
         const double window = 0.54 - 0.46 * std::cos(2.0 * std::numbers::pi * di / span);
         taps[i] = band * sinc(band * (di - half)) * window;
-        sum += taps[i];
+    }
+    // Mirror the first half onto the second: the formula is symmetric, its rounding is not
+    // quite, and filter_centered() folds the taps in pairs (one product per pair).
+    for (std::size_t i = 0; i < n_taps / 2U; ++i) {
+        taps[n_taps - 1U - i] = taps[i];
+    }
+    for (const double t : taps) {
+        sum += t;
     }
     if (!(sum > 0.0)) {
         throw std::invalid_argument("fir: the design has no DC gain to normalise");
@@ -130,11 +137,12 @@ void FirFilter::filter_centered(std::span<const Eigen::Vector3d> in,
     for (std::size_t k = 0; k < lo; ++k) {
         out[k] = edge(k);
     }
+    // The taps are symmetric (design_lowpass), h[d - j] = h[d + j]: one product per pair.
     for (std::size_t k = lo; k < hi; ++k) {
-        const Eigen::Vector3d* x = &in[k + d];
-        Eigen::Vector3d y = taps_[0] * x[0];
-        for (std::size_t i = 1; i < n; ++i) {
-            y += taps_[i] * *(x - i);
+        const Eigen::Vector3d* x = &in[k];
+        Eigen::Vector3d y = taps_[d] * x[0];
+        for (std::size_t j = 1; j <= d; ++j) {
+            y += taps_[d - j] * (x[j] + *(x - j));
         }
         out[k] = y;
     }

@@ -1,6 +1,7 @@
 // Attitude from gravity: rest identity, sign conventions (f_B = R^T (a_N + g z)), slerp.
 #include "zstar/core/attitude.hpp"
 
+#include <array>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -149,6 +150,32 @@ TEST(AttitudeTest, SlerpIsTheTextbookFormulaToRoundingAtSmallAndLargeAngles) {
             const Eigen::Vector3d expected =
                 ((std::sin((1 - u) * w) * a + std::sin(u * w) * b) / std::sin(w)).normalized();
             EXPECT_LT((interp.at(u) - expected).norm(), 1e-15) << deg << " deg, u " << u;
+        }
+    }
+}
+
+TEST(AttitudeTest, UnnormalisedDirectionGivesTheSameRotation) {
+    // The integration pass feeds nav_from_gravity with direction_at(u), which leaves out the
+    // normalisation: in every mode of the interpolator it must point where at(u) points.
+    const Eigen::Vector3d a(0.1, -0.2, 0.97);
+    const double w = 0.3;
+    const std::array<Eigen::Vector3d, 6> partners = {
+        Eigen::Vector3d(0.1 + 0.05, -0.2, 0.95),       // slerp, a few degrees
+        Eigen::Vector3d(std::sin(w), 0, std::cos(w)),  // slerp, 17 degrees off +z
+        -a,                                            // antiparallel
+        2.0 * a,                                       // parallel
+        Eigen::Vector3d(0, 0, -1),                     // slerp, large angle
+        Eigen::Vector3d::Zero(),                       // one valid direction: fixed
+    };
+    for (std::size_t i = 0; i < partners.size(); ++i) {
+        const SphericalInterpolator interp(a, partners[i]);
+        for (const double u : {0.0, 0.01, 0.3, 0.5, 0.8, 1.0}) {
+            const Eigen::Vector3d d = interp.direction_at(u);
+            ASSERT_TRUE(d.allFinite() && d.norm() > 0.0) << "partner " << i << " u " << u;
+            EXPECT_LT((d.normalized() - interp.at(u)).norm(), 1e-15) << i << " u " << u;
+            EXPECT_LT((nav_from_gravity(d) - nav_from_gravity(interp.at(u))).cwiseAbs().maxCoeff(),
+                      1e-15)
+                << "partner " << i << " u " << u;
         }
     }
 }

@@ -113,8 +113,9 @@ TEST(FirFilterTest, StopBand) {
 TEST(FirFilterTest, LinearPhaseSymmetricTaps) {
     const std::vector<double> taps = thesis_taps();
     const std::size_t n = taps.size();
+    // Exactly, not to rounding: filter_centered() folds the taps in pairs.
     for (std::size_t i = 0; i < n; ++i) {
-        EXPECT_DOUBLE_EQ(taps[i], taps[n - 1 - i]) << i;
+        EXPECT_EQ(taps[i], taps[n - 1 - i]) << i;
     }
     // H(w) e^{j w (N-1)/2} is real: the phase is exactly -10 w (or off by pi in the stop band).
     for (const double f : {1.0, 3.0, 7.5, 12.0, 25.0, 40.0}) {
@@ -189,6 +190,37 @@ TEST(FirFilterTest, CenteredEqualsCausalShiftedInTheInterior) {
     }
     for (std::size_t k = 20; k < in.size(); ++k) {
         EXPECT_LT((centred[k - 10] - causal[k]).norm(), 1e-12) << k;
+    }
+}
+
+TEST(FirFilterTest, CenteredFoldedTapsEqualTheDirectSumForOtherDesigns) {
+    // The interior of filter_centered() multiplies each pair of mirrored inputs once; that is
+    // the textbook sum only because every design's taps are exactly symmetric.
+    for (const FirConfig config : {FirConfig{2, 20.0, kFs},
+                                   FirConfig{40, 4.0, kFs},
+                                   FirConfig{64, 1.5, 200.0},
+                                   FirConfig{20, 10.0, kFs}}) {
+        FirFilter fir{config};
+        const std::vector<double> taps = design_lowpass(config);
+        const std::size_t n = taps.size();
+        for (std::size_t i = 0; i < n; ++i) {
+            ASSERT_EQ(taps[i], taps[n - 1 - i]) << config.order << " tap " << i;
+        }
+        std::vector<Eigen::Vector3d> in(150);
+        for (std::size_t k = 0; k < in.size(); ++k) {
+            const double t = static_cast<double>(k) / kFs;
+            in[k] = Eigen::Vector3d(std::sin(9.0 * t), std::cos(31.0 * t) + t, 1.0 - t * t);
+        }
+        std::vector<Eigen::Vector3d> out(in.size());
+        fir.filter_centered(in, out);
+        const std::size_t d = n / 2;
+        for (std::size_t k = d; k + d < in.size(); ++k) {
+            Eigen::Vector3d direct = Eigen::Vector3d::Zero();
+            for (std::size_t i = 0; i < n; ++i) {
+                direct += taps[i] * in[k + d - i];
+            }
+            EXPECT_LT((out[k] - direct).norm(), 1e-14) << config.order << " sample " << k;
+        }
     }
 }
 

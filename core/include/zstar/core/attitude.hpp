@@ -35,6 +35,9 @@ class SphericalInterpolator {
 public:
     SphericalInterpolator(const Eigen::Vector3d& g1, const Eigen::Vector3d& g2) noexcept;
     [[nodiscard]] Eigen::Vector3d at(double u) const noexcept;
+    /// The same direction, not normalised (never zero), for nav_from_gravity, which normalises
+    /// anyway: the per-sample path saves a square root and three divisions.
+    [[nodiscard]] Eigen::Vector3d direction_at(double u) const noexcept;
 
 private:
     enum class Mode { Fixed, Slerp, Linear, Antiparallel };
