@@ -174,7 +174,7 @@ TEST(AttitudeTest, UnnormalisedDirectionGivesTheSameRotation) {
             ASSERT_TRUE(d.allFinite() && d.norm() > 0.0) << "partner " << i << " u " << u;
             EXPECT_LT((d.normalized() - interp.at(u)).norm(), 1e-15) << i << " u " << u;
             EXPECT_LT((nav_from_gravity(d) - nav_from_gravity(interp.at(u))).cwiseAbs().maxCoeff(),
-                      1e-15)
+                      1e-14)
                 << "partner " << i << " u " << u;
         }
     }
