@@ -26,7 +26,7 @@ from scipy.optimize import minimize
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 TERMS = ["noise", "quantisation", "rest_pin", "tilt", "interp", "posture", "drift", "scale", "weak",
-         "boundary", "edge", "lost", "gaps", "faults", "floor"]
+         "boundary", "edge", "lost", "gaps", "faults", "reference", "floor"]
 
 
 def load_score(shared):

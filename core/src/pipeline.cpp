@@ -481,7 +481,7 @@ void Pipeline::finish_stroke(SensorState& s,
     input.want_path = config_.emit_path;
 
     StrokeEnded ended;
-    ended.result = thesis ? solve_thesis(input, config_.thesis, s.scratch)
+    ended.result = thesis ? solve_thesis(input, config_.thesis, s.scratch, &config_.default_method)
                           : solve_default(input, config_.default_method, s.scratch);
     ended.result.sensor = sensor;
     ended.result.stroke = s.stroke;

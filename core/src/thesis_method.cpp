@@ -2,6 +2,7 @@
 // steps 3-8), with the choices it leaves open taken from the reference implementation.
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include "zstar/core/attitude.hpp"
 #include "zstar/core/error_geometry.hpp"
@@ -239,10 +240,36 @@ StrokeResult measure(const StrokeInput& input,
 
 }  // namespace
 
+/// Phi^-1(0.68): the share of a Gaussian below k sigmas is 0.68 (see solve_thesis).
+constexpr double kReferenceSigmas = 0.47;
+
 StrokeResult solve_thesis(const StrokeInput& input,
                           const ThesisMethodConfig& config,
-                          SolverScratch& scratch) {
-    return with_covariance(measure(input, config, scratch), config.error_model.cross_track);
+                          SolverScratch& scratch,
+                          const DefaultMethodConfig* reference) {
+    StrokeResult result = measure(input, config, scratch);
+    const bool measured = result.uncertainty_m < kNoMeasurementUncertaintyM;
+    if (reference != nullptr && measured) {
+        // The default method on the same record (no path: only its distance and uncertainty
+        // are read). It reuses the scratch: measure() is done with it.
+        StrokeInput ref_input = input;
+        ref_input.want_path = false;
+        const StrokeResult ref = solve_default(ref_input, *reference, scratch);
+        if (ref.uncertainty_m < kNoMeasurementUncertaintyM) {
+            // The thesis's error is the gap to the reference plus the reference's own error,
+            // e = gap + e_ref: a known offset, not noise. |e| stays within |gap| + k sigma_ref
+            // as often as e_ref stays under k of its sigmas on the gap's side, Phi(k): k =
+            // 0.47 makes that 68 %, a 1-sigma band (the default method's calibration,
+            // core/METHODS.md, keeps sigma_ref honest).
+            result.error_inputs.reference_m =
+                std::abs(result.distance_m - ref.distance_m) + kReferenceSigmas * ref.uncertainty_m;
+            result.uncertainty_m =
+                error_terms(result.error_inputs, config.reference_error_model).total();
+            result.confidence = confidence_from_uncertainty(result.uncertainty_m);
+            return with_covariance(std::move(result), config.reference_error_model.cross_track);
+        }
+    }
+    return with_covariance(std::move(result), config.error_model.cross_track);
 }
 
 }  // namespace zstar::core

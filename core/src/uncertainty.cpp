@@ -40,7 +40,7 @@ constexpr double kTooShortM = 0.02;
 double ErrorTerms::total() const noexcept {
     const double s = sq(noise) + sq(quantisation) + sq(rest_pin) + sq(tilt) + sq(interp) +
                      sq(posture) + sq(drift) + sq(scale) + sq(weak) + sq(boundary) + sq(edge) +
-                     sq(lost) + sq(gaps) + sq(faults) + sq(floor);
+                     sq(lost) + sq(gaps) + sq(faults) + sq(reference) + sq(floor);
     // A sum that overflowed says nothing was measured, not that nothing is wrong.
     return std::isfinite(s) ? std::sqrt(s) : kNoMeasurementUncertaintyM;
 }
@@ -112,6 +112,10 @@ ErrorTerms error_terms(const ErrorInputs& in, const ErrorModel& m) noexcept {
     // A filled gap also hides acceleration from the boundary search and adds velocity to the
     // residual that the tilt timing takes for gravity leak: a share of the distance.
     e.gaps = in.lost_samples > 0 ? m.gaps * dist : 0.0;
+    // The thesis method's errors are mostly its own choices (button edges, a constant
+    // correction, the filter's delay): the default method's answer on the same record, which
+    // makes none of them, shows how far off it is, give or take that answer's own uncertainty.
+    e.reference = m.reference * pos(in.reference_m);
     double faults = 0;
     if (in.motion_in_rest) {
         faults += sq(m.motion_in_rest * (dist + pos(in.drift_velocity_mps) * t));
@@ -205,6 +209,25 @@ ErrorModel thesis_error_model() noexcept {
     // Its error is mostly along the stroke (the button edges cut it short): the mean squared
     // error across it over the one along, in units of the uncertainty, is 0.19.
     m.cross_track = 0.43;
+    return m;
+}
+
+ErrorModel thesis_reference_error_model() noexcept {
+    // The thesis method judged by the default method on the same record: its error is the gap
+    // between the two answers plus the default's own error, so the 1-sigma band is the gap plus
+    // 0.47 of the default's uncertainty (solve_thesis), constant 1, not fitted. The measured
+    // terms add nothing to it (a free fit gives them under 1 % of the variance); the faults
+    // keep their priors.
+    ErrorModel m;
+    m.noise = 0.0;
+    m.quantisation = 0.0;
+    m.rest_pin = 0.0;
+    m.lost = 0.0;
+    m.reference = 1.0;
+    m.floor_m = 0.0;
+    // Its sideways error is nearly as large as the one along the stroke in units of this
+    // uncertainty (mean squares 0.95 against 1.23 on the fitted recordings): 0.88.
+    m.cross_track = 0.88;
     return m;
 }
 

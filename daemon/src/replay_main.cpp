@@ -54,7 +54,7 @@ private:
         core::ErrorModel unit;
         unit.noise = unit.quantisation = unit.rest_pin = unit.tilt = unit.interp = unit.posture =
             unit.drift = unit.scale = unit.weak = unit.boundary = unit.edge = unit.lost =
-                unit.gaps = 1.0;
+                unit.gaps = unit.reference = 1.0;
         unit.motion_in_rest = unit.short_rest = unit.saturation = unit.time_limit = 1.0;
         unit.floor_m = 0.0;
         const core::ErrorTerms e = core::error_terms(in, unit);
@@ -65,6 +65,7 @@ private:
           << ",\"posture\":" << e.posture << ",\"drift\":" << e.drift << ",\"scale\":" << e.scale
           << ",\"weak\":" << e.weak << ",\"boundary\":" << e.boundary << ",\"edge\":" << e.edge
           << ",\"lost\":" << e.lost << ",\"gaps\":" << e.gaps << ",\"faults\":" << e.faults
+          << ",\"reference\":" << e.reference
           << ",\"peak_lsb\":" << in.peak_accel_mps2 / in.lsb_mps2 << "}";
         return o.str();
     }

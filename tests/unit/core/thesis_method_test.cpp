@@ -231,6 +231,48 @@ TEST(ThesisMethodTest, ConfidenceReasons) {
     EXPECT_LT(w.peak_accel_lsb, 1.5);
 }
 
+// With the default method as reference (as the pipeline solves it), the thesis's uncertainty is
+// the gap between the two answers plus 0.47 of the default's uncertainty; its own answer does
+// not move. A button that cuts the stroke short moves the thesis's answer away from the truth
+// and from the default's (which widens the window): the uncertainty follows.
+TEST(ThesisMethodTest, ReferenceUncertaintyIsTheGapToTheDefaultMethod) {
+    const Stroke stroke;
+    std::size_t on = 0;
+    std::size_t off = 0;
+    const std::vector<BufferedSample> samples = synthesize(stroke, on, off);
+    SolverScratch scratch;
+    const DefaultMethodConfig reference;
+    for (const std::size_t cut : {0U, 12U}) {
+        SCOPED_TRACE("button cut by " + std::to_string(cut) + " samples");
+        StrokeInput in = input_for(samples, on + cut, off - cut);
+        in.want_path = false;
+        const StrokeResult alone = solve_thesis(in, {}, scratch);
+        const StrokeResult judged = solve_thesis(in, {}, scratch, &reference);
+        const StrokeResult ref = solve_default(in, reference, scratch);
+        EXPECT_EQ(judged.displacement_m, alone.displacement_m);
+        EXPECT_EQ(alone.error_inputs.reference_m, 0.0);
+        const double expected =
+            std::abs(judged.distance_m - ref.distance_m) + 0.47 * ref.uncertainty_m;
+        EXPECT_NEAR(judged.error_inputs.reference_m, expected, 1e-15);
+        EXPECT_NEAR(judged.uncertainty_m, expected, 1e-15);  // the only term of a clean stroke
+        EXPECT_DOUBLE_EQ(judged.confidence, confidence_from_uncertainty(judged.uncertainty_m));
+        // The covariance follows the reference model's cross-track ratio.
+        EXPECT_NEAR(judged.covariance_m2[0] + judged.covariance_m2[2],
+                    expected * expected * (1.0 + 0.88 * 0.88),
+                    1e-12);
+        const double error = std::abs(judged.distance_m - stroke.length_m);
+        if (cut > 0) {
+            EXPECT_GT(error, 0.005);  // the cut costs the thesis method millimetres
+            EXPECT_GT(judged.uncertainty_m, 0.5 * error);
+            EXPECT_LT(judged.uncertainty_m, 2.0 * error);
+        }
+    }
+    // A stroke the thesis method cannot solve keeps its "no measurement" uncertainty.
+    const StrokeResult none = solve_thesis(input_for(samples, 2, off), {}, scratch, &reference);
+    EXPECT_EQ(none.uncertainty_m, kNoMeasurementUncertaintyM);
+    EXPECT_EQ(none.confidence, 0.0);
+}
+
 TEST(ThesisMethodTest, ScratchIsReusedWithoutReallocation) {
     const Stroke stroke;
     std::size_t on = 0;

@@ -93,6 +93,26 @@ TEST(UncertaintyTest, PostureTermIsTheDriftRateTimesTheSensitivity) {
     EXPECT_EQ(error_terms(in, default_error_model()).posture, 0.0);
 }
 
+TEST(UncertaintyTest, ReferenceTermCarriesTheThesisMethodAlone) {
+    ErrorInputs in = ordinary();
+    // The default method never solves a reference: the term is 0 whatever its constant.
+    EXPECT_EQ(error_terms(in, default_error_model()).reference, 0.0);
+    in.reference_m = 0.012;
+    EXPECT_EQ(error_terms(in, default_error_model()).reference, 0.0);
+    // The thesis method judged by the default: the gap (plus 0.47 sigma_ref) is the band, and
+    // the measured terms add nothing to a clean stroke.
+    const ErrorModel judged = thesis_reference_error_model();
+    const ErrorTerms t = error_terms(in, judged);
+    EXPECT_DOUBLE_EQ(t.reference, 0.012);
+    EXPECT_DOUBLE_EQ(t.total(), 0.012);
+    // A fault keeps its prior on top.
+    in.saturated = true;
+    EXPECT_GT(error_terms(in, judged).total(), 0.012);
+    in.saturated = false;
+    in.reference_m = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_EQ(error_terms(in, judged).reference, 0.0);
+}
+
 TEST(UncertaintyTest, CovarianceIsTheUncertaintyAlongAndTheCrossTrackShareAcross) {
     const double sigma = 0.002;
     const double k = 0.5;

@@ -52,8 +52,11 @@ struct StrokeInput {
 struct ThesisMethodConfig {
     IntegratorKind integrator = IntegratorKind::Simpson13;
     std::size_t min_rest_samples = 3;
-    /// The error model's constants for this method (uncertainty.hpp).
+    /// The error model's constants for this method (uncertainty.hpp), on its own ...
     ErrorModel error_model = thesis_error_model();
+    /// ... and when the default method's answer on the same record is known (solve_thesis
+    /// with a reference, as the pipeline calls it).
+    ErrorModel reference_error_model = thesis_reference_error_model();
 };
 
 /// Tunables of the default method (docs/algorithm.md B.1-B.6). Times in seconds (converted to whole
@@ -135,9 +138,13 @@ struct SolverScratch {
 
 /// Both return a result with confidence and reasons; a stroke that cannot be solved (no rest at
 /// all, too short) has confidence 0 and its reasons set, never NaN.
+/// With `reference`, the thesis method's uncertainty also measures how far the default method's
+/// answer on the same record lies (ErrorInputs::reference_m; the pipeline passes its default
+/// configuration); the thesis's own result does not change.
 StrokeResult solve_thesis(const StrokeInput& input,
                           const ThesisMethodConfig& config,
-                          SolverScratch& scratch);
+                          SolverScratch& scratch,
+                          const DefaultMethodConfig* reference = nullptr);
 StrokeResult solve_default(const StrokeInput& input,
                            const DefaultMethodConfig& config,
                            SolverScratch& scratch);

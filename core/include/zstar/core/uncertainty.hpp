@@ -28,6 +28,9 @@ struct ErrorInputs {
     /// to the second's, would leave in the result (m per rad/s): the drift the rests cannot
     /// tell from the stroke's own rotation
     double posture_m_per_radps = 0;
+    /// thesis only: |distance - the default method's distance on the same record| and that
+    /// distance's own uncertainty, root sum of squares (0: no reference solved)
+    double reference_m = 0;
     double peak_accel_mps2 = 0;    ///< peak horizontal motion acceleration
     double mean_jerk_mps3 = 0;     ///< mean |d a_h / dt| over the window (total variation / T)
     double threshold_mps2 = 0;     ///< motion threshold of the boundary search (larger side)
@@ -58,6 +61,7 @@ struct ErrorTerms {
     double lost = 0;          ///< lost samples filled by linear interpolation
     double gaps = 0;          ///< what a filled gap does to the boundaries and the tilt timing
     double faults = 0;        ///< moving or short rests, saturation, time limit, too short
+    double reference = 0;     ///< how far a better method's answer on the same record lies
     double floor = 0;         ///< the smallest error the model admits
 
     [[nodiscard]] double total() const noexcept;
@@ -84,6 +88,8 @@ struct ErrorModel {
     /// acceleration from the boundary search and puts velocity into the residual that the tilt
     /// timing reads as leak.
     double gaps = 0.0;
+    /// Times reference_m: the thesis method judged by the default method on the same record.
+    double reference = 0.0;
     double motion_in_rest = 0.0;  ///< fraction of the distance (plus drift) a moving rest adds
     double short_rest = 0.15;     ///< fraction of the distance: a short rest may still be motion
     double saturation = 0.3;      ///< fraction of the distance
@@ -96,9 +102,11 @@ struct ErrorModel {
     double cross_track = 1.0;
 };
 
-/// The constants for the `default` and the `thesis` method.
+/// The constants for the `default` and the `thesis` method; for the thesis method judged by
+/// the default method's answer on the same record (ErrorInputs::reference_m).
 ErrorModel default_error_model() noexcept;
 ErrorModel thesis_error_model() noexcept;
+ErrorModel thesis_reference_error_model() noexcept;
 
 /// Every term in metres (finite, >= 0 for any finite or non-finite input).
 ErrorTerms error_terms(const ErrorInputs& in, const ErrorModel& model) noexcept;
