@@ -27,7 +27,7 @@ Conditions:
   true boundaries, neither    both
 
 `weak` is the RMS over the strokes whose peak acceleration is under 3 counts. Needs python3 with
-numpy (the shared simulator's). About a minute for the default 12 x 25 strokes.
+numpy (the shared simulator's). A few seconds for the default 12 x 25 strokes.
 """
 import argparse
 import glob

@@ -28,8 +28,8 @@ struct ErrorInputs {
     /// to the second's, would leave in the result (m per rad/s): the drift the rests cannot
     /// tell from the stroke's own rotation
     double posture_m_per_radps = 0;
-    /// thesis only: |distance - the default method's distance on the same record| and that
-    /// distance's own uncertainty, root sum of squares (0: no reference solved)
+    /// thesis only: |distance - the default method's distance on the same record| plus 0.47 of
+    /// that distance's own uncertainty (solve_thesis; 0: no reference solved)
     double reference_m = 0;
     double peak_accel_mps2 = 0;    ///< peak horizontal motion acceleration
     double mean_jerk_mps3 = 0;     ///< mean |d a_h / dt| over the window (total variation / T)
