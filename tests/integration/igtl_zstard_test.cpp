@@ -6,10 +6,13 @@
 #include <atomic>
 #include <cmath>
 #include <csignal>
+#include <cstdio>
 #include <map>
 #include <mutex>
 #include <set>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include <igtlTrackingDataMessage.h>
 
@@ -68,6 +71,57 @@ double wall_now() {
     }
     return ::testing::AssertionSuccess();
 }
+
+/// The messages a test received, printed when it fails: a test that fails once in many runs
+/// (StrokesArrive... has) should say what the stream looked like.
+class MessageTrace {
+public:
+    MessageTrace() = default;
+    MessageTrace(const MessageTrace&) = delete;
+    MessageTrace& operator=(const MessageTrace&) = delete;
+    ~MessageTrace() {
+        if (::testing::Test::HasFailure()) {
+            std::fprintf(stderr,
+                         "the last %zu of %zu OpenIGTLink messages received (when, type, "
+                         "device, time stamp):\n%s",
+                         lines_.size(),
+                         count_,
+                         text().c_str());
+        }
+    }
+    void add(const IgtlMessage& m) {
+        if (count_ == 0) {
+            first_ = m.received;
+        }
+        const double at = std::chrono::duration<double>(m.received - first_).count();
+        char line[200];
+        std::snprintf(line,
+                      sizeof line,
+                      "  +%.3f s: %s %s %.6f\n",
+                      at,
+                      m.type.c_str(),
+                      m.device.c_str(),
+                      m.timestamp);
+        lines_.emplace_back(line);
+        if (lines_.size() > kKept) {
+            lines_.erase(lines_.begin());
+        }
+        ++count_;
+    }
+
+private:
+    static constexpr std::size_t kKept = 400;
+    [[nodiscard]] std::string text() const {
+        std::string out;
+        for (const std::string& l : lines_) {
+            out += l;
+        }
+        return out;
+    }
+    std::vector<std::string> lines_;
+    std::size_t count_ = 0;
+    std::chrono::steady_clock::time_point first_;
+};
 
 /// Collects the STROKE lines of one Unix-socket client (WATCH without path) on its own thread.
 class StrokeCollector {
@@ -264,12 +318,14 @@ TEST_F(IgtlZstardTest, StrokesArriveAsTransformsThenTheFinalTransformAndTheStrok
     std::vector<Received> since_string;  // TRANSFORMs since the last STRING
     std::optional<double> previous_final_ts;
     std::string last_type;
+    MessageTrace trace;  // printed if anything below fails
     const auto deadline = std::chrono::steady_clock::now() + 30s;
     while (strokes.size() < 3 && std::chrono::steady_clock::now() < deadline) {
         auto m = igtl->next(1s);
         if (!m) {
             continue;
         }
+        trace.add(*m);
         const std::string type = m->type;
         if (type == "TRANSFORM") {
             EXPECT_EQ(m->device, "Pointer0ToReference");
