@@ -69,12 +69,21 @@ def score(shared, pairs):
     return json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
 
 
-def load_score(shared):
-    """shared/sim/score.py as a module (its matching of reports to truth strokes)."""
-    spec = importlib.util.spec_from_file_location("score", os.path.join(shared, "sim", "score.py"))
+def load_sim_module(shared, name):
+    """shared/sim/NAME.py as a module (score.py's matching of reports to truth strokes; the
+    simulator and the stick encoder for error_budget.py). Its folder goes on sys.path: the
+    shared tools import one another."""
+    folder = os.path.join(shared, "sim")
+    if folder not in sys.path:
+        sys.path.insert(0, folder)
+    spec = importlib.util.spec_from_file_location(name, os.path.join(folder, name + ".py"))
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+def load_score(shared):
+    return load_sim_module(shared, "score")
 
 
 def mahalanobis2(cov, ex, ey):

@@ -31,18 +31,18 @@ numpy (the shared simulator's). A few seconds for the default 12 x 25 strokes.
 """
 import argparse
 import glob
-import importlib.util
 import json
 import math
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+import accuracy  # noqa: E402  (its replay, STROKE parsing and shared/sim loader)
 
 NO_DRIFT = {"drift_deg_s": 0.0}
 NO_ROTATION = {"rot_change_deg": 0.0, "yaw_change_deg": 0.0}
@@ -61,14 +61,6 @@ CONDITIONS = [
 # plus 20 ms: the zero-phase filter spreads the motion's acceleration a few samples past its
 # bounds (no margin at all loses that; 20 ms is the best of 0, 20, 40 and 83 ms on replica and full).
 TRUE_BOUNDARY_CONFIG = "[default]\nthreshold_lsb = 100\nmargin_s = 0.02\n"
-
-
-def load(shared, name):
-    spec = importlib.util.spec_from_file_location(name, os.path.join(shared, "sim", name + ".py"))
-    mod = importlib.util.module_from_spec(spec)
-    sys.path.insert(0, os.path.join(shared, "sim"))
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def write_recordings(zsim, zfake, folder, preset, seed, count, strokes, over, true_button):
@@ -104,9 +96,7 @@ def write_recordings(zsim, zfake, folder, preset, seed, count, strokes, over, tr
 def errors(exe, score_mod, folder, method, config):
     """(error cm, peak counts) of every matched stroke in the folder."""
     def one(raw):
-        cmd = [exe, "--no-path", "--method", method] + (["--config", config] if config else [])
-        out = subprocess.run(cmd + [raw], check=True, capture_output=True, text=True).stdout
-        reports = [json.loads(line) for line in out.splitlines() if '"STROKE"' in line]
+        reports = accuracy.strokes(accuracy.replay(exe, raw, method, False, config))
         with open(raw[:-4] + ".truth.json") as f:
             truth = json.load(f)["strokes"]
         pairs, _ = score_mod.match(truth, reports)
@@ -141,7 +131,7 @@ def main():
         sys.exit("error_budget.py: %s not found (build first: ./run.sh build)" % exe)
     if not os.path.isfile(os.path.join(a.shared, "sim", "zsim.py")):
         sys.exit("error_budget.py: %s/sim/zsim.py not found (--shared DIR)" % a.shared)
-    zsim, zfake, score_mod = (load(a.shared, n) for n in ("zsim", "zfake", "score"))
+    zsim, zfake, score_mod = (accuracy.load_sim_module(a.shared, n) for n in ("zsim", "zfake", "score"))
 
     work = a.keep or tempfile.mkdtemp(prefix="zstar-budget-")
     config = os.path.join(work, "true-boundaries.conf")

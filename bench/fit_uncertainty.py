@@ -14,7 +14,6 @@ constant floor). Prints the constants (paste them into uncertainty.cpp) and the 
 figures on the fit and check folders. Needs numpy and scipy.
 """
 import argparse
-import importlib.util
 import json
 import os
 import subprocess
@@ -25,15 +24,12 @@ from scipy.optimize import minimize
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+from accuracy import load_score  # noqa: E402  (shared/sim/score.py's matching)
 TERMS = ["noise", "quantisation", "rest_pin", "tilt", "interp", "posture", "drift", "scale", "weak",
          "boundary", "edge", "lost", "gaps", "faults", "reference", "floor"]
 
 
-def load_score(shared):
-    spec = importlib.util.spec_from_file_location("score", os.path.join(shared, "sim", "score.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def collect(exe, score, folder, method):
