@@ -96,12 +96,8 @@ Eigen::Vector3d SphericalInterpolator::at(double u) const noexcept {
     switch (mode_) {
         case Mode::Fixed:
             return a_;
-        case Mode::Slerp: {
-            // (normalised after: the common factor 1 / sin(omega) is left out)
-            const Eigen::Vector3d v =
-                small_sin((1.0 - u) * omega_) * a_ + small_sin(u * omega_) * b_;
-            return v.normalized();
-        }
+        case Mode::Slerp:
+            return direction_at(u).normalized();
         case Mode::Linear: {
             const Eigen::Vector3d v = (1.0 - u) * a_ + u * b_;
             const double nv = v.norm();
@@ -118,7 +114,8 @@ Eigen::Vector3d SphericalInterpolator::at(double u) const noexcept {
 
 Eigen::Vector3d SphericalInterpolator::direction_at(double u) const noexcept {
     if (mode_ == Mode::Slerp) {
-        // sin((1 - u) omega) and sin(u omega) are never both 0 for 0 < omega < pi.
+        // The slerp without its common factor 1 / sin(omega); sin((1 - u) omega) and
+        // sin(u omega) are never both 0 for 0 < omega < pi.
         return small_sin((1.0 - u) * omega_) * a_ + small_sin(u * omega_) * b_;
     }
     return at(u);

@@ -248,8 +248,8 @@ StrokeResult solve_thesis(const StrokeInput& input,
                           SolverScratch& scratch,
                           const DefaultMethodConfig* reference) {
     StrokeResult result = measure(input, config, scratch);
-    const bool measured = result.uncertainty_m < kNoMeasurementUncertaintyM;
-    if (reference != nullptr && measured) {
+    const ErrorModel* model = &config.error_model;
+    if (reference != nullptr && result.uncertainty_m < kNoMeasurementUncertaintyM) {
         // The default method on the same record (no path: only its distance and uncertainty
         // are read). It reuses the scratch: measure() is done with it.
         StrokeInput ref_input = input;
@@ -263,13 +263,12 @@ StrokeResult solve_thesis(const StrokeInput& input,
             // core/METHODS.md, keeps sigma_ref honest).
             result.error_inputs.reference_m =
                 std::abs(result.distance_m - ref.distance_m) + kReferenceSigmas * ref.uncertainty_m;
-            result.uncertainty_m =
-                error_terms(result.error_inputs, config.reference_error_model).total();
+            model = &config.reference_error_model;
+            result.uncertainty_m = error_terms(result.error_inputs, *model).total();
             result.confidence = confidence_from_uncertainty(result.uncertainty_m);
-            return with_covariance(std::move(result), config.reference_error_model.cross_track);
         }
     }
-    return with_covariance(std::move(result), config.error_model.cross_track);
+    return with_covariance(std::move(result), model->cross_track);
 }
 
 }  // namespace zstar::core
