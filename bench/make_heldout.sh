@@ -44,9 +44,11 @@ make faults full 9800 4 "${faults[@]}"
 make replica replica 9300 2
 make replica replica 9900 2
 make mode16 replica 9400 2 --mode16
-# Three large corpora, 200-300 strokes per set: A is fitted on, B is checked against, C was
-# looked at only once, for the figures of the README.
-for base in 40000 50000 60000; do
+# Four large corpora, 200-300 strokes per set: A is fitted on, B is checked against, C was
+# looked at only once, for the figures of the README. D was made after the boundary search's
+# last change (the reference slice's bounded search, the margin) and checks it: nothing was ever
+# tuned on it.
+for base in 40000 50000 60000 70000; do
     make replica replica $base 12
     make full full $((base + 100)) 12
     make faults full $((base + 200)) 12 "${faults[@]}"

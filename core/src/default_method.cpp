@@ -64,14 +64,15 @@ Slice make_slice(std::span<const Eigen::Vector3d> x, std::size_t begin, std::siz
 }
 
 /// A reference slice of `len` samples starting in [lo, hi] (hi = last allowed begin): the
-/// preferred one if it is quiet (max deviation <= quiet_g), otherwise the quietest of all.
-/// An empty slice when the range holds none.
+/// preferred one if it is quiet (max deviation <= quiet_g), otherwise the quietest of those
+/// starting at most `max_shift` samples from it. An empty slice when the range holds none.
 Slice find_reference(std::span<const Eigen::Vector3d> x,
                      std::ptrdiff_t lo,
                      std::ptrdiff_t hi,
                      std::ptrdiff_t preferred,
                      std::size_t len,
-                     double quiet_g) noexcept {
+                     double quiet_g,
+                     std::ptrdiff_t max_shift) noexcept {
     lo = std::max<std::ptrdiff_t>(lo, 0);
     hi = std::min(hi, static_cast<std::ptrdiff_t>(x.size()) - static_cast<std::ptrdiff_t>(len));
     if (len == 0 || hi < lo) {
@@ -83,8 +84,14 @@ Slice find_reference(std::span<const Eigen::Vector3d> x,
     if (first.max_dev <= quiet_g) {
         return first;
     }
-    // Not quiet: the hand moved there (a previous stroke's tail, a corrective movement). Take
-    // the quietest slice; on a tie the one nearest the preferred position.
+    // Not quiet: the hand moved there (a previous stroke's tail, a corrective movement), or it
+    // only trembles. Take the quietest slice nearby; on a tie the one nearest the preferred
+    // position. Not further: a second or two back the pen rested in another attitude (before the
+    // previous stroke, or before the wrist turned), and a reference from there makes the whole
+    // search range look like motion, which widens the window by the full search reach.
+    max_shift = std::max<std::ptrdiff_t>(max_shift, 0);
+    lo = std::max(lo, preferred - max_shift);
+    hi = std::min(hi, preferred + max_shift);
     Slice best = first;
     std::ptrdiff_t best_dist = 0;
     for (std::ptrdiff_t b = lo; b <= hi; ++b) {
@@ -341,19 +348,20 @@ Window refine_window(std::span<const Eigen::Vector3d> f,
     const std::size_t len_n =
         std::max(to_samples(config.ref_slice_far_s - config.ref_slice_near_s, dt), kMinMeanSamples);
     const double quiet_g = config.ref_quiet_lsb * lsb;
+    const auto shift = static_cast<std::ptrdiff_t>(to_samples(config.ref_search_s, dt));
     const auto ip = static_cast<std::ptrdiff_t>(press);
     const auto ir = static_cast<std::ptrdiff_t>(release);
     const auto inear = static_cast<std::ptrdiff_t>(near_n);
     const auto ilen = static_cast<std::ptrdiff_t>(len_n);
-    w.ref_a = find_reference(f, 0, ip - inear - ilen, ip - inear - ilen, len_n, quiet_g);
+    w.ref_a = find_reference(f, 0, ip - inear - ilen, ip - inear - ilen, len_n, quiet_g, shift);
     if (!w.ref_a.valid()) {
         // Short record before the press: any slice before it, however close.
-        w.ref_a = find_reference(f, 0, ip - ilen, ip - ilen, len_n, quiet_g);
+        w.ref_a = find_reference(f, 0, ip - ilen, ip - ilen, len_n, quiet_g, shift);
     }
-    w.ref_b =
-        find_reference(f, ir + inear, static_cast<std::ptrdiff_t>(n), ir + inear, len_n, quiet_g);
+    w.ref_b = find_reference(
+        f, ir + inear, static_cast<std::ptrdiff_t>(n), ir + inear, len_n, quiet_g, shift);
     if (!w.ref_b.valid()) {
-        w.ref_b = find_reference(f, ir, static_cast<std::ptrdiff_t>(n), ir, len_n, quiet_g);
+        w.ref_b = find_reference(f, ir, static_cast<std::ptrdiff_t>(n), ir, len_n, quiet_g, shift);
     }
     w.tau_a = motion_threshold(w.ref_a, config, lsb);
     w.tau_b = motion_threshold(w.ref_b, config, lsb);

@@ -407,6 +407,7 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
         {"default.min_rest_s", number(d.min_rest_s, 0, 5)},
         {"default.progress_interpolation", flag(d.progress_interpolation)},
         {"default.ref_quiet_lsb", number(d.ref_quiet_lsb, 0, 100)},
+        {"default.ref_search_s", number(d.ref_search_s, 0, 10)},
         {"default.trace_fraction", number(d.trace_fraction, 0, 1)},
         {"default.pass_contraction", number(d.pass_contraction, 0, 1)},
         {"default.progress_min_chord_m", number(d.progress_min_chord_m, 0, 1)},

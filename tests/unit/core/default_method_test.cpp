@@ -216,6 +216,48 @@ TEST(DefaultMethodTest, WindowNeverNarrowsBelowTheButton) {
     EXPECT_LT(horizontal_error(r, synth), 1e-4);
 }
 
+TEST(DefaultMethodTest, ATremblingRestIsNotReferencedToAnEarlierAttitude) {
+    // The pen rests still in one attitude, turns 5 degrees 0.6 s before the press, then rests
+    // again with a 2-count, 8 Hz tremor: no slice before the press is quiet any more (1 count).
+    // The quietest slice of the whole record is the early, still rest; referenced to it every
+    // sample since the turn would look like motion, and the window would reach the search's
+    // full 0.25 s before the press. The reference stays next to the press instead: the result is
+    // that of the same record without the earlier attitude.
+    StrokeSpec spec;
+    spec.pre_s = 1.6;
+    spec.quantise = true;
+    StrokeSpec turned = spec;
+    turned.roll_rad += 5.0 * kDeg;
+    const Synth before = synthesise(turned);
+    Synth trembling = synthesise(spec);
+    const double turn_s = spec.pre_s - 0.6;
+    for (BufferedSample& x : trembling.samples) {
+        const double phase = 2.0 * std::numbers::pi * 8.0 * x.t_s;
+        x.accel_g += Eigen::Vector3d{std::sin(phase), std::cos(phase), 0.0} * (2.0 * kLsb);
+    }
+    Synth synth = trembling;
+    for (std::size_t k = 0; k < synth.samples.size(); ++k) {
+        if (synth.samples[k].t_s < turn_s) {
+            synth.samples[k].accel_g = before.samples[k].accel_g;  // the earlier attitude, still
+        }
+    }
+    const StrokeResult r = solve(synth);
+    const StrokeResult same = solve(trembling);
+    expect_finite(r);
+    DefaultMethodConfig config;
+    EXPECT_GE(r.t_start, r.press_t - config.margin_s - 0.05)
+        << "the window reached back " << r.press_t - r.t_start << " s before the press";
+    EXPECT_DOUBLE_EQ(r.t_start, same.t_start);
+    EXPECT_NEAR((r.displacement_m - same.displacement_m).norm(), 0.0, 1e-9);
+    // The tremor's velocity at the window's ends is what is left (a/omega: some 6 mm/s).
+    EXPECT_LT(horizontal_error(r, synth), 3e-3);
+    // The whole record's search finds the early rest and widens the window as described.
+    config.ref_search_s = 10.0;
+    const StrokeResult wide = solve(synth, config);
+    EXPECT_LT(wide.t_start, r.press_t - config.ref_slice_near_s);
+    EXPECT_GT((wide.displacement_m - same.displacement_m).norm(), 1e-4);
+}
+
 /// A 6 cm, 1 s stroke during which the wrist turns 5 degrees, in step with the motion.
 StrokeSpec rotating_stroke() {
     StrokeSpec spec;

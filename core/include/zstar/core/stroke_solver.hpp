@@ -69,23 +69,31 @@ struct DefaultMethodConfig {
     /// The reference slice before the press spans [press - far, press - near], the one after the
     /// release [release + near, release + far]: far enough from the button edges that a human
     /// timing error of up to ~0.2 s keeps them at rest. When the preferred slice is not quiet
-    /// (see ref_quiet_lsb), the quietest slice of that length on that side is used instead.
+    /// (see ref_quiet_lsb), the quietest slice of that length starting within ref_search_s of
+    /// it is used instead.
     double ref_slice_near_s = 0.25;
     double ref_slice_far_s = 0.40;  ///< see ref_slice_near_s
     double ref_quiet_lsb = 1.0;     ///< a reference slice is quiet if no filtered sample deviates
                                     ///< from its mean by more than this many counts
-    double threshold_lsb = 1.0;     ///< motion threshold on the filtered |f - f_ref|: at least
-                                    ///< this many counts ...
-    double threshold_sigma = 4.0;   ///< ... and at least this many RMS deviations of the slice
-    unsigned consecutive = 3;       ///< samples in a row above the threshold that mark motion
+    /// How far a reference slice that is not quiet may move to find a quieter one. Tremor of
+    /// 1-1.3 counts makes most slices "not quiet"; searching the whole record before the press
+    /// then found the rest before the previous stroke, in another attitude, and the whole search
+    /// range looked like motion (held-out `full` corpora A+B+C: 0.641 -> 0.624 cm RMS with this
+    /// bound alone).
+    double ref_search_s = 0.10;
+    double threshold_lsb = 1.0;    ///< motion threshold on the filtered |f - f_ref|: at least
+                                   ///< this many counts ...
+    double threshold_sigma = 3.5;  ///< ... and at least this many RMS deviations of the slice
+    unsigned consecutive = 3;      ///< samples in a row above the threshold that mark motion
     /// From a threshold crossing, trace |f - f_ref| back (onset) or on (end) to this fraction of
     /// the threshold and extrapolate linearly to zero; 0 takes the crossing itself. Off by
     /// default: on the simulated sets it did not beat a plain margin and made outliers worse.
     double trace_fraction = 0.0;
     /// Added on both sides of the refined window. B.1 suggests 0.10-0.15 s (the threshold is
     /// crossed some 30 ms after a minimum-jerk onset); every extra rest sample also brings attitude
-    /// drift and noise into the window, and 0.06 s was the better trade on the simulated sets.
-    double margin_s = 0.06;
+    /// drift and noise into the window, and 0.05 s was the better trade on the simulated sets
+    /// (0.06 before ref_search_s: windows widened by a wrong reference needed less of it).
+    double margin_s = 0.05;
     // Rest windows and gravity directions (B.4, B.5).
     double rest_window_s = 0.35;         ///< rest averaged for the gravity direction on each side,
                                          ///< next to the window minus the FIR half-length (guard)
