@@ -21,6 +21,9 @@ Conditions:
   neither            no drift and no rotation
   no tremor          no physiological tremor
   no sensor noise    quantisation only
+  no button habit    the subject's mean press and release lags set to 0 (each stroke's own
+                     jitter stays): what learning the user's habit could be worth at most
+  no button jitter   the jitter set to 0 (the subject's mean lags stay)
   true boundaries    the button held exactly over the motion (from the truth) and the boundary
                      search switched off (`[default] threshold_lsb` 100 counts, `margin_s` 0.02): what
                      knowing when the pen moved is worth
@@ -54,6 +57,8 @@ CONDITIONS = [
     ("neither", {**NO_DRIFT, **NO_ROTATION}, False),
     ("no tremor", {"tremor_mg": (0.0, 0.0)}, False),
     ("no sensor noise", {"noise_ug_rthz": 0.0}, False),
+    ("no button habit", {"press_mu_s": (0.0, 0.0), "release_mu_s": (0.0, 0.0)}, False),
+    ("no button jitter", {"lag_sigma_s": 0.0}, False),
     ("true boundaries", {}, True),
     ("true boundaries, neither", {**NO_DRIFT, **NO_ROTATION}, True),
 ]
