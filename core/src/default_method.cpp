@@ -426,10 +426,48 @@ struct Gravity {
     Eigen::Vector3d g2{0, 0, 1};  ///< after
     double norm1 = 1;             ///< |rest mean| before, g
     double norm2 = 1;
+    double centre1 = 0;         ///< sample index the mean before stands for (its weights' centroid)
+    double centre2 = 0;         ///< ... and after
     bool pre_has_rest = false;  ///< a rest of at least kMinMeanSamples was found before
     bool post_has_rest = false;
     ReasonSet reasons;
 };
+
+/// The mean of a rest slice with weights (distance from the slice's far end, in samples)^power,
+/// and the weights' centroid (a sample index). `window_after`: the window follows the slice (the
+/// rest before), so the weights rise towards its end. Power 0 is the plain mean.
+struct WeightedRest {
+    Eigen::Vector3d mean{0, 0, 0};
+    double centre = 0;
+};
+
+WeightedRest weighted_rest(std::span<const Eigen::Vector3d> f,
+                           const Slice& slice,
+                           bool window_after,
+                           double power) noexcept {
+    WeightedRest r;
+    if (!slice.valid()) {
+        return r;
+    }
+    if (!(power > 0)) {
+        r.mean = slice.mean;
+        r.centre = 0.5 * static_cast<double>(slice.begin + slice.end - 1);
+        return r;
+    }
+    Eigen::Vector3d sum{0, 0, 0};
+    double weights = 0;
+    double moment = 0;
+    for (std::size_t k = slice.begin; k < slice.end; ++k) {
+        const std::size_t from_far = window_after ? k - slice.begin + 1 : slice.end - k;
+        const double w = std::pow(static_cast<double>(from_far), power);
+        sum += w * f[k];
+        weights += w;
+        moment += w * static_cast<double>(k);
+    }
+    r.mean = sum / weights;
+    r.centre = moment / weights;
+    return r;
+}
 
 Gravity gravity_from_rests(std::span<const Eigen::Vector3d> f,
                            const Window& w,
@@ -463,8 +501,17 @@ Gravity gravity_from_rests(std::span<const Eigen::Vector3d> f,
     }
     g.pre = pre.slice;
     g.post = post.slice;
-    g.g1 = pre.slice.mean;
-    g.g2 = post.slice.mean;
+    // The attitude wanted is the one at the window's ends, and the pen drifts and the wrist turns
+    // meanwhile: weighting the samples nearer the window more brings the mean's centre closer to
+    // it (0.4 of the rest away instead of 0.5 for power 0.5, at 6 % more noise). A borrowed slice
+    // (no rest on that side) keeps the plain mean.
+    const double power = std::max(config.rest_weight_power, 0.0);
+    const WeightedRest before = weighted_rest(f, pre.slice, true, g.pre_has_rest ? power : 0.0);
+    const WeightedRest after = weighted_rest(f, post.slice, false, g.post_has_rest ? power : 0.0);
+    g.g1 = before.mean;
+    g.g2 = after.mean;
+    g.centre1 = before.centre;
+    g.centre2 = after.centre;
     g.norm1 = g.g1.norm();
     g.norm2 = g.g2.norm();
     const auto plausible = [](double norm) {
@@ -702,10 +749,8 @@ double posture_of(std::span<const Eigen::Vector3d> u_store,
     if (!g.pre.valid() || !g.post.valid()) {
         return 0.0;
     }
-    const double centre1 = 0.5 * static_cast<double>(g.pre.begin + g.pre.end - 1);
-    const double centre2 = 0.5 * static_cast<double>(g.post.begin + g.post.end - 1);
-    const double lead_s = std::max(0.0, static_cast<double>(w.w0) - centre1) * dt;
-    const double span_s = std::max(centre2 - centre1, static_cast<double>(w.size() - 1)) * dt;
+    const double lead_s = std::max(0.0, static_cast<double>(w.w0) - g.centre1) * dt;
+    const double span_s = std::max(g.centre2 - g.centre1, static_cast<double>(w.size() - 1)) * dt;
     return posture_sensitivity(
         w.size(), dt, lead_s, span_s, [&](std::size_t i) { return u_store[i].x(); });
 }

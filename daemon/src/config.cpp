@@ -405,6 +405,7 @@ void apply_pipeline_config(const ConfigFile& file, core::PipelineConfig& c) {
         {"default.margin_s", number(d.margin_s, 0, 2)},
         {"default.rest_window_s", number(d.rest_window_s, 0.01, 5)},
         {"default.min_rest_s", number(d.min_rest_s, 0, 5)},
+        {"default.rest_weight_power", number(d.rest_weight_power, 0, 4)},
         {"default.progress_interpolation", flag(d.progress_interpolation)},
         {"default.ref_quiet_lsb", number(d.ref_quiet_lsb, 0, 100)},
         {"default.ref_search_s", number(d.ref_search_s, 0, 10)},

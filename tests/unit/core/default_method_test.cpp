@@ -535,6 +535,33 @@ TEST(DefaultMethodTest, PostureSensitivityPredictsWhatATimeLinearDriftDoes) {
               2.0 * solve(synthesise(short_stroke)).error_inputs.posture_m_per_radps);
 }
 
+TEST(DefaultMethodTest, RestsWeightedTowardsTheWindowFollowADriftBetter) {
+    // A tilt drifting linearly in time through the rests and the stroke: the plain mean of a
+    // rest stands for the attitude half a rest away from the window, the weighted one (power
+    // 0.5) for 0.4 of a rest away, nearer the attitude the stroke started and ended with.
+    for (const double duration_s : {0.6, 1.2}) {
+        SCOPED_TRACE(duration_s);
+        StrokeSpec spec;
+        spec.duration_s = duration_s;
+        spec.drift_roll_radps = 0.004;  // 0.23 deg/s
+        const Synth synth = synthesise(spec);
+        DefaultMethodConfig plain;
+        plain.rest_weight_power = 0.0;
+        const StrokeResult weighted = solve(synth);
+        const StrokeResult unweighted = solve(synth, plain);
+        EXPECT_LT(horizontal_error(weighted, synth), 0.95 * horizontal_error(unweighted, synth));
+        // Both error models' posture inputs see it: the weighted rests sit nearer the window.
+        EXPECT_LT(weighted.error_inputs.posture_m_per_radps,
+                  unweighted.error_inputs.posture_m_per_radps);
+    }
+    // Without drift or rotation the weights change nothing but rounding.
+    StrokeSpec still;
+    DefaultMethodConfig plain;
+    plain.rest_weight_power = 0.0;
+    const Synth synth = synthesise(still);
+    EXPECT_LT((solve(synth).displacement_m - solve(synth, plain).displacement_m).norm(), 1e-12);
+}
+
 TEST(DefaultMethodTest, PreparedAndUnpreparedScratchGiveTheSameResult) {
     // The pipeline prepares the scratch's filter once; a bare scratch designs its own.
     const Synth synth = synthesise(StrokeSpec{.quantise = true});

@@ -27,7 +27,7 @@ TEST(ConfigTest, AppliesPipelineKeys) {
     const auto f = ConfigFile::parse(
         "[pipeline]\nmethod = thesis\nbutton = 2\ndebounce_samples = 0\npost_rest_s = 0.8\n"
         "[default]\nmargin_s = 0.2\nprogress_interpolation = false\nintegrator = simpson38\n"
-        "ref_search_s = 1.5\n"
+        "ref_search_s = 1.5\nrest_weight_power = 0.25\n"
         "[thesis]\nintegrator = trapezoid\n[daemon]\nanything = goes\n",
         "t.ini");
     core::PipelineConfig c;
@@ -38,6 +38,7 @@ TEST(ConfigTest, AppliesPipelineKeys) {
     EXPECT_DOUBLE_EQ(c.post_rest_s, 0.8);
     EXPECT_DOUBLE_EQ(c.default_method.margin_s, 0.2);
     EXPECT_DOUBLE_EQ(c.default_method.ref_search_s, 1.5);
+    EXPECT_DOUBLE_EQ(c.default_method.rest_weight_power, 0.25);
     EXPECT_FALSE(c.default_method.progress_interpolation);
     EXPECT_EQ(c.default_method.integrator, core::IntegratorKind::Simpson38);
     EXPECT_EQ(c.thesis.integrator, core::IntegratorKind::Trapezoid);

@@ -95,10 +95,16 @@ struct DefaultMethodConfig {
     /// (0.06 before ref_search_s: windows widened by a wrong reference needed less of it).
     double margin_s = 0.05;
     // Rest windows and gravity directions (B.4, B.5).
-    double rest_window_s = 0.35;         ///< rest averaged for the gravity direction on each side,
-                                         ///< next to the window minus the FIR half-length (guard)
-    double min_rest_s = 0.15;            ///< less usable rest than this on a side sets
-                                         ///< ShortPreRest / ShortPostRest
+    double rest_window_s = 0.35;  ///< rest averaged for the gravity direction on each side,
+                                  ///< next to the window minus the FIR half-length (guard)
+    double min_rest_s = 0.15;     ///< less usable rest than this on a side sets
+                                  ///< ShortPreRest / ShortPostRest
+    /// Each rest sample counts with weight (its distance from the rest's far end)^power, so
+    /// that the mean stands nearer the window (0 = the plain mean). The attitude drifts and the
+    /// wrist turns between the rest and the motion; 0.5 brings the mean's centre from half to 0.4
+    /// of the rest away from the window, at 6 % more noise (held-out `full` corpora A+B+C: 0.606
+    /// -> 0.580 cm RMS; 1 was no better and noisier).
+    double rest_weight_power = 0.5;
     bool progress_interpolation = true;  ///< B.3: the gravity direction follows path progress
     /// Integration passes: 1 = tilt linear in time only; each further pass re-derives the
     /// progress from the last pass's path (B.3 uses 2; in-step rotation converges by the 3rd).
