@@ -428,17 +428,21 @@ struct Gravity {
     double norm2 = 1;
     double centre1 = 0;         ///< sample index the mean before stands for (its weights' centroid)
     double centre2 = 0;         ///< ... and after
+    std::size_t samples1 = 0;   ///< samples of equal weight the mean before is as good as
+    std::size_t samples2 = 0;   ///< ... and after
     bool pre_has_rest = false;  ///< a rest of at least kMinMeanSamples was found before
     bool post_has_rest = false;
     ReasonSet reasons;
 };
 
 /// The mean of a rest slice with weights (distance from the slice's far end, in samples)^power,
-/// and the weights' centroid (a sample index). `window_after`: the window follows the slice (the
+/// the weights' centroid (a sample index) and their effective count (sum w)^2 / sum w^2, what
+/// the error model averages the noise over. `window_after`: the window follows the slice (the
 /// rest before), so the weights rise towards its end. Power 0 is the plain mean.
 struct WeightedRest {
     Eigen::Vector3d mean{0, 0, 0};
     double centre = 0;
+    std::size_t effective_samples = 0;
 };
 
 WeightedRest weighted_rest(std::span<const Eigen::Vector3d> f,
@@ -452,20 +456,25 @@ WeightedRest weighted_rest(std::span<const Eigen::Vector3d> f,
     if (!(power > 0)) {
         r.mean = slice.mean;
         r.centre = 0.5 * static_cast<double>(slice.begin + slice.end - 1);
+        r.effective_samples = slice.size();
         return r;
     }
     Eigen::Vector3d sum{0, 0, 0};
     double weights = 0;
+    double squares = 0;
     double moment = 0;
     for (std::size_t k = slice.begin; k < slice.end; ++k) {
         const std::size_t from_far = window_after ? k - slice.begin + 1 : slice.end - k;
         const double w = std::pow(static_cast<double>(from_far), power);
         sum += w * f[k];
         weights += w;
+        squares += w * w;
         moment += w * static_cast<double>(k);
     }
     r.mean = sum / weights;
     r.centre = moment / weights;
+    r.effective_samples = std::max<std::size_t>(
+        1, static_cast<std::size_t>(std::lround(weights * weights / squares)));
     return r;
 }
 
@@ -512,6 +521,8 @@ Gravity gravity_from_rests(std::span<const Eigen::Vector3d> f,
     g.g2 = after.mean;
     g.centre1 = before.centre;
     g.centre2 = after.centre;
+    g.samples1 = before.effective_samples;
+    g.samples2 = after.effective_samples;
     g.norm1 = g.g1.norm();
     g.norm2 = g.g2.norm();
     const auto plausible = [](double norm) {
@@ -722,8 +733,8 @@ ErrorInputs error_inputs_of(const StrokeResult& result,
     const Slice post = make_slice(raw, g.post.begin, g.post.end);
     const double var3 = (pre.rms_dev * pre.rms_dev + post.rms_dev * post.rms_dev) / 2.0;
     in.rest_noise_mps2 = std::sqrt(var3 / 3.0) * kGravityMps2;
-    in.pre_rest_samples = g.pre_has_rest ? g.pre.size() : 0;
-    in.post_rest_samples = g.post_has_rest ? g.post.size() : 0;
+    in.pre_rest_samples = g.pre_has_rest ? g.samples1 : 0;
+    in.post_rest_samples = g.post_has_rest ? g.samples2 : 0;
     in.tilt_change_rad = std::acos(std::clamp(g.g1.dot(g.g2), -1.0, 1.0));
     in.rest_norm_error = (std::abs(g.norm1 - 1.0) + std::abs(g.norm2 - 1.0)) / 2.0;
     in.threshold_mps2 = std::max(w.tau_a, w.tau_b) * kGravityMps2;

@@ -550,9 +550,13 @@ TEST(DefaultMethodTest, RestsWeightedTowardsTheWindowFollowADriftBetter) {
         const StrokeResult weighted = solve(synth);
         const StrokeResult unweighted = solve(synth, plain);
         EXPECT_LT(horizontal_error(weighted, synth), 0.95 * horizontal_error(unweighted, synth));
-        // Both error models' posture inputs see it: the weighted rests sit nearer the window.
+        // The error model's posture input sees it: the weighted rests sit nearer the window ...
         EXPECT_LT(weighted.error_inputs.posture_m_per_radps,
                   unweighted.error_inputs.posture_m_per_radps);
+        // ... and the error model averages the rest noise over fewer samples of equal weight.
+        EXPECT_LT(weighted.error_inputs.pre_rest_samples, unweighted.error_inputs.pre_rest_samples);
+        EXPECT_GT(weighted.error_inputs.pre_rest_samples,
+                  unweighted.error_inputs.pre_rest_samples * 8 / 10);
     }
     // Without drift or rotation the weights change nothing but rounding.
     StrokeSpec still;
